@@ -1,0 +1,38 @@
+# SPDX-License-Identifier: BSD-3-Clause
+# Dronument: map-based localization of micro aerial vehicles in historical monuments.
+cmake_minimum_required(VERSION 3.18...3.31)
+# C is declared because Debian's PCL/VTK configs reference MPI::MPI_C.
+project(dronument VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(DRONUMENT_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(DRONUMENT_BUILD_PYTHON "Build the Python extension dronument._core" OFF)
+if(SKBUILD)
+  set(DRONUMENT_BUILD_PYTHON ON)
+  set(DRONUMENT_BUILD_TESTS OFF)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(octomap REQUIRED)
+
+function(dronument_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wno-deprecated-copy)
+endfunction()
+
+add_subdirectory(cpp)
+
+if(DRONUMENT_BUILD_PYTHON)
+  add_subdirectory(bindings)
+endif()
+
+if(DRONUMENT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()

@@ -1,0 +1,124 @@
+#!/usr/bin/env python3
+# SPDX-License-Identifier: BSD-3-Clause
+"""Benchmark suite: `make bench` writes bench/results.json.
+
+Each entry holds the median and minimum wall time of `n` repeats ("median_s", "min_s", "n"),
+and what was measured. Every fast kernel is timed beside its baseline in the same run on the
+same inputs, so ratios are meaningful on a noisy shared machine. Single-threaded throughout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+import dronument
+
+BENCHMARKS: dict[str, Callable[[], dict[str, dict]]] = {}
+
+
+def benchmark(group: str):
+    def register(fn: Callable[[], dict[str, dict]]):
+        BENCHMARKS[group] = fn
+        return fn
+
+    return register
+
+
+def timed(fn: Callable[[], object], repeats: int, warmup: int = 1) -> dict:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return {"median_s": float(np.median(times)), "min_s": float(np.min(times)), "n": repeats}
+
+
+def scan_rays(world: dronument.World, n_poses: int, n_beams: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lidar-like rays: `n_poses` scans of `n_beams` from random free poses at 1-4 m, tilted up to 5 deg."""
+    rng = np.random.default_rng(seed)
+    lo, hi = world.bounds()
+    origins, dirs = [], []
+    angles = np.linspace(-np.pi, np.pi, n_beams, endpoint=False)
+    while len(origins) < n_poses:
+        p = np.array([rng.uniform(1.0, 29.0), rng.uniform(-8.5, 8.5), rng.uniform(1.0, 4.0)])
+        if world.contains(p[None, :])[0]:
+            continue
+        yaw, roll, pitch = rng.uniform(-np.pi, np.pi), *np.deg2rad(rng.uniform(-5, 5, 2))
+        cy, sy, cr, sr, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+        R = (
+            np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+            @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+            @ np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+        )
+        d_body = np.stack([np.cos(angles), np.sin(angles), np.zeros(n_beams)], axis=1)
+        origins.append(np.repeat(p[None, :], n_beams, axis=0))
+        dirs.append(d_body @ R.T)
+    return np.concatenate(origins), np.concatenate(dirs)
+
+
+@benchmark("raycast")
+def bench_raycast() -> dict[str, dict]:
+    world = dronument.church()
+    octree = world.voxelize(0.10)
+    t0 = time.perf_counter()
+    octree.prepare_fast_queries()
+    build_s = time.perf_counter() - t0
+    origins, dirs = scan_rays(world, n_poses=75, n_beams=800, seed=0)
+    n = len(dirs)
+    max_range = 25.0
+    ref = octree.cast_rays(origins, dirs, max_range, method="octomap")
+    fast = octree.cast_rays(origins, dirs, max_range)
+    both = ref.hit & fast.hit
+    agree = float(np.mean(np.linalg.norm(ref.hit_map[both] - fast.hit_map[both], axis=1) <= np.sqrt(3) * 0.10))
+    what = f"{n} lidar-like rays (75 scans x 800 beams, max 25 m) in the default church octree at 0.10 m"
+    results = {
+        "raycast.octomap": {**timed(lambda: octree.cast_rays(origins, dirs, max_range, method="octomap"), 5),
+                            "rays": n, "what": what + ", OctoMap castRay per ray"},
+        "raycast.fast": {**timed(lambda: octree.cast_rays(origins, dirs, max_range), 21),
+                         "rays": n, "what": what + ", two-level brick walk with empty-box leaps",
+                         "build_s": build_s, "hits_within_one_voxel_of_castray": agree,
+                         "hit_or_miss_agreement": float(np.mean(ref.hit == fast.hit))},
+        "raycast.world_exact": {**timed(lambda: world.cast_rays(origins, dirs, max_range), 5),
+                                "rays": n, "what": "the same rays against the analytic world (BVH)"},
+    }
+    for key in results:
+        results[key]["us_per_ray"] = results[key]["median_s"] / n * 1e6
+    return results
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--output", type=Path, default=Path("bench/results.json"))
+    parser.add_argument("--only", nargs="*", default=None, help=f"groups to run: {sorted(BENCHMARKS)}")
+    args = parser.parse_args()
+    results = json.loads(args.output.read_text()) if args.output.exists() else {}
+    for group, fn in BENCHMARKS.items():
+        if args.only and group not in args.only:
+            continue
+        print(f"running {group} ...", flush=True)
+        for name, entry in fn().items():
+            results[name] = entry
+            print(f"  {name:<28} median {entry['median_s'] * 1e3:10.3f} ms  (n={entry['n']})")
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        commit = ""
+    results["meta"] = {"date": time.strftime("%Y-%m-%d %H:%M:%S"), "machine": platform.processor() or platform.machine(),
+                       "python": platform.python_version(), "commit": commit, "threads": 1}
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
+    print(f"wrote {args.output}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,9 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// dronument._core: the compiled core. Users import the typed wrappers in dronument instead.
+#include "common.hpp"
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "Dronument compiled core (private; use the dronument package)";
+  dronument::bindings::define_map(m);
+  dronument::bindings::define_world(m);
+}

@@ -1,0 +1,69 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "common.hpp"
+#include "dronument/world/church.hpp"
+#include "dronument/world/world.hpp"
+
+namespace dronument::bindings {
+
+void define_world(py::module_& m) {
+  using Kind = Primitive::Kind;
+  py::enum_<Kind>(m, "PrimitiveKind")
+      .value("BOX", Kind::kBox)
+      .value("CYLINDER", Kind::kCylinder)
+      .value("CYLINDER_SHELL", Kind::kCylinderShell)
+      .value("SPHERE_SHELL", Kind::kSphereShell);
+
+  py::class_<HalfSpace>(m, "HalfSpace")
+      .def(py::init([](const Vec3& n, double offset) { return HalfSpace{n, offset}; }), py::arg("normal"),
+           py::arg("offset"))
+      .def_readonly("normal", &HalfSpace::normal)
+      .def_readonly("offset", &HalfSpace::offset);
+
+  py::class_<Primitive>(m, "Primitive")
+      .def_static("box", &Primitive::make_box, py::arg("min_m"), py::arg("max_m"), py::arg("label") = "")
+      .def_static("cylinder", &Primitive::make_cylinder, py::arg("center_m"), py::arg("axis"),
+                  py::arg("radius_m"), py::arg("lo_m"), py::arg("hi_m"), py::arg("label") = "")
+      .def_static("cylinder_shell", &Primitive::make_cylinder_shell, py::arg("center_m"), py::arg("axis"),
+                  py::arg("radius_m"), py::arg("thickness_m"), py::arg("lo_m"), py::arg("hi_m"),
+                  py::arg("label") = "")
+      .def_static("sphere_shell", &Primitive::make_sphere_shell, py::arg("center_m"), py::arg("radius_m"),
+                  py::arg("thickness_m"), py::arg("label") = "")
+      .def("clipped", [](Primitive p, const HalfSpace& h) { return p.clipped(h); }, py::arg("half_space"))
+      .def_readonly("kind", &Primitive::kind)
+      .def_readonly("label", &Primitive::label)
+      .def("bounds", [](const Primitive& p) { return to_tuple(p.bounds()); });
+
+  py::class_<ChurchParams>(m, "ChurchParams")
+      .def(py::init<>())
+      .def_readwrite("nave_length_m", &ChurchParams::nave_length_m)
+      .def_readwrite("nave_width_m", &ChurchParams::nave_width_m)
+      .def_readwrite("aisle_width_m", &ChurchParams::aisle_width_m)
+      .def_readwrite("nave_height_m", &ChurchParams::nave_height_m)
+      .def_readwrite("aisle_height_m", &ChurchParams::aisle_height_m)
+      .def_readwrite("bays", &ChurchParams::bays)
+      .def_readwrite("choir_loft", &ChurchParams::choir_loft)
+      .def_readwrite("seed", &ChurchParams::seed);
+
+  py::class_<World>(m, "World")
+      .def(py::init<std::vector<Primitive>, std::string>(), py::arg("primitives"), py::arg("name") = "world")
+      .def_property_readonly("name", &World::name)
+      .def_property_readonly("primitives", &World::primitives)
+      .def("bounds", [](const World& w) { return to_tuple(w.bounds()); })
+      .def(
+          "cast_rays",
+          [](const World& w, const PointsRef& o, const PointsRef& d, double r) {
+            RayHits hits;
+            {
+              py::gil_scoped_release unlocked;
+              hits = w.cast_rays(o, d, r);
+            }
+            return to_tuple(std::move(hits));
+          },
+          py::arg("origins_m"), py::arg("directions"), py::arg("max_range_m"))
+      .def("contains", &World::contains, py::arg("p_map"), py::call_guard<py::gil_scoped_release>())
+      .def("voxelize", &World::voxelize, py::arg("resolution_m"), py::call_guard<py::gil_scoped_release>());
+
+  m.def("make_church", &make_church, py::arg("params"), py::call_guard<py::gil_scoped_release>());
+}
+
+}  // namespace dronument::bindings

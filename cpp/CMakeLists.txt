@@ -1,0 +1,5 @@
+# SPDX-License-Identifier: BSD-3-Clause
+# One library per architectural block; each links only what it uses.
+add_subdirectory(core)
+add_subdirectory(map)
+add_subdirectory(world)

@@ -1,0 +1,47 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// A simulated world: analytic solids that sensors ray-cast into exactly.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dronument/core/types.hpp"
+#include "dronument/map/occupancy_map.hpp"
+#include "dronument/world/bvh.hpp"
+#include "dronument/world/primitive.hpp"
+
+namespace dronument {
+
+/// Boolean per query point.
+using MaskVector = Eigen::Matrix<bool, Eigen::Dynamic, 1>;
+
+/// An immutable set of solids in the world frame (metres), with a BVH for exact ray casts.
+/// The world is the ground truth the simulated sensors see; a localization map is derived
+/// from it only through a simulated survey or, for reference, by voxelization.
+class World {
+ public:
+  explicit World(std::vector<Primitive> primitives, std::string name = "world");
+
+  const std::string& name() const { return name_; }
+  const std::vector<Primitive>& primitives() const { return primitives_; }
+  Aabb bounds() const { return bounds_; }
+
+  /// Exact range along the unit ray to the first solid, +inf if none within `max_range_m`.
+  double cast(const Vec3& origin_m, const Vec3& direction, double max_range_m, int* hit_index = nullptr) const;
+  /// Batch version: origins 1 x 3 (shared) or N x 3; directions N x 3 (normalized here).
+  RayHits cast_rays(const PointsRef& origins_m, const PointsRef& directions, double max_range_m) const;
+  /// True where a point lies inside any solid.
+  MaskVector contains(const PointsRef& p_map) const;
+  /// Occupancy map of every voxel (of `resolution_m`) that a solid touches (a reference
+  /// octree of the world; it knows no free space).
+  OccupancyMap voxelize(double resolution_m) const;
+
+ private:
+  std::string name_;
+  std::vector<Primitive> primitives_;
+  Aabb bounds_;
+  std::unique_ptr<Bvh> bvh_;
+};
+
+}  // namespace dronument

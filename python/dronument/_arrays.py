@@ -1,0 +1,43 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Checks at the NumPy boundary: shapes, dtypes and finiteness, with messages naming the argument."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def points(value: Any, name: str, *, allow_single: bool = False) -> FloatArray:
+    """Return `value` as a C-contiguous float64 N x 3 array, or raise ValueError.
+
+    With `allow_single`, a single point of shape (3,) becomes a 1 x 3 array.
+    """
+    array = np.asarray(value)
+    if array.dtype == object or not (
+        np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)
+    ):
+        raise ValueError(f"{name} must be a numeric array, got dtype {array.dtype}")
+    if allow_single and array.shape == (3,):
+        array = array.reshape(1, 3)
+    if array.ndim != 2 or array.shape[1] != 3:
+        expected = "(3,) or (N, 3)" if allow_single else "(N, 3)"
+        raise ValueError(f"{name} must have shape {expected}, got {array.shape}")
+    if array.shape[0] == 0:
+        raise ValueError(f"{name} is empty: pass at least one row")
+    array = np.ascontiguousarray(array, dtype=np.float64)
+    if not np.isfinite(array).all():
+        row = int(np.argwhere(~np.isfinite(array))[0][0])
+        raise ValueError(f"{name} has a non-finite value (NaN or inf) in row {row}")
+    return array
+
+
+def positive(value: float, name: str) -> float:
+    """Return `value` as a float if it is finite and > 0, else raise ValueError."""
+    number = float(value)
+    if not np.isfinite(number) or number <= 0.0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return number

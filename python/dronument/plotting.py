@@ -1,0 +1,70 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Figures a person reads at a glance: maps from above and the side, scans over them."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from dronument.map import OccupancyMap
+
+
+def _slab(center_m: float, origin_m: float, res_m: float, n: int, half_width_m: float = 0.3) -> slice:
+    """Index range of the cells within +-half_width_m of a coordinate."""
+    k = int(np.clip((center_m - origin_m) / res_m, 0, n - 1))
+    half = max(int(round(half_width_m / res_m)), 0)
+    return slice(max(k - half, 0), min(k + half + 1, n))
+
+
+def map_views(
+    occupancy_map: OccupancyMap,
+    scan_origin_m: Optional[np.ndarray] = None,
+    scan_hits_m: Optional[np.ndarray] = None,
+    title: str = "",
+):
+    """A figure with a top view (a horizontal slab around the scan height) and a side section
+    (a vertical slab through the sensor, or the map's middle, along x).
+
+    Returns the matplotlib Figure; the caller saves or shows it.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    states, origin = occupancy_map.grid_states()
+    res = occupancy_map.resolution_m
+    nz, ny, nx = states.shape
+    x_edges = origin[0] + np.array([0, nx]) * res
+    y_edges = origin[1] + np.array([0, ny]) * res
+    z_edges = origin[2] + np.array([0, nz]) * res
+    center = scan_origin_m if scan_origin_m is not None else origin + 0.5 * np.array([nx, ny, nz]) * res
+    z_slab = _slab(center[2], origin[2], res, nz)
+    y_slab = _slab(center[1], origin[1], res, ny)
+
+    fig, (ax_top, ax_side) = plt.subplots(
+        2, 1, figsize=(11, 10), gridspec_kw={"height_ratios": [ny, nz]}, constrained_layout=True
+    )
+    occupied = states == 2
+    ax_top.imshow(occupied[z_slab].any(axis=0), origin="lower", cmap="Greys", extent=(*x_edges, *y_edges),
+                  interpolation="nearest")
+    ax_top.set_title(f"Top view: occupied voxels within ±0.3 m of z = {center[2]:.2f} m")
+    ax_side.imshow(occupied[:, y_slab, :].any(axis=1), origin="lower", cmap="Greys", extent=(*x_edges, *z_edges),
+                   interpolation="nearest")
+    ax_side.set_title(f"Side section: occupied voxels within ±0.3 m of y = {center[1]:.2f} m")
+    if scan_hits_m is not None and len(scan_hits_m):
+        ax_top.scatter(scan_hits_m[:, 0], scan_hits_m[:, 1], s=4, c="tab:red", label="lidar returns")
+        ax_side.scatter(scan_hits_m[:, 0], scan_hits_m[:, 2], s=2, c="tab:red")
+    if scan_origin_m is not None:
+        ax_top.plot(*scan_origin_m[:2], marker="^", ms=12, c="tab:blue", label="sensor")
+        ax_side.plot(scan_origin_m[0], scan_origin_m[2], marker="^", ms=12, c="tab:blue")
+    for ax, ylabel in ((ax_top, "y [m]"), (ax_side, "z [m]")):
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel(ylabel)
+        ax.set_aspect("equal")
+    if scan_hits_m is not None:
+        ax_top.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    if title:
+        fig.suptitle(title)
+    return fig

@@ -1,0 +1,18 @@
+# SPDX-License-Identifier: BSD-3-Clause
+# One GoogleTest executable per test file.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+function(dronument_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest_main)
+  dronument_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+    PROPERTIES ENVIRONMENT "DRONUMENT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endfunction()
+
+dronument_test(test_octree_file dronument::map)
+dronument_test(test_occupancy_map dronument::map)
+dronument_test(test_distance_field dronument::map)
+dronument_test(test_ray_caster dronument::map dronument::world)
+dronument_test(test_world dronument::world)

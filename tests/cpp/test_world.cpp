@@ -1,0 +1,138 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "dronument/world/church.hpp"
+#include "dronument/world/world.hpp"
+
+using namespace dronument;
+
+namespace {
+
+// A closed 10 x 6 x 4 m room, walls 0.2 m thick, inner faces at x = 0, 10; y = 0, 6; z = 0, 4.
+World box_room() {
+  std::vector<Primitive> p;
+  p.push_back(Primitive::make_box({-0.2, -0.2, -0.2}, {10.2, 6.2, 0.0}, "floor"));
+  p.push_back(Primitive::make_box({-0.2, -0.2, 4.0}, {10.2, 6.2, 4.2}, "ceiling"));
+  p.push_back(Primitive::make_box({-0.2, -0.2, 0.0}, {0.0, 6.2, 4.0}, "west"));
+  p.push_back(Primitive::make_box({10.0, -0.2, 0.0}, {10.2, 6.2, 4.0}, "east"));
+  p.push_back(Primitive::make_box({0.0, -0.2, 0.0}, {10.0, 0.0, 4.0}, "south"));
+  p.push_back(Primitive::make_box({0.0, 6.0, 0.0}, {10.0, 6.2, 4.0}, "north"));
+  return World(p, "room");
+}
+
+}  // namespace
+
+TEST(World, BoxRoomRangesAreAnalytic) {
+  const World room = box_room();
+  const Vec3 o(3.0, 2.0, 1.5);
+  for (int i = 0; i < 360; ++i) {
+    const double a = i * M_PI / 180.0;
+    const Vec3 d(std::cos(a), std::sin(a), 0.0);
+    const double tx = d.x() > 1e-12 ? (10.0 - o.x()) / d.x() : d.x() < -1e-12 ? -o.x() / d.x() : INFINITY;
+    const double ty = d.y() > 1e-12 ? (6.0 - o.y()) / d.y() : d.y() < -1e-12 ? -o.y() / d.y() : INFINITY;
+    EXPECT_NEAR(room.cast(o, d, 50.0), std::min(tx, ty), 1e-9) << "beam " << i;
+  }
+  EXPECT_NEAR(room.cast(o, Vec3::UnitZ(), 50.0), 2.5, 1e-12);
+  EXPECT_NEAR(room.cast(o, -Vec3::UnitZ(), 50.0), 1.5, 1e-12);
+  EXPECT_TRUE(std::isinf(room.cast(o, Vec3::UnitX(), 5.0)));  // wall beyond max range
+}
+
+TEST(World, CurvedSolidsIntersectAnalytically) {
+  // Half barrel vault over z >= 2: inner radius 3 around the x axis through (0, 0, 2).
+  std::vector<Primitive> p;
+  p.push_back(Primitive::make_cylinder_shell({0, 0, 2}, 0, 3.0, 0.5, 0.0, 10.0, "vault")
+                  .clipped({Vec3::UnitZ(), 2.0}));
+  p.push_back(Primitive::make_cylinder({5, 0, 0}, 2, 0.5, 0.0, 2.0, "pillar"));
+  p.push_back(Primitive::make_sphere_shell({20, 0, 0}, 2.0, 0.3, "dome"));
+  const World w(p);
+  EXPECT_NEAR(w.cast({5, 0, 2.5}, Vec3::UnitZ(), 20.0), 2.5, 1e-9);            // crown at z = 5
+  // Diagonal ray: |(0, 0.5) + s (1, 1)| = 3 with s = t / sqrt(2).
+  EXPECT_NEAR(w.cast({5, 0, 2.5}, Vec3(0, 1, 1).normalized(), 20.0),
+              std::sqrt(2.0) * (-1.0 + std::sqrt(71.0)) / 4.0, 1e-9);
+  EXPECT_TRUE(std::isinf(w.cast({8, 0, 1.5}, Vec3::UnitY(), 20.0)));  // below the clip: open
+  EXPECT_NEAR(w.cast({2, 0, 1.0}, Vec3::UnitX(), 20.0), 2.5, 1e-9);            // pillar face at x = 4.5
+  EXPECT_NEAR(w.cast({20, 0, 0}, Vec3::UnitX(), 20.0), 2.0, 1e-9);             // inside the dome
+  EXPECT_NEAR(w.cast({25, 0, 0}, -Vec3::UnitX(), 20.0), 2.7, 1e-9);            // outer surface
+  Points q(3, 3);
+  q << 5, 0, 5.2, 5, 0, 1.0, 5, 2.0, 1.0;
+  const MaskVector inside = w.contains(q);
+  EXPECT_TRUE(inside[0]);
+  EXPECT_TRUE(inside[1]);
+  EXPECT_FALSE(inside[2]);
+}
+
+TEST(World, ChurchIsDeterministicForASeed) {
+  ChurchParams p;
+  p.seed = 3;
+  const World a = make_church(p), b = make_church(p);
+  ASSERT_EQ(a.primitives().size(), b.primitives().size());
+  for (size_t i = 0; i < a.primitives().size(); ++i) {
+    EXPECT_EQ(a.primitives()[i].bounds().min, b.primitives()[i].bounds().min);
+    EXPECT_EQ(a.primitives()[i].bounds().max, b.primitives()[i].bounds().max);
+  }
+  p.seed = 4;
+  const World c = make_church(p);
+  bool differs = c.primitives().size() != a.primitives().size();
+  for (size_t i = 0; !differs && i < a.primitives().size(); ++i) {
+    differs = a.primitives()[i].bounds().max != c.primitives()[i].bounds().max;
+  }
+  EXPECT_TRUE(differs);
+}
+
+TEST(World, ChurchHasTheExpectedShape) {
+  const World church = make_church({});
+  const Aabb b = church.bounds();
+  EXPECT_GE(b.max.z(), 10.0);
+  EXPECT_LE(b.max.z(), 20.0);
+  // From the nave centre: vault crown straight up, floor straight down, pews around.
+  const Vec3 o(15.3, 0.0, 2.0);
+  EXPECT_NEAR(church.cast(o, Vec3::UnitZ(), 50.0), 13.0, 1e-6);  // 10 m spring + 5 m radius
+  EXPECT_NEAR(church.cast(o, -Vec3::UnitZ(), 50.0), 2.0, 1e-6);
+  // Looking out of the west door along the centre line: no return.
+  EXPECT_TRUE(std::isinf(church.cast({2.0, 0.0, 1.5}, -Vec3::UnitX(), 100.0)));
+  // Labels name the parts.
+  int pews = 0, pillars = 0;
+  for (const auto& p : church.primitives()) {
+    pews += p.label == "pew";
+    pillars += p.label == "pillar";
+  }
+  EXPECT_GT(pews, 40);
+  EXPECT_EQ(pillars, 10);
+}
+
+TEST(World, VoxelizedChurchMatchesExactRanges) {
+  const World church = make_church({});
+  const OccupancyMap map = church.voxelize(0.10);
+  Points o(1, 3), dirs(720, 3);
+  o << 12.0, 1.0, 2.0;
+  for (int i = 0; i < 720; ++i) dirs.row(i) << std::cos(i * M_PI / 360), std::sin(i * M_PI / 360), 0.05;
+  const RayHits exact = church.cast_rays(o, dirs, 40.0);
+  const RayHits voxel = map.cast_rays(o, dirs, 40.0);
+  std::vector<double> gaps;
+  for (int i = 0; i < 720; ++i) {
+    if (!std::isfinite(exact.range_m[i])) continue;
+    // Voxels cover the solids they touch: the voxel range is never longer, and the exact hit
+    // point, nudged 1 mm into the surface, lies in an occupied voxel.
+    EXPECT_GE(exact.range_m[i] - voxel.range_m[i], -1e-9) << i;
+    const Vec3 d = dirs.row(i).normalized().transpose();
+    Points inside(1, 3);
+    inside.row(0) = exact.hit_map.row(i) + 1e-3 * d.transpose();
+    EXPECT_EQ(map.occupancy(inside)[0], 1) << i;
+    gaps.push_back(exact.range_m[i] - voxel.range_m[i]);
+  }
+  ASSERT_GT(gaps.size(), 600u);
+  std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
+  EXPECT_LT(gaps[gaps.size() / 2], 0.10);  // median overshoot below one voxel
+}
+
+TEST(World, RejectsBadShapes) {
+  EXPECT_THROW(Primitive::make_box({0, 0, 0}, {1, -1, 1}), std::invalid_argument);
+  EXPECT_THROW(Primitive::make_cylinder({0, 0, 0}, 3, 1.0, 0, 1), std::invalid_argument);
+  EXPECT_THROW(Primitive::make_sphere_shell({0, 0, 0}, -1.0, 0.1), std::invalid_argument);
+  EXPECT_THROW(World({}), std::invalid_argument);
+  ChurchParams p;
+  p.bays = 1;
+  EXPECT_THROW(make_church(p), std::invalid_argument);
+}
