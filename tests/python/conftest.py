@@ -1,0 +1,51 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Shared fixtures: where the real third-party data lives, and skips when it does not."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+DEBIAN_GEB079 = Path("/usr/share/doc/liboctomap-dev/examples/data/geb079.bt")
+
+
+def data_dir() -> Path | None:
+    """$DRONUMENT_DATA, else ../shared/data beside the source tree, else None."""
+    for candidate in (os.environ.get("DRONUMENT_DATA"), ROOT.parent / "shared" / "data"):
+        if candidate and Path(candidate).is_dir():
+            return Path(candidate)
+    return None
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    path = data_dir()
+    if path is None:
+        pytest.skip("shared data not found: set DRONUMENT_DATA or place it at ../shared/data")
+    return path
+
+
+@pytest.fixture(scope="session")
+def geb079_path() -> Path:
+    path = data_dir()
+    for candidate in ([path / "octomap" / "geb079.bt"] if path else []) + [DEBIAN_GEB079]:
+        if candidate.is_file():
+            return candidate
+    pytest.skip("geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)")
+
+
+@pytest.fixture(scope="session")
+def church_world():
+    import dronument
+
+    return dronument.church()
+
+
+@pytest.fixture(scope="session")
+def church_map(church_world):
+    octree = church_world.voxelize(0.10)
+    octree.prepare_fast_queries()
+    return octree

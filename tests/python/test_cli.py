@@ -1,0 +1,43 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""The command line: the demo writes its figure and summary; map info reads real octrees."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from typer.testing import CliRunner
+
+from dronument.cli import app
+
+
+def test_demo_writes_outputs(tmp_path):
+    result = CliRunner().invoke(app, ["demo", "-o", str(tmp_path / "demo")])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
+    assert summary["beams"] == 800
+    assert summary["returns"] > 600
+    assert summary["median_abs_range_difference_world_vs_map_m"] < 0.1
+    png = (tmp_path / "demo" / "church_scan.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    assert "demo output in" in result.output
+
+
+def test_map_info(geb079_path):
+    result = CliRunner().invoke(app, ["map", "info", str(geb079_path)])
+    assert result.exit_code == 0, result.output
+    assert "resolution 0.08 m" in result.output
+    assert "occupied 143729" in result.output
+
+
+def test_map_info_missing_file(tmp_path):
+    result = CliRunner().invoke(app, ["map", "info", str(tmp_path / "nope.bt")])
+    assert result.exit_code == 2
+    assert "no octree file" in result.output
+
+
+def test_console_script_help():
+    out = subprocess.run([sys.executable, "-m", "dronument.cli", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0
+    assert "demo" in out.stdout
