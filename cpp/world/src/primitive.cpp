@@ -13,32 +13,46 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Appends the roots in [0, t_max] of |P(o + t d)|^2 = r^2, where P drops the component along
-// `axis` (axis < 0: nothing is dropped, i.e. a sphere).
-void quadric_roots(const Vec3& o, const Vec3& d, int axis, double r, double t_max, double* out, int& n) {
-  Vec3 oo = o, dd = d;
-  if (axis >= 0) {
-    oo[axis] = 0.0;
-    dd[axis] = 0.0;
-  }
-  const double a = dd.squaredNorm();
-  if (a < 1e-18) return;
-  const double b = oo.dot(dd);
-  const double c = oo.squaredNorm() - r * r;
-  const double disc = b * b - a * c;
-  if (disc < 0.0) return;
-  const double s = std::sqrt(disc);
-  for (double t : {(-b - s) / a, (-b + s) / a}) {
-    if (t >= 0.0 && t <= t_max) out[n++] = t;
-  }
+// A range [lo, hi] of the ray parameter; empty when lo > hi.
+struct Interval {
+  double lo, hi;
+  static Interval all() { return {-kInf, kInf}; }
+  static Interval none() { return {kInf, -kInf}; }
+  bool empty() const { return lo > hi; }
+  Interval operator&(const Interval& other) const { return {std::max(lo, other.lo), std::min(hi, other.hi)}; }
+};
+
+// Parameters at which o + t d lies in [lo, hi] along one axis.
+Interval slab(double o, double d, double lo, double hi) {
+  if (d == 0.0) return o >= lo && o <= hi ? Interval::all() : Interval::none();
+  const double inv = 1.0 / d;
+  const double t0 = (lo - o) * inv, t1 = (hi - o) * inv;
+  return t0 < t1 ? Interval{t0, t1} : Interval{t1, t0};
 }
 
-void plane_root(const Vec3& o, const Vec3& d, const Vec3& normal, double offset, double t_max, double* out,
-                int& n) {
-  const double nd = normal.dot(d);
-  if (std::abs(nd) < 1e-15) return;
-  const double t = (offset - normal.dot(o)) / nd;
-  if (t >= 0.0 && t <= t_max) out[n++] = t;
+// Parameters at which |P(oc + t d)| <= r, where P drops the component along `axis` (axis < 0:
+// nothing is dropped, a ball).
+Interval quadric(Vec3 oc, Vec3 d, int axis, double r) {
+  if (axis >= 0) {
+    oc[axis] = 0.0;
+    d[axis] = 0.0;
+  }
+  const double a = d.squaredNorm();
+  const double c = oc.squaredNorm() - r * r;
+  if (a < 1e-24) return c <= 0.0 ? Interval::all() : Interval::none();
+  const double b = oc.dot(d);
+  const double disc = b * b - a * c;
+  if (disc < 0.0) return Interval::none();
+  const double s = std::sqrt(disc);
+  return {(-b - s) / a, (-b + s) / a};
+}
+
+// Parameters at which normal . (o + t d) >= offset.
+Interval half_space(const Vec3& normal, double offset, const Vec3& o, const Vec3& d) {
+  const double nd = normal.dot(d), gap = offset - normal.dot(o);
+  if (std::abs(nd) < 1e-15) return gap <= 0.0 ? Interval::all() : Interval::none();
+  const double t = gap / nd;
+  return nd > 0.0 ? Interval{t, kInf} : Interval{-kInf, t};
 }
 
 double radial_distance(const Vec3& p, const Vec3& center, int axis) {
@@ -131,34 +145,35 @@ bool Primitive::contains(const Vec3& p) const {
 }
 
 double Primitive::intersect(const Vec3& o, const Vec3& d, double t_max) const {
-  // Candidate boundary crossings, then the first gap between them whose midpoint is inside.
-  double t[16];
-  int n = 0;
-  t[n++] = 0.0;
-  if (kind == Kind::kBox) {
-    for (int a = 0; a < 3; ++a) {
-      plane_root(o, d, Vec3::Unit(a), box.min[a], t_max, t, n);
-      plane_root(o, d, Vec3::Unit(a), box.max[a], t_max, t, n);
-    }
-  } else {
-    const Vec3 oc = o - center;
-    quadric_roots(oc, d, axis, radius, t_max, t, n);
-    if (kind != Kind::kCylinder) quadric_roots(oc, d, axis, radius + thickness, t_max, t, n);
-    if (axis >= 0) {
-      plane_root(o, d, Vec3::Unit(axis), lo, t_max, t, n);
-      plane_root(o, d, Vec3::Unit(axis), hi, t_max, t, n);
-    }
+  // Every kind is a convex solid (an intersection of slabs, quadric interiors and half-spaces,
+  // each an interval of the ray parameter) or, for shells, such a solid minus a quadric's
+  // interior. The entry is the start of the first non-empty piece within [0, t_max].
+  Interval solid = Interval::all();
+  switch (kind) {
+    case Kind::kBox:
+      for (int a = 0; a < 3; ++a) solid = solid & slab(o[a], d[a], box.min[a], box.max[a]);
+      break;
+    case Kind::kCylinder:
+      solid = quadric(o - center, d, axis, radius) & slab(o[axis], d[axis], lo, hi);
+      break;
+    case Kind::kCylinderShell:
+      solid = quadric(o - center, d, axis, radius + thickness) & slab(o[axis], d[axis], lo, hi);
+      break;
+    case Kind::kSphereShell:
+      solid = quadric(o - center, d, -1, radius + thickness);
+      break;
   }
   for (const auto& c : clip) {
-    if (c.offset > -1e299) plane_root(o, d, c.normal, c.offset, t_max, t, n);
+    if (c.offset > -1e299) solid = solid & half_space(c.normal, c.offset, o, d);
   }
-  std::sort(t, t + n);
-  if (contains(o)) return 0.0;
-  for (int i = 0; i < n; ++i) {
-    const double t_end = i + 1 < n ? t[i + 1] : t_max;
-    if (t_end - t[i] < 1e-12) continue;
-    if (contains(o + (0.5 * (t[i] + t_end)) * d)) return t[i];
-  }
+  solid = solid & Interval{0.0, t_max};
+  if (solid.empty()) return kInf;
+  if (kind == Kind::kBox || kind == Kind::kCylinder) return solid.lo;
+  // Shells: remove the open interior of the inner surface.
+  const Interval inner = quadric(o - center, d, kind == Kind::kSphereShell ? -1 : axis, radius);
+  if (inner.empty() || inner.hi <= solid.lo || inner.lo >= solid.hi) return solid.lo;
+  if (inner.lo > solid.lo) return solid.lo;          // enters the shell before the hollow
+  if (inner.hi < solid.hi) return inner.hi;          // leaves the hollow into the shell
   return kInf;
 }
 
