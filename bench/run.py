@@ -89,7 +89,7 @@ def bench_raycast() -> dict[str, dict]:
                          "build_s": build_s, "hits_within_one_voxel_of_castray": agree,
                          "hit_or_miss_agreement": float(np.mean(ref.hit == fast.hit))},
         "raycast.world_exact": {**timed(lambda: world.cast_rays(origins, dirs, max_range), 5),
-                                "rays": n, "what": "the same rays against the analytic world (BVH)"},
+                                "rays": n, "what": "the same rays against the analytic world (uniform grid of primitives)"},
     }
     for key in results:
         results[key]["us_per_ray"] = results[key]["median_s"] / n * 1e6

@@ -33,6 +33,7 @@ def main() -> None:
         ("octree, fast", lambda: octree.cast_rays(sensor_m, directions, 25.0)),
         ("octree, castRay", lambda: octree.cast_rays(sensor_m, directions, 25.0, method="octomap")),
     ]:
+        cast()  # warm-up: first-touch page faults
         t0 = time.perf_counter()
         hits = cast()
         elapsed = time.perf_counter() - t0

@@ -1,8 +1,8 @@
 # SPDX-License-Identifier: BSD-3-Clause
-# world: analytic scenes (primitives + BVH) that simulated sensors ray-cast into.
+# world: analytic scenes (primitives + a uniform grid of them) that simulated sensors ray-cast into.
 add_library(dronument_world
   src/primitive.cpp
-  src/bvh.cpp
+  src/primitive_grid.cpp
   src/world.cpp
   src/church.cpp)
 add_library(dronument::world ALIAS dronument_world)

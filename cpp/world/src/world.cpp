@@ -13,11 +13,11 @@ World::World(std::vector<Primitive> primitives, std::string name)
     : name_(std::move(name)), primitives_(std::move(primitives)), bounds_(Aabb::inverted()) {
   require(!primitives_.empty(), "a world needs at least one primitive");
   for (const auto& p : primitives_) bounds_.extend(p.bounds());
-  bvh_ = std::make_unique<Bvh>(primitives_);
+  grid_ = std::make_unique<PrimitiveGrid>(primitives_, bounds_);
 }
 
 double World::cast(const Vec3& origin_m, const Vec3& direction, double max_range_m, int* hit_index) const {
-  return bvh_->first_hit(primitives_, origin_m, direction, max_range_m, hit_index);
+  return grid_->first_hit(primitives_, origin_m, direction, max_range_m, hit_index);
 }
 
 RayHits World::cast_rays(const PointsRef& origins_m, const PointsRef& directions, double max_range_m) const {
@@ -32,8 +32,7 @@ MaskVector World::contains(const PointsRef& p_map) const {
   require_finite(p_map, "p_map");
   MaskVector inside = MaskVector::Constant(p_map.rows(), false);
   for (Eigen::Index i = 0; i < p_map.rows(); ++i) {
-    const Vec3 p = p_map.row(i).transpose();
-    bvh_->visit_containing(p, [&](int k) { inside[i] = inside[i] || primitives_[k].contains(p); });
+    inside[i] = grid_->contains(primitives_, p_map.row(i).transpose());
   }
   return inside;
 }

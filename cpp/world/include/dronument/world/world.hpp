@@ -8,7 +8,7 @@
 
 #include "dronument/core/types.hpp"
 #include "dronument/map/occupancy_map.hpp"
-#include "dronument/world/bvh.hpp"
+#include "dronument/world/primitive_grid.hpp"
 #include "dronument/world/primitive.hpp"
 
 namespace dronument {
@@ -16,7 +16,8 @@ namespace dronument {
 /// Boolean per query point.
 using MaskVector = Eigen::Matrix<bool, Eigen::Dynamic, 1>;
 
-/// An immutable set of solids in the world frame (metres), with a BVH for exact ray casts.
+/// An immutable set of solids in the world frame (metres), with a uniform grid of primitive
+/// lists for exact ray casts and point queries.
 /// The world is the ground truth the simulated sensors see; a localization map is derived
 /// from it only through a simulated survey or, for reference, by voxelization.
 class World {
@@ -41,7 +42,7 @@ class World {
   std::string name_;
   std::vector<Primitive> primitives_;
   Aabb bounds_;
-  std::unique_ptr<Bvh> bvh_;
+  std::unique_ptr<PrimitiveGrid> grid_;
 };
 
 }  // namespace dronument

@@ -1,0 +1,135 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "dronument/world/primitive_grid.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace dronument {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Conservative test: may the solid of `p` overlap the box `cell`?
+bool may_overlap(const Primitive& p, const Aabb& cell) {
+  const Aabb b = p.bounds();
+  if ((cell.min.array() > b.max.array()).any() || (cell.max.array() < b.min.array()).any()) return false;
+  for (const auto& c : p.clip) {  // entirely outside a clipping half-space?
+    if (c.offset <= -1e299) continue;
+    const Vec3 far(c.normal.x() > 0 ? cell.max.x() : cell.min.x(), c.normal.y() > 0 ? cell.max.y() : cell.min.y(),
+                   c.normal.z() > 0 ? cell.max.z() : cell.min.z());
+    if (c.normal.dot(far) < c.offset) return false;
+  }
+  if (p.kind == Primitive::Kind::kCylinderShell || p.kind == Primitive::Kind::kSphereShell) {
+    // Nearest and farthest distances from the shell's axis (or centre) to the cell.
+    double near_sq = 0.0, far_sq = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      if (a == p.axis) continue;
+      const double lo = cell.min[a] - p.center[a], hi = cell.max[a] - p.center[a];
+      const double n = lo > 0.0 ? lo : (hi < 0.0 ? -hi : 0.0);
+      const double f = std::max(std::abs(lo), std::abs(hi));
+      near_sq += n * n;
+      far_sq += f * f;
+    }
+    const double outer = p.radius + p.thickness;
+    if (near_sq > outer * outer || far_sq < p.radius * p.radius) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+PrimitiveGrid::PrimitiveGrid(const std::vector<Primitive>& primitives, const Aabb& bounds, size_t max_cells,
+                             double min_cell_m)
+    : origin_m_(bounds.min) {
+  const Vec3 size = bounds.size().cwiseMax(Vec3::Constant(1e-3));
+  cell_m_ = std::max(min_cell_m, std::cbrt(size.prod() / double(max_cells)));
+  dims_ = (size / cell_m_).array().ceil().cast<int>().max(1);
+  while (size_t(dims_.prod()) > max_cells) {  // rounding up may overshoot the budget
+    cell_m_ *= 1.05;
+    dims_ = (size / cell_m_).array().ceil().cast<int>().max(1);
+  }
+  std::vector<std::vector<uint32_t>> lists(size_t(dims_.prod()));
+  for (size_t k = 0; k < primitives.size(); ++k) {
+    const Aabb b = primitives[k].bounds();
+    const Vec3i lo = ((b.min - origin_m_) / cell_m_).array().floor().cast<int>().max(0);
+    const Vec3i hi = ((b.max - origin_m_) / cell_m_).array().floor().cast<int>().min(dims_.array() - 1);
+    for (int z = lo.z(); z <= hi.z(); ++z)
+      for (int y = lo.y(); y <= hi.y(); ++y)
+        for (int x = lo.x(); x <= hi.x(); ++x) {
+          const Vec3 c0 = origin_m_ + Vec3(x, y, z) * cell_m_;
+          if (may_overlap(primitives[k], {c0, c0 + Vec3::Constant(cell_m_)})) {
+            lists[(size_t(z) * dims_.y() + y) * dims_.x() + x].push_back(uint32_t(k));
+          }
+        }
+  }
+  offsets_.reserve(lists.size() + 1);
+  offsets_.push_back(0);
+  for (const auto& l : lists) {
+    items_.insert(items_.end(), l.begin(), l.end());
+    offsets_.push_back(uint32_t(items_.size()));
+  }
+}
+
+double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const Vec3& o, const Vec3& d,
+                                double t_max, int* hit_index) const {
+  if (hit_index) *hit_index = -1;
+  // Clip the ray to the grid box, in metres along the ray.
+  double t0 = 0.0, t1 = t_max;
+  Vec3 inv_d;
+  for (int a = 0; a < 3; ++a) {
+    inv_d[a] = d[a] != 0.0 ? 1.0 / d[a] : kInf;
+    const double lo = origin_m_[a], hi = origin_m_[a] + dims_[a] * cell_m_;
+    if (d[a] == 0.0) {
+      if (o[a] < lo || o[a] > hi) return kInf;
+      continue;
+    }
+    double ta = (lo - o[a]) * inv_d[a], tb = (hi - o[a]) * inv_d[a];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+  if (t0 > t1) return kInf;
+  const Vec3 p = o + t0 * d;
+  Vec3i cell, step;
+  Vec3 t_next, t_delta;
+  for (int a = 0; a < 3; ++a) {
+    cell[a] = std::clamp(static_cast<int>(std::floor((p[a] - origin_m_[a]) / cell_m_)), 0, dims_[a] - 1);
+    step[a] = d[a] > 0.0 ? 1 : (d[a] < 0.0 ? -1 : 0);
+    t_delta[a] = std::abs(cell_m_ * inv_d[a]);
+    t_next[a] = step[a] == 0 ? kInf : (origin_m_[a] + (cell[a] + (step[a] > 0)) * cell_m_ - o[a]) * inv_d[a];
+  }
+  double best = t_max;
+  int best_index = -1;
+  while (true) {
+    const size_t c = (size_t(cell.z()) * dims_.y() + cell.y()) * dims_.x() + cell.x();
+    for (uint32_t i = offsets_[c]; i < offsets_[c + 1]; ++i) {
+      const double t = primitives[items_[i]].intersect(o, d, best);
+      if (t <= best && std::isfinite(t) && (best_index < 0 || t < best)) {
+        best = t;
+        best_index = int(items_[i]);
+      }
+    }
+    const int a = t_next.x() < t_next.y() ? (t_next.x() < t_next.z() ? 0 : 2) : (t_next.y() < t_next.z() ? 1 : 2);
+    const double cell_exit = t_next[a];
+    if (best_index >= 0 && best <= cell_exit) break;  // nothing in later cells can be nearer
+    if (cell_exit > t1) break;
+    cell[a] += step[a];
+    if (cell[a] < 0 || cell[a] >= dims_[a]) break;
+    t_next[a] += t_delta[a];
+  }
+  if (hit_index) *hit_index = best_index;
+  return best_index >= 0 ? best : kInf;
+}
+
+bool PrimitiveGrid::contains(const std::vector<Primitive>& primitives, const Vec3& p) const {
+  const Vec3i cell = ((p - origin_m_) / cell_m_).array().floor().cast<int>();
+  if ((cell.array() < 0).any() || (cell.array() >= dims_.array()).any()) return false;
+  const size_t c = (size_t(cell.z()) * dims_.y() + cell.y()) * dims_.x() + cell.x();
+  for (uint32_t i = offsets_[c]; i < offsets_[c + 1]; ++i) {
+    if (primitives[items_[i]].contains(p)) return true;
+  }
+  return false;
+}
+
+}  // namespace dronument
