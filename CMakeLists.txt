@@ -3,6 +3,9 @@
 cmake_minimum_required(VERSION 3.18...3.31)
 # C is declared because Debian's PCL/VTK configs reference MPI::MPI_C.
 project(dronument VERSION 0.1.0 LANGUAGES C CXX)
+# Quiet Debian's PCL config under newer CMake (it resets policies in its own scope).
+set(CMAKE_POLICY_DEFAULT_CMP0144 NEW)
+set(CMAKE_POLICY_DEFAULT_CMP0167 NEW)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -33,6 +36,11 @@ if(DRONUMENT_BUILD_PYTHON)
 endif()
 
 if(DRONUMENT_BUILD_TESTS)
-  enable_testing()
-  add_subdirectory(tests/cpp)
+  find_package(GTest QUIET)
+  if(GTest_FOUND)
+    enable_testing()
+    add_subdirectory(tests/cpp)
+  else()
+    message(WARNING "GoogleTest not found (Debian: libgtest-dev): the C++ tests are not built")
+  endif()
 endif()

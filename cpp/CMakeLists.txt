@@ -3,3 +3,4 @@
 add_subdirectory(core)
 add_subdirectory(map)
 add_subdirectory(world)
+add_subdirectory(prep)

@@ -5,7 +5,8 @@ add_library(dronument_map
   src/occupancy_map.cpp
   src/voxel_grid.cpp
   src/distance_field.cpp
-  src/ray_caster.cpp)
+  src/ray_caster.cpp
+  src/survey_integration.cpp)
 add_library(dronument::map ALIAS dronument_map)
 target_include_directories(dronument_map PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(dronument_map SYSTEM PUBLIC ${OCTOMAP_INCLUDE_DIRS})

@@ -1,6 +1,5 @@
 # SPDX-License-Identifier: BSD-3-Clause
 # One GoogleTest executable per test file.
-find_package(GTest REQUIRED)
 include(GoogleTest)
 
 function(dronument_test name)
@@ -16,3 +15,4 @@ dronument_test(test_occupancy_map dronument::map)
 dronument_test(test_distance_field dronument::map)
 dronument_test(test_ray_caster dronument::map dronument::world)
 dronument_test(test_world dronument::world)
+dronument_test(test_prep dronument::prep)

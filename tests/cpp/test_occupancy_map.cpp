@@ -3,7 +3,10 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "dronument/map/occupancy_map.hpp"
+#include "dronument/map/survey_integration.hpp"
 #include "test_data.hpp"
 
 using namespace dronument;
@@ -68,4 +71,52 @@ TEST(OccupancyMap, EmptyMapHasNoGrid) {
   o << 0, 0, 0;
   d << 1, 0, 0;
   EXPECT_THROW(map.cast_rays(o, d, 5.0), std::invalid_argument);
+}
+
+TEST(OccupancyMap, FromGridRebuildsTheSameTree) {
+  const std::string geb = dronument::testing::geb079_path();
+  if (geb.empty()) GTEST_SKIP() << "geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)";
+  const OccupancyMap map = OccupancyMap::load(geb);
+  const OccupancyMap rebuilt = OccupancyMap::from_grid(map.grid());
+  EXPECT_EQ(rebuilt.num_occupied_leaves(), map.num_occupied_leaves());
+  EXPECT_EQ(rebuilt.num_leaves(), map.num_leaves());
+  const Aabb a = map.bounds(), b = rebuilt.bounds();
+  EXPECT_LT((a.min - b.min).norm(), 1e-6);
+  EXPECT_LT((a.max - b.max).norm(), 1e-6);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Points probes(20000, 3);
+  for (int i = 0; i < probes.rows(); ++i) {
+    for (int k = 0; k < 3; ++k) probes(i, k) = a.min[k] + u(rng) * (a.max[k] - a.min[k]);
+  }
+  EXPECT_EQ(map.occupancy(probes), rebuilt.occupancy(probes));
+}
+
+TEST(OccupancyMap, SurveyIntegrationCarvesFreeSpaceAndLeavesShadowsUnknown) {
+  // One station at the origin sees a wall at x = 3; a pillar face at x = 1.5, |y| <= 0.3,
+  // hides the part of the wall with |y| < 0.6 (those points are not in the survey).
+  std::vector<Vec3> pts;
+  for (double y = -1.5; y <= 1.5; y += 0.05)
+    for (double z = -0.5; z <= 0.5; z += 0.05)
+      if (std::abs(y) > 0.6) pts.emplace_back(3.0, y, z);
+  for (double y = -0.3; y <= 0.3; y += 0.05)
+    for (double z = -0.5; z <= 0.5; z += 0.05) pts.emplace_back(1.5, y, z);
+  Points p(pts.size(), 3);
+  for (size_t i = 0; i < pts.size(); ++i) p.row(i) = pts[i].transpose();
+  IndexVector station = IndexVector::Zero(p.rows());
+  Points origin(1, 3);
+  origin << 0.0, 0.0, 0.0;
+  const OccupancyMap map = integrate_survey(p, station, origin, 0.1, 30.0);
+  Points q(4, 3);
+  q << 3.05, 1.0, 0.0,  // wall: occupied
+      1.0, 0.5, 0.0,    // on a beam: free
+      2.2, 0.0, 0.0,    // behind the pillar: never seen
+      5.0, 0.0, 0.0;    // beyond the wall: unknown
+  const OccupancyVector s = map.occupancy(q);
+  EXPECT_EQ(s[0], 1);
+  EXPECT_EQ(s[1], 0);
+  EXPECT_EQ(s[2], -1);
+  EXPECT_EQ(s[3], -1);
+  IndexVector bad = IndexVector::Constant(p.rows(), 3);
+  EXPECT_THROW(integrate_survey(p, bad, origin, 0.1, 30.0), std::invalid_argument);
 }

@@ -39,7 +39,87 @@ Aabb leaf_bounds(const octomap::OcTree& tree, bool occupied_only) {
   return box;
 }
 
+// Counts of occupied and free voxels in any box of a VoxelGrid in O(1) (summed-volume tables).
+class GridCounts {
+ public:
+  explicit GridCounts(const VoxelGrid& g) : n_(g.dims()), occupied_(size(), 0), free_(size(), 0) {
+    const auto& s = g.states();
+    for (int z = 0; z < n_.z(); ++z)
+      for (int y = 0; y < n_.y(); ++y)
+        for (int x = 0; x < n_.x(); ++x) {
+          const uint8_t v = s[g.index(x, y, z)];
+          accumulate(occupied_, x, y, z, v == static_cast<uint8_t>(CellState::kOccupied));
+          accumulate(free_, x, y, z, v == static_cast<uint8_t>(CellState::kFree));
+        }
+  }
+  /// Occupied and free voxels in cells [lo, hi) (clipped to the grid).
+  std::pair<int64_t, int64_t> count(Vec3i lo, Vec3i hi) const {
+    lo = lo.cwiseMax(0);
+    hi = hi.cwiseMin(n_);
+    if ((hi.array() <= lo.array()).any()) return {0, 0};
+    return {box(occupied_, lo, hi), box(free_, lo, hi)};
+  }
+
+ private:
+  size_t size() const { return size_t(n_.x() + 1) * (n_.y() + 1) * (n_.z() + 1); }
+  size_t at(int x, int y, int z) const { return (size_t(z) * (n_.y() + 1) + y) * (n_.x() + 1) + x; }
+  void accumulate(std::vector<int32_t>& t, int x, int y, int z, int32_t v) {
+    t[at(x + 1, y + 1, z + 1)] = v + t[at(x, y + 1, z + 1)] + t[at(x + 1, y, z + 1)] + t[at(x + 1, y + 1, z)] -
+                                 t[at(x, y, z + 1)] - t[at(x, y + 1, z)] - t[at(x + 1, y, z)] + t[at(x, y, z)];
+  }
+  int64_t box(const std::vector<int32_t>& t, const Vec3i& lo, const Vec3i& hi) const {
+    return int64_t(t[at(hi.x(), hi.y(), hi.z())]) - t[at(lo.x(), hi.y(), hi.z())] - t[at(hi.x(), lo.y(), hi.z())] -
+           t[at(hi.x(), hi.y(), lo.z())] + t[at(lo.x(), lo.y(), hi.z())] + t[at(lo.x(), hi.y(), lo.z())] +
+           t[at(hi.x(), lo.y(), lo.z())] - t[at(lo.x(), lo.y(), lo.z())];
+  }
+  Vec3i n_;
+  std::vector<int32_t> occupied_, free_;
+};
+
+// An OcTree that can be filled top-down from a dense grid (it needs the protected root).
+class GridTree : public octomap::OcTree {
+ public:
+  explicit GridTree(double resolution) : OcTree(resolution) {}
+
+  void fill(const VoxelGrid& grid) {
+    const GridCounts counts(grid);
+    clear();
+    root = new octomap::OcTreeNode();
+    fill_node(root, 0, Vec3i::Zero(), grid, counts);
+    root->setLogOdds(root->getMaxChildLogOdds());
+    tree_size = calcNumNodes();
+    size_changed = true;
+  }
+
+ private:
+  // `node` at `depth` covers keys [key0, key0 + 2^(16 - depth)) per axis.
+  void fill_node(octomap::OcTreeNode* node, unsigned depth, const Vec3i& key0, const VoxelGrid& grid,
+                 const GridCounts& counts) {
+    const int half = 1 << (tree_depth - depth - 1);
+    const int64_t volume = int64_t(half) * half * half;
+    for (unsigned i = 0; i < 8; ++i) {
+      const Vec3i child0 = key0 + Vec3i(i & 1, (i >> 1) & 1, (i >> 2) & 1) * half;
+      const Vec3i lo = child0 - grid.first_key();
+      const auto [occupied, free] = counts.count(lo, lo + Vec3i::Constant(half));
+      if (occupied == 0 && free == 0) continue;  // unknown: no node
+      octomap::OcTreeNode* child = createNodeChild(node, i);
+      if (occupied == volume || free == volume) {
+        child->setLogOdds(occupied == volume ? clamping_thres_max : clamping_thres_min);
+        continue;
+      }
+      fill_node(child, depth + 1, child0, grid, counts);
+      child->setLogOdds(child->getMaxChildLogOdds());
+    }
+  }
+};
+
 }  // namespace
+
+OccupancyMap OccupancyMap::from_grid(const VoxelGrid& grid) {
+  auto tree = std::make_unique<GridTree>(grid.resolution_m());
+  tree->fill(grid);
+  return OccupancyMap(std::unique_ptr<octomap::OcTree>(std::move(tree)));
+}
 
 OccupancyMap::OccupancyMap(double resolution_m) : cache_mutex_(std::make_unique<std::mutex>()) {
   require_positive(resolution_m, "resolution_m");

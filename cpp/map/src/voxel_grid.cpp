@@ -8,6 +8,31 @@
 namespace dronument {
 namespace {
 constexpr size_t kMaxCells = size_t{1} << 31;  // 2 GiB of states: beyond this use a coarser map
+constexpr int kKeyOffset = 1 << 15;            // OctoMap's tree_max_val at depth 16
+}
+
+void VoxelGrid::allocate() {
+  const double cells = static_cast<double>(dims_.x()) * dims_.y() * dims_.z();
+  if (cells > static_cast<double>(kMaxCells)) {
+    throw std::invalid_argument("the map is too large for a dense grid (" + std::to_string(cells) +
+                                " voxels); use a coarser resolution");
+  }
+  // Key k has its voxel center at (k - tree_max_val + 0.5) * res, so its lower corner is:
+  origin_m_ = (first_key_.array() - kKeyOffset).cast<double>().matrix() * resolution_m_;
+  states_.assign(static_cast<size_t>(cells), static_cast<uint8_t>(CellState::kUnknown));
+}
+
+VoxelGrid::VoxelGrid(double resolution_m, const Aabb& box_m) : resolution_m_(resolution_m) {
+  if (!(resolution_m > 0.0)) throw std::invalid_argument("resolution_m must be positive");
+  if (box_m.empty()) throw std::invalid_argument("cannot make a grid over an empty box");
+  const Vec3i lo = (box_m.min / resolution_m).array().floor().cast<int>();
+  const Vec3i hi = (box_m.max / resolution_m).array().floor().cast<int>();
+  if ((lo.array() < -kKeyOffset).any() || (hi.array() >= kKeyOffset).any()) {
+    throw std::invalid_argument("the box lies outside the octree's addressable volume");
+  }
+  first_key_ = lo.array() + kKeyOffset;
+  dims_ = hi - lo + Vec3i::Ones();
+  allocate();
 }
 
 VoxelGrid::VoxelGrid(const octomap::OcTree& tree, int margin_cells) : resolution_m_(tree.getResolution()) {
@@ -17,36 +42,27 @@ VoxelGrid::VoxelGrid(const octomap::OcTree& tree, int margin_cells) : resolution
                         std::numeric_limits<uint16_t>::max());
   octomap::OcTreeKey hi(0, 0, 0);
   for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
-    const int half = 1 << (max_depth - it.getDepth());  // leaf edge in voxels
-    const octomap::OcTreeKey key = tree.adjustKeyAtDepth(it.getKey(), it.getDepth());
+    const int edge = 1 << (max_depth - it.getDepth());  // leaf edge in voxels
+    const octomap::OcTreeKey key = it.getKey();
     for (int a = 0; a < 3; ++a) {
-      // A leaf at depth d covers keys [key - half/2, key + half/2) (key is its center).
-      const int first = key[a] - (half >> 1);
+      // A leaf at depth d covers keys [key - edge/2, key + edge/2) (key is its center).
+      const int first = key[a] - (edge >> 1);
       lo[a] = static_cast<uint16_t>(std::min<int>(lo[a], first));
-      hi[a] = static_cast<uint16_t>(std::max<int>(hi[a], first + half - 1));
+      hi[a] = static_cast<uint16_t>(std::max<int>(hi[a], first + edge - 1));
     }
   }
-  Eigen::Vector3i first_key;
   for (int a = 0; a < 3; ++a) {
-    first_key[a] = static_cast<int>(lo[a]) - margin_cells;
+    first_key_[a] = static_cast<int>(lo[a]) - margin_cells;
     dims_[a] = static_cast<int>(hi[a]) - static_cast<int>(lo[a]) + 1 + 2 * margin_cells;
   }
-  const double cells = static_cast<double>(dims_.x()) * dims_.y() * dims_.z();
-  if (cells > static_cast<double>(kMaxCells)) {
-    throw std::invalid_argument("the map is too large for a dense grid (" + std::to_string(cells) +
-                                " voxels); use a coarser resolution");
-  }
-  // Key k has its voxel center at (k - tree_max_val + 0.5) * res, so its lower corner is:
-  const int key_offset = 1 << (max_depth - 1);
-  origin_m_ = (first_key.array() - key_offset).cast<double>().matrix() * resolution_m_;
-  states_.assign(static_cast<size_t>(cells), static_cast<uint8_t>(CellState::kUnknown));
+  allocate();
 
   for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
     const int edge = 1 << (max_depth - it.getDepth());
-    const octomap::OcTreeKey key = tree.adjustKeyAtDepth(it.getKey(), it.getDepth());
+    const octomap::OcTreeKey key = it.getKey();
     const auto state = static_cast<uint8_t>(tree.isNodeOccupied(*it) ? CellState::kOccupied : CellState::kFree);
     Vec3i c0;
-    for (int a = 0; a < 3; ++a) c0[a] = key[a] - (edge >> 1) - first_key[a];
+    for (int a = 0; a < 3; ++a) c0[a] = key[a] - (edge >> 1) - first_key_[a];
     for (int k = c0.z(); k < c0.z() + edge; ++k) {
       for (int j = c0.y(); j < c0.y() + edge; ++j) {
         uint8_t* row = &states_[index(c0.x(), j, k)];

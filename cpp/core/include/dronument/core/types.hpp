@@ -2,6 +2,8 @@
 // Shared Eigen types. N x 3 arrays are row-major so they cross to NumPy without copies.
 #pragma once
 
+#include <cstdint>
+
 #include <Eigen/Core>
 
 namespace dronument {
@@ -12,6 +14,10 @@ using Vec3i = Eigen::Vector3i;
 using Points = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using PointsRef = Eigen::Ref<const Points>;
 using VecX = Eigen::VectorXd;
+/// One index (a station, a label) per point.
+using IndexVector = Eigen::Matrix<int32_t, Eigen::Dynamic, 1>;
+/// One flag per point.
+using MaskVector = Eigen::Matrix<bool, Eigen::Dynamic, 1>;
 
 /// Axis-aligned box in metres.
 struct Aabb {

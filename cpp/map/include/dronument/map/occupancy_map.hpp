@@ -30,6 +30,9 @@ class OccupancyMap {
   OccupancyMap& operator=(OccupancyMap&&) noexcept;
   ~OccupancyMap();
 
+  /// The octree of a dense grid's known voxels, built top-down in one pass: uniform blocks
+  /// become single (pruned) leaves, unknown blocks stay absent.
+  static OccupancyMap from_grid(const VoxelGrid& grid);
   /// Loads a .bt or .ot file (see read_octree_file for the checks).
   static OccupancyMap load(const std::string& path);
   /// Saves to .bt (max-likelihood, compact) or .ot (full log-odds), atomically.

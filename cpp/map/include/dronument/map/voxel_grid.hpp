@@ -20,6 +20,8 @@ class VoxelGrid {
   /// Rasterizes every known leaf of `tree`; `margin_cells` of unknown space pad each side.
   /// Throws std::invalid_argument for an empty tree or one too large to hold densely.
   explicit VoxelGrid(const octomap::OcTree& tree, int margin_cells = 2);
+  /// An all-unknown grid of `resolution_m` voxels, aligned with octree keys, covering `box_m`.
+  VoxelGrid(double resolution_m, const Aabb& box_m);
 
   double resolution_m() const { return resolution_m_; }
   const Vec3& origin_m() const { return origin_m_; }
@@ -44,9 +46,16 @@ class VoxelGrid {
     return contains(c) ? static_cast<CellState>(states_[index(c.x(), c.y(), c.z())]) : CellState::kUnknown;
   }
   const std::vector<uint8_t>& states() const { return states_; }
+  std::vector<uint8_t>& states() { return states_; }
+  void set(const Vec3i& c, CellState s) { states_[index(c.x(), c.y(), c.z())] = static_cast<uint8_t>(s); }
+  /// Octree key (per axis) of cell (0, 0, 0).
+  const Vec3i& first_key() const { return first_key_; }
 
  private:
+  void allocate();
+
   double resolution_m_;
+  Vec3i first_key_;
   Vec3 origin_m_;
   Vec3i dims_;
   std::vector<uint8_t> states_;

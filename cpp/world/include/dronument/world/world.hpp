@@ -13,9 +13,6 @@
 
 namespace dronument {
 
-/// Boolean per query point.
-using MaskVector = Eigen::Matrix<bool, Eigen::Dynamic, 1>;
-
 /// An immutable set of solids in the world frame (metres), with a uniform grid of primitive
 /// lists for exact ray casts and point queries.
 /// The world is the ground truth the simulated sensors see; a localization map is derived

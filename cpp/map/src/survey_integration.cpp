@@ -1,0 +1,75 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "dronument/map/survey_integration.hpp"
+
+#include <cmath>
+#include <string>
+
+#include "dronument/core/check.hpp"
+
+namespace dronument {
+namespace {
+
+// Marks the voxels strictly between the origin's voxel (included) and the end voxel (excluded)
+// free, except occupied ones: an integer 3-D DDA in grid units.
+void carve(VoxelGrid& grid, const Vec3& origin_m, const Vec3& end_m) {
+  const double res = grid.resolution_m();
+  const Vec3 o = (origin_m - grid.origin_m()) / res, e = (end_m - grid.origin_m()) / res;
+  const Vec3 d = e - o;
+  Vec3i cell = o.array().floor().cast<int>();
+  const Vec3i last = e.array().floor().cast<int>();
+  Vec3i step;
+  Vec3 t_next, t_delta;
+  for (int a = 0; a < 3; ++a) {
+    step[a] = d[a] > 0 ? 1 : (d[a] < 0 ? -1 : 0);
+    t_delta[a] = step[a] != 0 ? std::abs(1.0 / d[a]) : INFINITY;
+    t_next[a] = step[a] != 0 ? (cell[a] + (step[a] > 0) - o[a]) / d[a] : INFINITY;
+  }
+  auto& states = grid.states();
+  const int max_steps = (last - cell).cwiseAbs().sum() + 1;
+  for (int n = 0; n < max_steps && cell != last; ++n) {
+    if (grid.contains(cell)) {
+      uint8_t& s = states[grid.index(cell.x(), cell.y(), cell.z())];
+      if (s != static_cast<uint8_t>(CellState::kOccupied)) s = static_cast<uint8_t>(CellState::kFree);
+    }
+    const int a = t_next.x() < t_next.y() ? (t_next.x() < t_next.z() ? 0 : 2) : (t_next.y() < t_next.z() ? 1 : 2);
+    if (t_next[a] > 1.0) break;
+    cell[a] += step[a];
+    t_next[a] += t_delta[a];
+  }
+}
+
+}  // namespace
+
+OccupancyMap integrate_survey(const PointsRef& p_map, const Eigen::Ref<const IndexVector>& station,
+                              const PointsRef& station_origins_m, double resolution_m, double max_range_m) {
+  require(p_map.rows() > 0, "the survey has no points");
+  require(station.size() == p_map.rows(), "station must hold one index per point (" +
+                                              std::to_string(p_map.rows()) + "), got " +
+                                              std::to_string(station.size()));
+  require_finite(p_map, "p_map");
+  require_finite(station_origins_m, "station_origins_m");
+  require_positive(resolution_m, "resolution_m");
+  require_positive(max_range_m, "max_range_m");
+  const Eigen::Index n_stations = station_origins_m.rows();
+  Aabb box = Aabb::inverted();
+  for (Eigen::Index i = 0; i < p_map.rows(); ++i) {
+    const int s = station[i];
+    require(s >= -1 && s < n_stations, "station index " + std::to_string(s) + " of point " + std::to_string(i) +
+                                           " is not -1 or a row of station_origins_m");
+    box.extend(p_map.row(i).transpose());
+  }
+  for (Eigen::Index s = 0; s < n_stations; ++s) box.extend(station_origins_m.row(s).transpose());
+  box.min.array() -= 2 * resolution_m;
+  box.max.array() += 2 * resolution_m;
+  VoxelGrid grid(resolution_m, box);
+  for (Eigen::Index i = 0; i < p_map.rows(); ++i) grid.set(grid.cell_of(p_map.row(i).transpose()), CellState::kOccupied);
+  for (Eigen::Index i = 0; i < p_map.rows(); ++i) {
+    if (station[i] < 0) continue;
+    const Vec3 origin = station_origins_m.row(station[i]).transpose();
+    const Vec3 end = p_map.row(i).transpose();
+    if ((end - origin).norm() <= max_range_m) carve(grid, origin, end);
+  }
+  return OccupancyMap::from_grid(grid);
+}
+
+}  // namespace dronument
