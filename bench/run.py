@@ -96,6 +96,52 @@ def bench_raycast() -> dict[str, dict]:
     return results
 
 
+PREPARE_CHILD = """
+import json, resource, sys, time
+import numpy as np
+from dronument.cloud import Cloud
+from dronument.prepare import prepare_map
+data = np.load(sys.argv[1])
+cloud = Cloud(points=data["points"], station=data["station"], station_origins_m=data["origins"])
+t0 = time.perf_counter()
+prepared = prepare_map([cloud], progress=False)
+seconds = time.perf_counter() - t0
+print(json.dumps({"seconds": seconds, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "stats": prepared.stats}))
+"""
+
+
+@benchmark("map")
+def bench_map_prepare() -> dict[str, dict]:
+    import subprocess
+    import sys
+    import tempfile
+
+    from dronument.survey import TlsScanner, church_stations, simulate_survey
+
+    world = dronument.church()
+    scanner = TlsScanner(azimuth_step_deg=0.14, elevation_step_deg=0.14)
+    survey = simulate_survey(world, church_stations(count=4), scanner, seed=0, progress=False)
+    n = 10_000_000
+    keep = np.sort(np.random.default_rng(0).choice(len(survey), n, replace=False)) if len(survey) > n else slice(None)
+    runs = []
+    with tempfile.TemporaryDirectory() as scratch:
+        path = f"{scratch}/survey.npz"
+        np.savez(path, points=survey.points[keep], station=survey.station[keep], origins=survey.station_origins_m)
+        for _ in range(2):  # each run in a fresh process, so its peak memory is its own
+            out = subprocess.run([sys.executable, "-c", PREPARE_CHILD, path], capture_output=True, text=True, check=True)
+            runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    seconds = [r["seconds"] for r in runs]
+    return {"map.prepare_10M": {
+        "median_s": float(np.median(seconds)), "min_s": float(np.min(seconds)), "n": len(runs),
+        "peak_rss_mb": max(r["peak_rss_mb"] for r in runs), "raw_points": runs[0]["stats"]["raw_points"],
+        "map_points": runs[0]["stats"]["map_points"], "stage_seconds": runs[0]["stats"]["seconds"],
+        "what": "simulated 4-station TLS survey of the default church, 10M raw points -> finished 0.10 m map "
+                "(voxel average, median, outliers, uniform sampling, ground, carved octree, ray caster); "
+                "peak_rss_mb includes loading the survey",
+    }}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--output", type=Path, default=Path("bench/results.json"))

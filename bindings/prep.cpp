@@ -3,6 +3,7 @@
 #include "dronument/map/survey_integration.hpp"
 #include "dronument/prep/cloud_filters.hpp"
 #include "dronument/prep/ground.hpp"
+#include "dronument/prep/lzf.hpp"
 
 namespace dronument::bindings {
 
@@ -67,6 +68,14 @@ void define_prep(py::module_& m) {
         return ground_fill(p, Plane{normal.normalized(), offset / normal.norm()}, spacing_m, tolerance_m);
       },
       py::arg("p_map"), py::arg("normal"), py::arg("offset"), py::arg("spacing_m"), py::arg("tolerance_m"), release);
+  m.def(
+      "lzf_decompress",
+      [](const py::bytes& data, size_t expected_size) {
+        const std::string_view view(data);
+        std::string out = lzf_decompress(reinterpret_cast<const uint8_t*>(view.data()), view.size(), expected_size);
+        return py::bytes(out);
+      },
+      py::arg("data"), py::arg("expected_size"));
   m.def("integrate_survey", &integrate_survey, py::arg("p_map"), py::arg("station"), py::arg("station_origins_m"),
         py::arg("resolution_m"), py::arg("max_range_m"), release);
 }

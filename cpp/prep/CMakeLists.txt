@@ -3,7 +3,8 @@
 find_package(PCL 1.10 REQUIRED COMPONENTS common sample_consensus)
 add_library(dronument_prep
   src/cloud_filters.cpp
-  src/ground.cpp)
+  src/ground.cpp
+  src/lzf.cpp)
 add_library(dronument::prep ALIAS dronument_prep)
 target_include_directories(dronument_prep PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(dronument_prep SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 app = typer.Typer(help="Dronument: localize micro aerial vehicles in historical monuments.", no_args_is_help=True)
-map_app = typer.Typer(help="Occupancy maps: inspect octree files.", no_args_is_help=True)
+map_app = typer.Typer(help="Maps: prepare them from laser surveys, inspect and draw them.", no_args_is_help=True)
 app.add_typer(map_app, name="map")
 
 
@@ -26,22 +26,114 @@ def demo(
     typer.echo(f"  summary: {result.summary.resolve()}")
 
 
-@map_app.command("info")
-def map_info(path: Path = typer.Argument(..., help="An OctoMap .bt or .ot file.")) -> None:
-    """Print resolution, bounds and leaf counts of an octree file."""
-    import numpy as np
+def _fail(error: Exception) -> None:
+    typer.echo(f"error: {error}", err=True)
+    raise typer.Exit(code=2)
 
+
+def _load_octree(path: Path):
+    """The octree of a .dmap map or of an OctoMap .bt/.ot file."""
+    from dronument.localization_map import LocalizationMap
     from dronument.map import OccupancyMap
 
     try:
-        occupancy_map = OccupancyMap.load(path)
+        if path.suffix == ".dmap":
+            return LocalizationMap.load(path).octree
+        return OccupancyMap.load(path)
     except (FileNotFoundError, ValueError) as error:
-        typer.echo(f"error: {error}", err=True)
-        raise typer.Exit(code=2) from None
+        _fail(error)
+
+
+@map_app.command("prepare")
+def map_prepare(
+    inputs: list[Path] = typer.Argument(..., help="Survey files: E57, LAS/LAZ, PCD, PLY, XYZ/CSV/TXT/PTS, BT/OT."),
+    output: Path = typer.Option(..., "-o", "--output", help="The map file to write (.dmap)."),
+    granularity: float = typer.Option(0.10, help="Map voxel size in metres."),
+    outlier_std: float = typer.Option(2.0, help="Statistical outlier threshold in standard deviations."),
+    ground: bool = typer.Option(True, help="Inject the fitted floor plane where the floor has holes."),
+    shift: str = typer.Option("auto", help="Local origin: 'auto' (georeferenced clouds), 'none', or 'x,y,z'."),
+) -> None:
+    """Prepare a localization map from a terrestrial laser survey."""
+    from dronument.prepare import PrepareParams, prepare_map
+
+    if output.suffix != ".dmap":
+        _fail(ValueError(f"the map file must end in .dmap, got '{output.name}'"))
+    try:
+        origin_shift = shift if shift in ("auto", "none") else tuple(float(v) for v in shift.split(","))
+        params = PrepareParams(granularity_m=granularity, outlier_std=outlier_std, ground_injection=ground,
+                               origin_shift=origin_shift)
+        prepared = prepare_map(inputs, params)
+        prepared.save(output)
+    except (FileNotFoundError, ValueError) as error:
+        _fail(error)
+    stats = prepared.stats
+    typer.echo(f"map written to {output.resolve()}")
+    typer.echo(f"  {stats['raw_points']:,} raw points -> {stats['map_points']:,} map points "
+               f"+ {stats['ground_points']:,} injected ground points at {granularity:g} m")
+
+
+@map_app.command("show")
+def map_show(
+    path: Path = typer.Argument(..., help="A .dmap map or an OctoMap .bt/.ot file."),
+    output: Path = typer.Option(..., "-o", "--output", help="PNG file to write."),
+) -> None:
+    """Draw a map: top view, horizontal slices and a side view."""
+    import matplotlib.pyplot as plt
+
+    from dronument.plotting import map_overview
+
+    octree = _load_octree(path)
+    fig = map_overview(octree, title=str(path.name))
+    fig.savefig(output, dpi=100)
+    plt.close(fig)
+    typer.echo(f"figure written to {output.resolve()}")
+
+
+@map_app.command("info")
+def map_info(path: Path = typer.Argument(..., help="A .dmap map or an OctoMap .bt/.ot file.")) -> None:
+    """Print resolution, bounds and leaf counts of a map."""
+    import numpy as np
+
+    occupancy_map = _load_octree(path)
     lo, hi = occupancy_map.bounds()
     typer.echo(f"{path}: resolution {occupancy_map.resolution_m:g} m")
     typer.echo(f"  bounds min {np.round(lo, 3).tolist()} max {np.round(hi, 3).tolist()} m")
     typer.echo(f"  leaves {occupancy_map.num_leaves}, occupied {occupancy_map.num_occupied_leaves}")
+
+@app.command()
+def survey(
+    output: Path = typer.Option(..., "-o", "--output", help="Cloud file to write (.ply or .pcd)."),
+    world: str = typer.Option("church", help="'church' (the procedural default) or an OctoMap .bt/.ot file."),
+    stations: int = typer.Option(4, help="Scanner stations (church: along the nave)."),
+    step: float = typer.Option(0.2, help="Angular step of the scanner in degrees."),
+    seed: int = typer.Option(0, help="Seed of the church and of the scanner noise."),
+) -> None:
+    """Simulate a terrestrial laser survey of a world (its cloud, stations in the file name's .json)."""
+    import json
+
+    from dronument.io import write_cloud
+    from dronument.survey import TlsScanner, church_stations, simulate_survey
+
+    try:
+        if world == "church":
+            from dronument.world import church
+
+            target, origins = church(seed=seed), church_stations(count=stations)
+        else:
+            import numpy as np
+
+            target = _load_octree(Path(world))
+            lo, hi = target.bounds()
+            origins = np.linspace(lo + 0.25 * (hi - lo), hi - 0.25 * (hi - lo), stations)
+            origins[:, 2] = lo[2] + 0.5 * (hi[2] - lo[2])
+        cloud = simulate_survey(target, origins, TlsScanner(azimuth_step_deg=step, elevation_step_deg=step), seed=seed)
+        write_cloud(cloud, output)
+    except (FileNotFoundError, ValueError) as error:
+        _fail(error)
+    sidecar = output.with_suffix(".stations.json")
+    sidecar.write_text(json.dumps({"station_origins_m": cloud.station_origins_m.tolist()}, indent=2))
+    typer.echo(f"{len(cloud):,} points written to {output.resolve()} (stations in {sidecar.name})")
+
 
 if __name__ == "__main__":
     app()

@@ -68,3 +68,64 @@ def map_views(
     if title:
         fig.suptitle(title)
     return fig
+
+
+def map_overview(octree: OccupancyMap, title: str = "", slice_heights_m: Optional[list[float]] = None):
+    """Top view, a few horizontal slices (occupied / free / unknown) and a side view of a map."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    states, origin = octree.grid_states()
+    res = octree.resolution_m
+    nz, ny, nx = states.shape
+    extent_xy = (origin[0], origin[0] + nx * res, origin[1], origin[1] + ny * res)
+    extent_xz = (origin[0], origin[0] + nx * res, origin[2], origin[2] + nz * res)
+    occupied = states == 2
+    z_levels = np.nonzero(occupied.any(axis=(1, 2)))[0]
+    z_lo, z_hi = origin[2] + (z_levels[[0, -1]] + 0.5) * res if len(z_levels) else (origin[2], origin[2] + nz * res)
+    if slice_heights_m is None:
+        slice_heights_m = [float(z_lo + f * (z_hi - z_lo)) for f in (0.1, 0.35, 0.7)]
+    states_cmap = ListedColormap(["#f2f2f2", "#a6cee3", "#1f2d3d"])  # unknown, free, occupied
+
+    fig = plt.figure(figsize=(14, 10), constrained_layout=True)
+    grid = fig.add_gridspec(3, 3, height_ratios=[ny, ny, nz])
+    ax_top = fig.add_subplot(grid[0, :2])
+    column = occupied.sum(axis=0)
+    ax_top.imshow(column, origin="lower", cmap="Greys", extent=extent_xy, interpolation="nearest",
+                  vmax=max(1.0, np.percentile(column[column > 0], 90)) if column.any() else 1.0)
+    ax_top.set_title("Top view: occupied voxels per column")
+    ax_info = fig.add_subplot(grid[0, 2])
+    ax_info.axis("off")
+    lo, hi = octree.bounds()
+    counts = [(states == v).sum() for v in (2, 1, 0)]
+    ax_info.text(0.0, 0.95, "\n".join([
+        f"resolution {res:g} m",
+        f"bounds x {lo[0]:.1f} .. {hi[0]:.1f} m",
+        f"       y {lo[1]:.1f} .. {hi[1]:.1f} m",
+        f"       z {lo[2]:.1f} .. {hi[2]:.1f} m",
+        f"occupied voxels {counts[0]:,}",
+        f"free voxels {counts[1]:,}",
+        f"unknown voxels {counts[2]:,}",
+        "", "slices: dark occupied, blue free,", "light grey unknown",
+    ]), va="top", family="monospace", fontsize=10)
+    for i, z in enumerate(slice_heights_m[:3]):
+        ax = fig.add_subplot(grid[1, i])
+        k = int(np.clip((z - origin[2]) / res, 0, nz - 1))
+        ax.imshow(states[k], origin="lower", cmap=states_cmap, vmin=0, vmax=2, extent=extent_xy, interpolation="nearest")
+        ax.set_title(f"Slice at z = {origin[2] + (k + 0.5) * res:.2f} m")
+    ax_side = fig.add_subplot(grid[2, :])
+    row = occupied.sum(axis=1)
+    ax_side.imshow(row, origin="lower", cmap="Greys", extent=extent_xz, interpolation="nearest",
+                   vmax=max(1.0, np.percentile(row[row > 0], 90)) if row.any() else 1.0)
+    ax_side.set_title("Side view: occupied voxels per row along y")
+    for ax in fig.axes:
+        if ax is not ax_info:
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("z [m]" if ax is ax_side else "y [m]")
+            ax.set_aspect("equal")
+    if title:
+        fig.suptitle(title)
+    return fig

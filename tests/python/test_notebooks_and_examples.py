@@ -16,8 +16,18 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
 
 
+NEEDS_DATA = {"map_preparation.ipynb"}
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_executes(path, tmp_path):
+def test_notebook_executes(path, tmp_path, monkeypatch):
+    if path.name in NEEDS_DATA:
+        from conftest import data_dir
+
+        data = data_dir()
+        if data is None:
+            pytest.skip("shared data not found: set DRONUMENT_DATA or place it at ../shared/data")
+        monkeypatch.setenv("DRONUMENT_DATA", str(data.resolve()))
     notebook = nbformat.read(path, as_version=4)
     NotebookClient(notebook, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [o for c in notebook.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]

@@ -1,7 +1,9 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include "dronument/map/survey_integration.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 #include <string>
 
 #include "dronument/core/check.hpp"
@@ -43,6 +45,7 @@ void carve(VoxelGrid& grid, const Vec3& origin_m, const Vec3& end_m) {
 OccupancyMap integrate_survey(const PointsRef& p_map, const Eigen::Ref<const IndexVector>& station,
                               const PointsRef& station_origins_m, double resolution_m, double max_range_m) {
   require(p_map.rows() > 0, "the survey has no points");
+  require(station_origins_m.rows() < (1 << 15), "too many stations (at most 32767)");
   require(station.size() == p_map.rows(), "station must hold one index per point (" +
                                               std::to_string(p_map.rows()) + "), got " +
                                               std::to_string(station.size()));
@@ -62,11 +65,23 @@ OccupancyMap integrate_survey(const PointsRef& p_map, const Eigen::Ref<const Ind
   box.min.array() -= 2 * resolution_m;
   box.max.array() += 2 * resolution_m;
   VoxelGrid grid(resolution_m, box);
-  for (Eigen::Index i = 0; i < p_map.rows(); ++i) grid.set(grid.cell_of(p_map.row(i).transpose()), CellState::kOccupied);
+  // One beam per (station, end voxel): many points share a voxel, the beam to its centre
+  // carves the same free space.
+  std::vector<uint64_t> beams;
+  beams.reserve(size_t(p_map.rows()));
   for (Eigen::Index i = 0; i < p_map.rows(); ++i) {
-    if (station[i] < 0) continue;
-    const Vec3 origin = station_origins_m.row(station[i]).transpose();
-    const Vec3 end = p_map.row(i).transpose();
+    const Vec3i c = grid.cell_of(p_map.row(i).transpose());
+    grid.set(c, CellState::kOccupied);
+    if (station[i] >= 0) beams.push_back((uint64_t(station[i]) << 48) | grid.index(c.x(), c.y(), c.z()));
+  }
+  std::sort(beams.begin(), beams.end());
+  beams.erase(std::unique(beams.begin(), beams.end()), beams.end());
+  const uint64_t cell_mask = (uint64_t{1} << 48) - 1;
+  const int64_t nx = grid.dims().x(), nxy = nx * grid.dims().y();
+  for (const uint64_t beam : beams) {
+    const Vec3 origin = station_origins_m.row(Eigen::Index(beam >> 48)).transpose();
+    const int64_t c = int64_t(beam & cell_mask);
+    const Vec3 end = grid.center_of(Vec3i(int(c % nx), int((c % nxy) / nx), int(c / nxy)));
     if ((end - origin).norm() <= max_range_m) carve(grid, origin, end);
   }
   return OccupancyMap::from_grid(grid);

@@ -1,0 +1,87 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Readers and writers of survey clouds: E57, LAS/LAZ, PCD, PLY, XYZ/CSV text and OctoMap files.
+
+Every reader returns a :class:`dronument.cloud.Cloud` in float64, drops non-finite points and
+raises FileNotFoundError for a missing file and ValueError for an unreadable one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Union
+
+import numpy as np
+
+from dronument.cloud import Cloud
+from dronument.io import pcd, ply, text
+
+PathLike = Union[str, Path]
+
+_READERS: dict[str, Callable[[Path], Cloud]] = {
+    ".pcd": pcd.read,
+    ".ply": ply.read,
+    ".xyz": text.read,
+    ".txt": text.read,
+    ".csv": text.read,
+    ".pts": text.read,
+}
+
+
+def _read_e57(path: Path) -> Cloud:
+    from dronument.io import e57
+
+    return e57.read(path)
+
+
+def _read_las(path: Path) -> Cloud:
+    from dronument.io import las
+
+    return las.read(path)
+
+
+def _read_octree(path: Path) -> Cloud:
+    from dronument.map import OccupancyMap
+
+    octree = OccupancyMap.load(path)
+    return Cloud(points=octree.occupied_voxel_centers(), source=str(path))
+
+
+_READERS.update({".e57": _read_e57, ".las": _read_las, ".laz": _read_las, ".bt": _read_octree, ".ot": _read_octree})
+SUPPORTED = tuple(sorted(_READERS))
+
+
+def read_cloud(path: PathLike) -> Cloud:
+    """Read a survey cloud; the format follows the file extension (see SUPPORTED)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no point cloud file at '{path}'")
+    reader = _READERS.get(path.suffix.lower())
+    if reader is None:
+        raise ValueError(f"unsupported point cloud format '{path.suffix}' for '{path}'; supported: {', '.join(SUPPORTED)}")
+    if path.stat().st_size == 0:
+        raise ValueError(f"'{path}' is empty")
+    cloud = reader(path)
+    finite = np.isfinite(cloud.points).all(axis=1)
+    if not finite.any():
+        raise ValueError(f"'{path}' holds no finite points ({len(cloud)} read, all NaN or inf)")
+    return cloud if finite.all() else cloud.select(finite)
+
+
+def write_cloud(cloud: Cloud, path: PathLike) -> Path:
+    """Write `cloud` as binary PLY or PCD (by extension), through a temporary file."""
+    path = Path(path)
+    writers = {".ply": ply.write, ".pcd": pcd.write}
+    if path.suffix.lower() not in writers:
+        raise ValueError(f"cannot write '{path}': use .ply or .pcd")
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"cannot write '{path}': the folder '{path.parent}' does not exist")
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        writers[path.suffix.lower()](cloud, tmp)
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+__all__ = ["SUPPORTED", "read_cloud", "write_cloud"]

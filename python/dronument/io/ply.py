@@ -1,0 +1,105 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""PLY (Stanford polygon) files: the vertex element, ascii or binary of either byte order."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dronument.cloud import Cloud
+
+_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+          "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+          "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+
+
+def read(path: Path) -> Cloud:
+    raw = path.read_bytes()
+    if not raw.startswith(b"ply"):
+        raise ValueError(f"'{path}' is not a PLY file (no 'ply' magic)")
+    end = raw.find(b"end_header")
+    if end < 0:
+        raise ValueError(f"'{path}' is not a PLY file: no end_header")
+    body = raw.index(b"\n", end) + 1
+    fmt, elements = None, []  # elements: (name, count, [(prop, type)])
+    for line in raw[:end].decode("ascii", errors="replace").splitlines()[1:]:
+        words = line.split()
+        if not words or words[0] in ("comment", "obj_info"):
+            continue
+        if words[0] == "format":
+            fmt = words[1]
+        elif words[0] == "element":
+            elements.append((words[1], int(words[2]), []))
+        elif words[0] == "property" and elements:
+            if words[1] == "list":
+                elements[-1][2].append((words[-1], "list"))
+            else:
+                if words[1] not in _TYPES:
+                    raise ValueError(f"'{path}': unknown PLY property type '{words[1]}'")
+                elements[-1][2].append((words[2], words[1]))
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        raise ValueError(f"'{path}': unknown PLY format '{fmt}'")
+    offset = body
+    for name, count, props in elements:
+        if name == "vertex":
+            return _vertices(raw, offset, fmt, count, props, path)
+        if any(t == "list" for _, t in props) or fmt == "ascii":
+            raise ValueError(f"'{path}': elements before 'vertex' must be fixed-size binary to be skipped")
+        offset += count * sum(np.dtype(_TYPES[t]).itemsize for _, t in props)
+    raise ValueError(f"'{path}' has no vertex element")
+
+
+def _vertices(raw: bytes, offset: int, fmt: str, count: int, props, path: Path) -> Cloud:
+    if any(t == "list" for _, t in props):
+        raise ValueError(f"'{path}': list properties in the vertex element are not supported")
+    names = [n for n, _ in props]
+    if fmt == "ascii":
+        lines = raw[offset:].decode("ascii", errors="replace").split("\n")
+        try:
+            table = np.array([ln.split() for ln in lines[:count]], dtype=np.float64)
+        except ValueError:
+            raise ValueError(f"'{path}': ascii vertex data is truncated or not numeric") from None
+        if table.shape != (count, len(names)):
+            raise ValueError(f"'{path}' is truncated: expected {count} vertices of {len(names)} values")
+        data = {n: table[:, i] for i, n in enumerate(names)}
+    else:
+        order = "<" if fmt == "binary_little_endian" else ">"
+        dtype = np.dtype([(n, order + _TYPES[t]) for n, t in props])
+        if len(raw) - offset < count * dtype.itemsize:
+            raise ValueError(f"'{path}' is truncated: {len(raw) - offset} bytes for {count} vertices")
+        records = np.frombuffer(raw, dtype=dtype, count=count, offset=offset)
+        data = {n: records[n] for n in names}
+    if not {"x", "y", "z"} <= set(data):
+        raise ValueError(f"'{path}': the vertex element has no x, y, z properties")
+    points = np.stack([np.asarray(data[a], np.float64) for a in "xyz"], axis=1)
+    key = next((k for k in ("intensity", "scalar_intensity", "scalar_Intensity") if k in data), None)
+    intensity = np.asarray(data[key], np.float32) if key else None
+    colour = None
+    if {"red", "green", "blue"} <= set(data):
+        colour = np.stack([np.asarray(data[c]) for c in ("red", "green", "blue")], axis=1).astype(np.uint8)
+    return Cloud(points=points, intensity=intensity, colour=colour, source=str(path))
+
+
+def write(cloud: Cloud, path: Path) -> None:
+    """Binary little-endian PLY: double x y z, float intensity and uchar colour when present."""
+    props = [("x", "f8"), ("y", "f8"), ("z", "f8")]
+    if cloud.intensity is not None:
+        props.append(("intensity", "f4"))
+    if cloud.colour is not None:
+        props += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    records = np.zeros(len(cloud), np.dtype([(n, "<" + t) for n, t in props]))
+    for i, axis in enumerate("xyz"):
+        records[axis] = cloud.points[:, i]
+    if cloud.intensity is not None:
+        records["intensity"] = cloud.intensity
+    if cloud.colour is not None:
+        for i, c in enumerate(("red", "green", "blue")):
+            records[c] = cloud.colour[:, i]
+    names = {"f8": "double", "f4": "float", "u1": "uchar"}
+    header = "ply\nformat binary_little_endian 1.0\ncomment written by dronument\n"
+    header += f"element vertex {len(cloud)}\n" + "".join(f"property {names[t]} {n}\n" for n, t in props)
+    header += "end_header\n"
+    with open(path, "wb") as out:
+        out.write(header.encode("ascii"))
+        out.write(records.tobytes())
