@@ -46,32 +46,29 @@ def test_insert_scan_clears_free_space():
     assert octree.occupancy([[1.55, 0.05, 0.05], [3.05, 0.05, 0.05]]).tolist() == [0, 1]
 
 
-def test_fast_caster_agrees_with_castray_in_church(church_world, church_map):
-    rng = np.random.default_rng(5)
-    origins = rng.uniform([1, -8, 0.5], [29, 8, 12], size=(20000, 3))
-    origins = origins[~church_world.contains(origins)][:8000]
-    dirs = rng.normal(size=(len(origins), 3))
-    fast = church_map.cast_rays(origins, dirs, 40.0)
-    ref = church_map.cast_rays(origins, dirs, 40.0, method="octomap")
+def _agreement(octree, origins, seed, max_range_m):
+    """Fast caster vs castRay on random directions: (both-hit fraction, hit/miss mismatch, hit gaps)."""
+    dirs = np.random.default_rng(seed).normal(size=(len(origins), 3))
+    fast = octree.cast_rays(origins, dirs, max_range_m)
+    ref = octree.cast_rays(origins, dirs, max_range_m, method="octomap")
     both = fast.hit & ref.hit
-    assert both.sum() > 0.8 * len(origins)
-    assert np.mean(fast.hit != ref.hit) < 1e-3
-    gap = np.linalg.norm(fast.hit_map[both] - ref.hit_map[both], axis=1)
+    return both.mean(), np.mean(fast.hit != ref.hit), np.linalg.norm(fast.hit_map[both] - ref.hit_map[both], axis=1)
+
+
+def test_fast_caster_agrees_with_castray_in_church(church_world, church_map):
+    origins = np.random.default_rng(5).uniform([1, -8, 0.5], [29, 8, 12], size=(20000, 3))
+    origins = origins[~church_world.contains(origins)][:8000]
+    both, mismatch, gap = _agreement(church_map, origins, 5, 40.0)
+    assert both > 0.8 and mismatch < 1e-3
     assert gap.max() <= np.sqrt(3) * 0.10 + 1e-9
 
 
 def test_fast_caster_agrees_with_castray_in_real_building(geb079_path):
     octree = OccupancyMap.load(geb079_path)
-    rng = np.random.default_rng(6)
-    origins = rng.uniform([-7, -6.5, 0.2], [30, 6.5, 2.5], size=(10000, 3))
+    origins = np.random.default_rng(6).uniform([-7, -6.5, 0.2], [30, 6.5, 2.5], size=(10000, 3))
     origins = origins[octree.occupancy(origins) != 1]
-    dirs = rng.normal(size=(len(origins), 3))
-    fast = octree.cast_rays(origins, dirs, 30.0)
-    ref = octree.cast_rays(origins, dirs, 30.0, method="octomap")
-    both = fast.hit & ref.hit
-    assert both.sum() > 0.5 * len(origins)
-    assert np.mean(fast.hit != ref.hit) < 2e-3
-    gap = np.linalg.norm(fast.hit_map[both] - ref.hit_map[both], axis=1)
+    both, mismatch, gap = _agreement(octree, origins, 6, 30.0)
+    assert both > 0.5 and mismatch < 2e-3
     assert np.mean(gap <= np.sqrt(3) * 0.08 + 1e-9) > 0.999
 
 

@@ -14,6 +14,8 @@ from dronument.localization_map import LocalizationMap
 from dronument.prepare import PrepareParams, prepare_map
 from dronument.survey import TlsScanner, church_stations, simulate_survey
 
+from conftest import near_solid
+
 SCANNER = TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4)
 
 
@@ -58,12 +60,7 @@ def test_church_survey_map_lies_on_the_world(church_world, church_prepared):
     octree = church_prepared.octree
     centers = octree.occupied_voxel_centers()
     sample = centers[np.random.default_rng(0).choice(len(centers), 5000, replace=False)]
-    # Within one voxel of a solid: some point of the 3 x 3 x 3 neighbourhood is inside one.
-    offsets = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)]) * 0.10
-    near = np.zeros(len(sample), bool)
-    for offset in offsets:
-        near |= church_world.contains(sample + offset)
-    assert near.mean() > 0.98
+    assert near_solid(church_world, sample, 0.10).mean() > 0.98  # within one voxel of a solid
     assert church_prepared.stats["ground_points"] > 0
     assert abs(church_prepared.ground_z(15.0, 0.0)) < 0.03  # the floor is z = 0
 

@@ -9,6 +9,8 @@ import pytest
 import dronument
 from dronument.world import Primitive
 
+from conftest import near_solid
+
 
 def box_room() -> dronument.World:
     walls = [
@@ -72,11 +74,7 @@ def test_contains_and_voxelize(church_world, church_map):
     # Surface voxels never lie farther than a voxel diagonal from a solid.
     centers = church_map.occupied_voxel_centers()
     sample = centers[np.random.default_rng(0).choice(len(centers), 3000, replace=False)]
-    offsets = np.array([[dx, dy, dz] for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)]) * 0.05
-    touched = np.zeros(len(sample), bool)
-    for offset in offsets:
-        touched |= church_world.contains(sample + offset)
-    assert touched.mean() > 0.995
+    assert near_solid(church_world, sample, 0.05).mean() > 0.995
 
 
 def test_world_and_map_ranges_agree(church_world, church_map):
