@@ -2,26 +2,15 @@
 #include "dronument/world/church.hpp"
 
 #include <algorithm>
-#include <random>
 #include <vector>
 
 #include "dronument/core/check.hpp"
+#include "dronument/core/random.hpp"
 
 namespace dronument {
 namespace {
 
 constexpr double kWall = 0.8;  // outer wall thickness
-
-// Uniform numbers from the raw engine output, identical on every platform for a seed.
-class Rng {
- public:
-  explicit Rng(uint64_t seed) : engine_(seed) {}
-  double uniform(double lo, double hi) { return lo + (hi - lo) * double(engine_() >> 11) * 0x1.0p-53; }
-  bool chance(double p) { return uniform(0.0, 1.0) < p; }
-
- private:
-  std::mt19937_64 engine_;
-};
 
 struct Opening {
   double s0, s1, z0, z1;  // span along the wall and height
@@ -46,10 +35,16 @@ class Builder {
       else box({c0, a0, h0}, {c1, a1, h1}, label);
     };
     double s = s0;
+    const double mid = 0.5 * (c0 + c1);
     for (const auto& o : openings) {
       piece(s, o.s0, z0, z1);
       piece(o.s0, o.s1, z0, o.z0);
       piece(o.s0, o.s1, o.z1, z1);
+      if (o.z0 > z0) {  // a window: a glass pane in the middle of the wall, invisible to lasers
+        const Vec3 lo = along == 0 ? Vec3(o.s0, mid - 0.01, o.z0) : Vec3(mid - 0.01, o.s0, o.z0);
+        const Vec3 hi = along == 0 ? Vec3(o.s1, mid + 0.01, o.z1) : Vec3(mid + 0.01, o.s1, o.z1);
+        prims.push_back(Primitive::make_box(lo, hi, "glass").made_of(Material::kGlass));
+      }
       s = o.s1;
     }
     piece(s, s1, z0, z1);
@@ -161,6 +156,7 @@ void add_furnishings(Builder& b, const ChurchParams& p, Rng& rng) {
   // Chandeliers hanging on thin ropes from the vault.
   for (const double x : {L / 3.0, 2.0 * L / 3.0}) {
     b.cylinder_z(x, 0.0, 0.01, 6.0, p.nave_height_m + half, "chandelier rope");
+    b.prims.back().made_of(Material::kThin);
     b.cylinder_z(x, 0.0, 0.6, 5.8, 6.0, "chandelier");
   }
   // Font by the entrance.

@@ -72,7 +72,7 @@ PrimitiveGrid::PrimitiveGrid(const std::vector<Primitive>& primitives, const Aab
 }
 
 double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const Vec3& o, const Vec3& d,
-                                double t_max, int* hit_index) const {
+                                double t_max, int* hit_index, uint8_t pass_materials) const {
   if (hit_index) *hit_index = -1;
   // Clip the ray to the grid box, in metres along the ray.
   double t0 = 0.0, t1 = t_max;
@@ -104,7 +104,9 @@ double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const 
   while (true) {
     const size_t c = (size_t(cell.z()) * dims_.y() + cell.y()) * dims_.x() + cell.x();
     for (uint32_t i = offsets_[c]; i < offsets_[c + 1]; ++i) {
-      const double t = primitives[items_[i]].intersect(o, d, best);
+      const Primitive& prim = primitives[items_[i]];
+      if (pass_materials & material_bit(prim.material)) continue;
+      const double t = prim.intersect(o, d, best);
       if (t <= best && std::isfinite(t) && (best_index < 0 || t < best)) {
         best = t;
         best_index = int(items_[i]);

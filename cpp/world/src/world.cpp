@@ -16,13 +16,15 @@ World::World(std::vector<Primitive> primitives, std::string name)
   grid_ = std::make_unique<PrimitiveGrid>(primitives_, bounds_);
 }
 
-double World::cast(const Vec3& origin_m, const Vec3& direction, double max_range_m, int* hit_index) const {
-  return grid_->first_hit(primitives_, origin_m, direction, max_range_m, hit_index);
+double World::cast(const Vec3& origin_m, const Vec3& direction, double max_range_m, int* hit_index,
+                   uint8_t pass_materials) const {
+  return grid_->first_hit(primitives_, origin_m, direction, max_range_m, hit_index, pass_materials);
 }
 
-RayHits World::cast_rays(const PointsRef& origins_m, const PointsRef& directions, double max_range_m) const {
+RayHits World::cast_rays(const PointsRef& origins_m, const PointsRef& directions, double max_range_m,
+                         uint8_t pass_materials) const {
   return cast_batch(origins_m, directions, max_range_m, [&](const Vec3& o, const Vec3& d, Vec3& hit) {
-    const double r = cast(o, d, max_range_m);
+    const double r = cast(o, d, max_range_m, nullptr, pass_materials);
     if (std::isfinite(r)) hit = o + r * d;
     return r;
   });
@@ -43,6 +45,7 @@ OccupancyMap World::voxelize(double resolution_m) const {
   const double res = resolution_m;
   std::vector<Vec3> centers;
   for (const auto& prim : primitives_) {
+    if (prim.material == Material::kGlass) continue;  // lasers pass glass: it is not in a laser map
     const Aabb b = prim.bounds();
     const Vec3i lo = (b.min / res).array().floor().cast<int>();
     const Vec3i hi = (b.max / res).array().floor().cast<int>();

@@ -22,8 +22,8 @@ struct ChurchParams {
 };
 
 /// Builds the church: nave with barrel vault, side aisles, pillar arcades, clerestory and aisle
-/// windows (openings), west door and a side door, apse with half dome, altar and retable, pews,
-/// choir loft, pulpit, chandeliers on thin ropes and seeded furniture (confessionals, statues).
+/// windows (openings glazed with glass panes that lasers pass through), west door and a side door, apse with half dome, altar and retable, pews,
+/// choir loft, pulpit, chandeliers on thin ropes (Material::kThin) and seeded furniture (confessionals, statues).
 /// The same parameters give the same world.
 World make_church(const ChurchParams& params = {});
 

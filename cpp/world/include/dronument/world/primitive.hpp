@@ -16,6 +16,13 @@ struct HalfSpace {
   bool contains(const Vec3& p) const { return normal.dot(p) >= offset; }
 };
 
+/// How sensors see a solid: glass passes laser beams (no return); thin objects (ropes, cables)
+/// are missed by the 2-D lidar but seen by the depth camera and rangefinders.
+enum class Material : uint8_t { kSolid = 0, kGlass = 1, kThin = 2 };
+
+/// Bit of a material in a mask of materials a ray passes through.
+constexpr uint8_t material_bit(Material m) { return uint8_t(1u << uint8_t(m)); }
+
 /// One solid of a world, in the world frame (metres).
 /// - kBox: the axis-aligned box `box`.
 /// - kCylinder: solid cylinder around an axis parallel to coordinate axis `axis` (0 x, 1 y, 2 z)
@@ -35,6 +42,7 @@ struct Primitive {
   double hi = 0.0;
   std::array<HalfSpace, 2> clip{};
   std::string label;
+  Material material = Material::kSolid;
 
   static Primitive make_box(const Vec3& min, const Vec3& max, std::string label = "");
   static Primitive make_cylinder(const Vec3& center, int axis, double radius, double lo, double hi,
@@ -44,6 +52,10 @@ struct Primitive {
   static Primitive make_sphere_shell(const Vec3& center, double radius, double thickness,
                                      std::string label = "");
   Primitive& clipped(const HalfSpace& h);
+  Primitive& made_of(Material m) {
+    material = m;
+    return *this;
+  }
 
   /// Whether `p` lies inside the solid (boundary included).
   bool contains(const Vec3& p) const;

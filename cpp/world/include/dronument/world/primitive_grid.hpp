@@ -22,8 +22,9 @@ class PrimitiveGrid {
 
   /// Nearest hit in [0, t_max] of the unit ray o + t d, +inf if none; `hit_index` gets the
   /// primitive (or -1).
+  /// Primitives whose material bit is in `pass_materials` are ignored.
   double first_hit(const std::vector<Primitive>& primitives, const Vec3& o, const Vec3& d, double t_max,
-                   int* hit_index = nullptr) const;
+                   int* hit_index = nullptr, uint8_t pass_materials = 0) const;
   /// Whether `p` lies inside any primitive.
   bool contains(const std::vector<Primitive>& primitives, const Vec3& p) const;
 

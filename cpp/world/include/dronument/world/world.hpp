@@ -25,14 +25,17 @@ class World {
   const std::vector<Primitive>& primitives() const { return primitives_; }
   Aabb bounds() const { return bounds_; }
 
-  /// Exact range along the unit ray to the first solid, +inf if none within `max_range_m`.
-  double cast(const Vec3& origin_m, const Vec3& direction, double max_range_m, int* hit_index = nullptr) const;
+  /// Exact range along the unit ray to the first solid, +inf if none within `max_range_m`;
+  /// solids whose material bit is in `pass_materials` are passed through (default: glass).
+  double cast(const Vec3& origin_m, const Vec3& direction, double max_range_m, int* hit_index = nullptr,
+              uint8_t pass_materials = material_bit(Material::kGlass)) const;
   /// Batch version: origins 1 x 3 (shared) or N x 3; directions N x 3 (normalized here).
-  RayHits cast_rays(const PointsRef& origins_m, const PointsRef& directions, double max_range_m) const;
+  RayHits cast_rays(const PointsRef& origins_m, const PointsRef& directions, double max_range_m,
+                    uint8_t pass_materials = material_bit(Material::kGlass)) const;
   /// True where a point lies inside any solid.
   MaskVector contains(const PointsRef& p_map) const;
-  /// Occupancy map of every voxel (of `resolution_m`) that a solid touches (a reference
-  /// octree of the world; it knows no free space).
+  /// Occupancy map of every voxel (of `resolution_m`) that a solid other than glass touches
+  /// (a reference octree of what lasers see; it knows no free space).
   OccupancyMap voxelize(double resolution_m) const;
 
  private:

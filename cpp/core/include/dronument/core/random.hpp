@@ -1,0 +1,30 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// Seeded random numbers that are identical on every platform for a seed (the standard
+// library's distributions are implementation-defined; the engine's raw output is not).
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <random>
+
+namespace dronument {
+
+class Rng {
+ public:
+  explicit Rng(uint64_t seed) : engine_(seed) {}
+  /// Uniform in [0, 1).
+  double uniform() { return double(engine_() >> 11) * 0x1.0p-53; }
+  double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
+  bool chance(double p) { return uniform() < p; }
+  /// Standard normal (Box-Muller, one value per call).
+  double normal() {
+    const double u1 = 1.0 - uniform(), u2 = uniform();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+  }
+  double normal(double mean, double sigma) { return mean + sigma * normal(); }
+
+ private:
+  std::mt19937_64 engine_;
+};
+
+}  // namespace dronument

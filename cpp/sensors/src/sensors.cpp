@@ -1,0 +1,154 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "dronument/sensors/sensors.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "dronument/core/check.hpp"
+
+namespace dronument {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+Mat3 rpy_matrix(const Vec3& rpy) {
+  return (Eigen::AngleAxisd(rpy.z(), Vec3::UnitZ()) * Eigen::AngleAxisd(rpy.y(), Vec3::UnitY()) *
+          Eigen::AngleAxisd(rpy.x(), Vec3::UnitX()))
+      .toRotationMatrix();
+}
+
+// Sample times t0, t0 + 1/rate, ... < t1.
+VecX stamps(double t0, double t1, double rate_hz, const char* sensor) {
+  require(rate_hz > 0 && std::isfinite(rate_hz), std::string(sensor) + ": rate_hz must be positive");
+  require(std::isfinite(t0) && std::isfinite(t1) && t1 > t0, std::string(sensor) + ": need t1_s > t0_s");
+  const Eigen::Index n = Eigen::Index(std::ceil((t1 - t0) * rate_hz - 1e-9));
+  return VecX::LinSpaced(n, t0, t0 + double(n - 1) / rate_hz);
+}
+
+void require_range(double lo, double hi, const char* sensor) {
+  require(lo >= 0 && hi > lo && std::isfinite(hi), std::string(sensor) + ": need 0 <= min_range_m < max_range_m");
+}
+
+}  // namespace
+
+Mat3 Mount::R_body_sensor() const { return rpy_matrix(rpy_rad); }
+
+LidarScans simulate_lidar(const Trajectory& trajectory, const Scene& scene, const LidarParams& params, double t0_s,
+                          double t1_s, uint64_t seed) {
+  require(params.beams > 0, "lidar: beams must be positive");
+  require_range(params.min_range_m, params.max_range_m, "lidar");
+  require(params.noise_fraction >= 0 && params.dropout_probability >= 0 && params.dropout_probability < 1,
+          "lidar: noise_fraction must be >= 0 and dropout_probability in [0, 1)");
+  LidarScans out;
+  out.stamp_s = stamps(t0_s, t1_s, params.rate_hz, "lidar");
+  out.angle_min_rad = -M_PI;
+  out.angle_increment_rad = 2.0 * M_PI / params.beams;
+  out.time_increment_s = 1.0 / (params.rate_hz * params.beams);
+  out.range_m.resize(out.stamp_s.size(), params.beams);
+  Rng rng(seed);
+  const Mat3 R_bs = params.mount.R_body_sensor();
+  const uint8_t pass = material_bit(Material::kGlass) | material_bit(Material::kThin);
+  for (Eigen::Index k = 0; k < out.stamp_s.size(); ++k) {
+    for (int i = 0; i < params.beams; ++i) {
+      const double t = out.stamp_s[k] + i * out.time_increment_s;  // each beam at its own time
+      const BodyState s = trajectory.pose_at(t);
+      const double angle = out.angle_min_rad + i * out.angle_increment_rad;
+      const Vec3 d = s.R_world_body * (R_bs * Vec3(std::cos(angle), std::sin(angle), 0.0));
+      const Vec3 o = s.p_world + s.R_world_body * params.mount.p_body_m;
+      double r = scene.cast(o, d, params.max_range_m, t, pass, rng);
+      if (std::isfinite(r)) r += rng.normal() * params.noise_fraction * r;
+      if (r < params.min_range_m || rng.chance(params.dropout_probability)) r = kNaN;
+      out.range_m(k, i) = float(r);
+    }
+  }
+  return out;
+}
+
+RangeReadings simulate_rangefinder(const Trajectory& trajectory, const Scene& scene, const RangefinderParams& params,
+                                   double t0_s, double t1_s, uint64_t seed) {
+  require_range(params.min_range_m, params.max_range_m, "rangefinder");
+  require(params.noise_m >= 0, "rangefinder: noise_m must be >= 0");
+  RangeReadings out;
+  out.stamp_s = stamps(t0_s, t1_s, params.rate_hz, "rangefinder");
+  out.range_m.resize(out.stamp_s.size());
+  Rng rng(seed);
+  const Vec3 axis = params.mount.R_body_sensor() * Vec3(0, 0, params.up ? 1.0 : -1.0);
+  for (Eigen::Index k = 0; k < out.stamp_s.size(); ++k) {
+    const BodyState s = trajectory.pose_at(out.stamp_s[k]);
+    const Vec3 o = s.p_world + s.R_world_body * params.mount.p_body_m;
+    double r = scene.cast(o, s.R_world_body * axis, params.max_range_m, s.t_s, material_bit(Material::kGlass), rng);
+    r = std::isfinite(r) ? r + rng.normal() * params.noise_m : kNaN;
+    out.range_m[k] = r < params.min_range_m || r > params.max_range_m ? kNaN : r;
+  }
+  return out;
+}
+
+ImuReadings simulate_imu(const Trajectory& trajectory, const ImuParams& params, double t0_s, double t1_s,
+                         uint64_t seed) {
+  require(params.gyro_noise_density >= 0 && params.accel_noise_density >= 0 && params.gyro_bias_walk >= 0 &&
+              params.accel_bias_walk >= 0 && params.gyro_bias_initial >= 0 && params.accel_bias_initial >= 0 &&
+              params.misalignment_rad >= 0,
+          "imu: noise, bias and misalignment parameters must be >= 0");
+  ImuReadings out;
+  out.stamp_s = stamps(t0_s, t1_s, params.rate_hz, "imu");
+  const Eigen::Index n = out.stamp_s.size();
+  out.gyro_rps.resize(n, 3);
+  out.accel_mps2.resize(n, 3);
+  out.gyro_bias_rps.resize(n, 3);
+  out.accel_bias_mps2.resize(n, 3);
+  Rng rng(seed);
+  out.R_body_imu = rpy_matrix(Vec3(rng.normal(), rng.normal(), rng.normal()) * params.misalignment_rad);
+  Vec3 bg(rng.normal(), rng.normal(), rng.normal()), ba(rng.normal(), rng.normal(), rng.normal());
+  bg *= params.gyro_bias_initial;
+  ba *= params.accel_bias_initial;
+  const double dt = 1.0 / params.rate_hz;
+  const double sg = params.gyro_noise_density * std::sqrt(params.rate_hz);
+  const double sa = params.accel_noise_density * std::sqrt(params.rate_hz);
+  const Mat3 R_ib = out.R_body_imu.transpose();
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const BodyState s = trajectory.at(out.stamp_s[k]);
+    const Vec3 specific_force = s.R_world_body.transpose() * (s.a_world + Vec3(0, 0, Trajectory::kGravity));
+    const Vec3 wg(rng.normal(), rng.normal(), rng.normal()), wa(rng.normal(), rng.normal(), rng.normal());
+    out.gyro_rps.row(k) = (R_ib * s.omega_body + bg + sg * wg).transpose();
+    out.accel_mps2.row(k) = (R_ib * specific_force + ba + sa * wa).transpose();
+    out.gyro_bias_rps.row(k) = bg.transpose();
+    out.accel_bias_mps2.row(k) = ba.transpose();
+    bg += params.gyro_bias_walk * std::sqrt(dt) * Vec3(rng.normal(), rng.normal(), rng.normal());
+    ba += params.accel_bias_walk * std::sqrt(dt) * Vec3(rng.normal(), rng.normal(), rng.normal());
+  }
+  return out;
+}
+
+DepthImages simulate_depth_camera(const Trajectory& trajectory, const Scene& scene, const DepthCameraParams& params,
+                                  double t0_s, double t1_s, uint64_t seed) {
+  require(params.width > 0 && params.height > 0, "depth camera: width and height must be positive");
+  require(params.hfov_rad > 0 && params.hfov_rad < M_PI && params.vfov_rad > 0 && params.vfov_rad < M_PI,
+          "depth camera: fields of view must lie in (0, pi)");
+  require_range(params.min_range_m, params.max_range_m, "depth camera");
+  DepthImages out;
+  out.stamp_s = stamps(t0_s, t1_s, params.rate_hz, "depth camera");
+  out.depth_m.resize(out.stamp_s.size(), params.width * params.height);
+  Rng rng(seed);
+  const Mat3 R_bs = params.mount.R_body_sensor();
+  const double fx = 0.5 * params.width / std::tan(0.5 * params.hfov_rad);
+  const double fy = 0.5 * params.height / std::tan(0.5 * params.vfov_rad);
+  for (Eigen::Index k = 0; k < out.stamp_s.size(); ++k) {
+    const BodyState s = trajectory.pose_at(out.stamp_s[k]);
+    const Vec3 o = s.p_world + s.R_world_body * params.mount.p_body_m;
+    for (int v = 0; v < params.height; ++v) {
+      for (int u = 0; u < params.width; ++u) {
+        // Optical axis along sensor +x, image u to the right (-y), v downwards (-z).
+        const Vec3 ray(1.0, -(u + 0.5 - 0.5 * params.width) / fx, -(v + 0.5 - 0.5 * params.height) / fy);
+        const Vec3 d = s.R_world_body * (R_bs * ray.normalized());
+        const double r = scene.cast(o, d, params.max_range_m, s.t_s, material_bit(Material::kGlass), rng);
+        double depth = std::isfinite(r) ? r / ray.norm() : kNaN;  // along the optical axis
+        if (std::isfinite(depth)) depth += rng.normal() * params.noise_fraction * depth;
+        out.depth_m(k, v * params.width + u) = float(depth < params.min_range_m ? kNaN : depth);
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace dronument
