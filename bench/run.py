@@ -96,6 +96,27 @@ def bench_raycast() -> dict[str, dict]:
     return results
 
 
+@benchmark("sim")
+def bench_sensors() -> dict[str, dict]:
+    from dronument.flight import simulate_flight
+    from dronument.trajectory import FlightTrajectory, paper_trial
+
+    world = dronument.church()
+    trial = paper_trial(2, world)
+    keep = trial.t_s <= 60.0
+    flight_60s = FlightTrajectory(*(getattr(trial, k)[keep] for k in ("t_s", "p_world", "v_world", "a_world", "yaw_rad")))
+    timing = timed(lambda: simulate_flight(world, flight_60s, seed=0), 5)
+    flight = simulate_flight(world, flight_60s, seed=0)
+    rays = flight.scan_range_m.size + 2 * len(flight.range_down_m) + flight.depth_m.size
+    return {"sim.sensors_realtime_factor": {
+        **timing, "realtime_factor": flight_60s.duration_s / timing["median_s"], "flight_s": flight_60s.duration_s,
+        "rays": int(rays),
+        "what": "all sensor streams of the first 60 s of trial 2 in the default church: 2-D lidar 20 Hz x 800 "
+                "beams (each beam at its own pose), up/down rangefinders 100 Hz, 3 IMUs 100 Hz, depth camera "
+                "64 x 48 at 3 Hz, ground truth 100 Hz; exact ray casts into the analytic world",
+    }}
+
+
 PREPARE_CHILD = """
 import json, resource, sys, time
 import numpy as np

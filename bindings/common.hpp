@@ -23,5 +23,6 @@ inline py::tuple to_tuple(const Aabb& box) { return py::make_tuple(box.min, box.
 void define_map(py::module_& m);
 void define_world(py::module_& m);
 void define_prep(py::module_& m);
+void define_sensors(py::module_& m);
 
 }  // namespace dronument::bindings

@@ -13,6 +13,11 @@ void define_world(py::module_& m) {
       .value("CYLINDER_SHELL", Kind::kCylinderShell)
       .value("SPHERE_SHELL", Kind::kSphereShell);
 
+  py::enum_<Material>(m, "Material")
+      .value("SOLID", Material::kSolid)
+      .value("GLASS", Material::kGlass)
+      .value("THIN", Material::kThin);
+
   py::class_<HalfSpace>(m, "HalfSpace")
       .def(py::init([](const Vec3& n, double offset) { return HalfSpace{n, offset}; }), py::arg("normal"),
            py::arg("offset"))
@@ -31,6 +36,21 @@ void define_world(py::module_& m) {
       .def("clipped", [](Primitive p, const HalfSpace& h) { return p.clipped(h); }, py::arg("half_space"))
       .def_readonly("kind", &Primitive::kind)
       .def_readonly("label", &Primitive::label)
+      .def_readonly("material", &Primitive::material)
+      .def("made_of", [](Primitive p, Material m) { return p.made_of(m); }, py::arg("material"))
+      .def("moved", [](Primitive p, const Vec3& offset) {
+        p.box.min += offset;
+        p.box.max += offset;
+        p.center += offset;
+        if (p.axis >= 0 && p.kind != Primitive::Kind::kBox) {
+          p.lo += offset[p.axis];
+          p.hi += offset[p.axis];
+        }
+        for (auto& c : p.clip) {
+          if (c.offset > -1e299) c.offset += c.normal.dot(offset);
+        }
+        return p;
+      }, py::arg("offset_m"), "The same solid translated by offset_m")
       .def("bounds", [](const Primitive& p) { return to_tuple(p.bounds()); });
 
   py::class_<ChurchParams>(m, "ChurchParams")
@@ -51,15 +71,16 @@ void define_world(py::module_& m) {
       .def("bounds", [](const World& w) { return to_tuple(w.bounds()); })
       .def(
           "cast_rays",
-          [](const World& w, const PointsRef& o, const PointsRef& d, double r) {
+          [](const World& w, const PointsRef& o, const PointsRef& d, double r, uint8_t pass) {
             RayHits hits;
             {
               py::gil_scoped_release unlocked;
-              hits = w.cast_rays(o, d, r);
+              hits = w.cast_rays(o, d, r, pass);
             }
             return to_tuple(std::move(hits));
           },
-          py::arg("origins_m"), py::arg("directions"), py::arg("max_range_m"))
+          py::arg("origins_m"), py::arg("directions"), py::arg("max_range_m"),
+          py::arg("pass_materials") = material_bit(Material::kGlass))
       .def("contains", &World::contains, py::arg("p_map"), py::call_guard<py::gil_scoped_release>())
       .def("voxelize", &World::voxelize, py::arg("resolution_m"), py::call_guard<py::gil_scoped_release>());
 

@@ -135,5 +135,35 @@ def survey(
     typer.echo(f"{len(cloud):,} points written to {output.resolve()} (stations in {sidecar.name})")
 
 
+@app.command()
+def simulate(
+    output: Path = typer.Option(..., "-o", "--output", help="Flight log to write: a ROS 2 bag folder (MCAP)."),
+    trial: int = typer.Option(1, help="The paper's church trial 1, 2 or 3 (ignored with --tum)."),
+    tum: Path = typer.Option(None, help="Replay a real UAV flight shape from a TUM trajectory file instead."),
+    seed: int = typer.Option(0, help="Seed of the church and of every sensor's noise."),
+    people: int = typer.Option(0, help="People walking in the nave under the flight."),
+    dust: float = typer.Option(0.0, help="Probability per beam of an early return from dust."),
+    moved: bool = typer.Option(False, help="Move the pews 0.3 m since the survey."),
+) -> None:
+    """Fly a trajectory through the default church and record every sensor stream."""
+    from dronument.flight import WorldEffects, simulate_flight
+    from dronument.flightlog import write_flight
+    from dronument.trajectory import paper_trial, replay_tum
+    from dronument.world import church
+
+    try:
+        world = church(seed=seed)
+        trajectory = replay_tum(tum, world) if tum else paper_trial(trial, world)
+        walkers = tuple((6.0 + 4 * i, -0.3, 0.0, 24.0 - 3 * i, 0.3, 0.0, 1.1, 0.25, 1.75) for i in range(people))
+        effects = WorldEffects(walkers=walkers, dust_probability=dust, moved_labels=("pew",) if moved else (),
+                               moved_offset_m=(0.3, 0.0, 0.0))
+        name = tum.stem if tum else f"trial{trial}"
+        flight = simulate_flight(world, trajectory, effects=effects, seed=seed, name=name)
+        write_flight(flight, output)
+    except (FileNotFoundError, FileExistsError, ValueError) as error:
+        _fail(error)
+    typer.echo(f"{flight.duration_s:.1f} s flight ({trajectory.length_m:.2f} m) written to {output.resolve()}")
+
+
 if __name__ == "__main__":
     app()

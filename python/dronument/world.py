@@ -19,6 +19,7 @@ from dronument.map import OccupancyMap, RayHits
 
 Primitive = _core.Primitive
 HalfSpace = _core.HalfSpace
+Material = _core.Material
 
 
 @dataclass(frozen=True)
