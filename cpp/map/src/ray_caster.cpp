@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "dronument/core/empty_boxes.hpp"
 #include "dronument/core/ray_batch.hpp"
 
 namespace dronument {
@@ -35,33 +36,6 @@ bool clip_to_box(const Vec3& o, const Vec3& d, const Vec3& inv_d, const Vec3& bo
 // truncation, without a libm call.
 int cell_index(double x, int hi) { return std::clamp(static_cast<int>(x), 0, hi); }
 
-// Summed-volume table of a 0/1 brick grid: O(1) test whether a box of bricks is all zero.
-class BoxSums {
- public:
-  BoxSums(const std::vector<uint8_t>& occupied, const Vec3i& n) : n_(n), sum_(size_t((n + Vec3i::Ones()).prod()), 0) {
-    for (int z = 0; z < n.z(); ++z)
-      for (int y = 0; y < n.y(); ++y)
-        for (int x = 0; x < n.x(); ++x) {
-          at(x + 1, y + 1, z + 1) = occupied[(size_t(z) * n.y() + y) * n.x() + x] + at(x, y + 1, z + 1) +
-                                    at(x + 1, y, z + 1) + at(x + 1, y + 1, z) - at(x, y, z + 1) -
-                                    at(x, y + 1, z) - at(x + 1, y, z) + at(x, y, z);
-        }
-  }
-  /// Whether bricks [lo, hi] (inclusive) are all empty; boxes reaching outside are not.
-  bool empty(const Vec3i& lo, const Vec3i& hi) const {
-    if ((lo.array() < 0).any() || (hi.array() >= n_.array()).any()) return false;
-    const int x0 = lo.x(), y0 = lo.y(), z0 = lo.z(), x1 = hi.x() + 1, y1 = hi.y() + 1, z1 = hi.z() + 1;
-    const int64_t s = int64_t(at(x1, y1, z1)) - at(x0, y1, z1) - at(x1, y0, z1) - at(x1, y1, z0) + at(x0, y0, z1) +
-                      at(x0, y1, z0) + at(x1, y0, z0) - at(x0, y0, z0);
-    return s == 0;
-  }
-
- private:
-  int32_t& at(int x, int y, int z) { return sum_[(size_t(z) * (n_.y() + 1) + y) * (n_.x() + 1) + x]; }
-  int32_t at(int x, int y, int z) const { return sum_[(size_t(z) * (n_.y() + 1) + y) * (n_.x() + 1) + x]; }
-  Vec3i n_;
-  std::vector<int32_t> sum_;
-};
 
 }  // namespace
 
@@ -84,44 +58,7 @@ RayCaster::RayCaster(const VoxelGrid& grid)
 void RayCaster::compute_empty_boxes() {
   std::vector<uint8_t> occupied(masks_.size());
   for (size_t b = 0; b < masks_.size(); ++b) occupied[b] = masks_[b] != 0;
-  const BoxSums sums(occupied, bricks_);
-  boxes_.assign(masks_.size(), EmptyBox{});
-  for (int z = 0; z < bricks_.z(); ++z)
-    for (int y = 0; y < bricks_.y(); ++y)
-      for (int x = 0; x < bricks_.x(); ++x) {
-        const Vec3i c(x, y, z);
-        if (occupied[brick_index(x, y, z)]) continue;
-        // The largest empty cube centred on the brick ...
-        int r = 0;
-        while (r < 255 && sums.empty(c.array() - (r + 1), c.array() + (r + 1))) ++r;
-        Vec3i lo = c.array() - r, hi = c.array() + r;
-        // ... grown one face at a time, round robin, while it stays empty.
-        std::array<bool, 6> open{true, true, true, true, true, true};
-        for (bool grew = true; grew;) {
-          grew = false;
-          for (int f = 0; f < 6; ++f) {
-            if (!open[f]) continue;
-            const int axis = f / 2;
-            Vec3i slab_lo = lo, slab_hi = hi;
-            if (f % 2 == 0) slab_lo[axis] = slab_hi[axis] = lo[axis] - 1;
-            else slab_lo[axis] = slab_hi[axis] = hi[axis] + 1;
-            const int reach = f % 2 == 0 ? c[axis] - slab_lo[axis] : slab_hi[axis] - c[axis];
-            if (reach > 255 || !sums.empty(slab_lo, slab_hi)) {
-              open[f] = false;
-              continue;
-            }
-            lo = slab_lo.cwiseMin(lo);
-            hi = slab_hi.cwiseMax(hi);
-            grew = true;
-          }
-        }
-        EmptyBox& box = boxes_[brick_index(x, y, z)];
-        for (int a = 0; a < 3; ++a) {
-          box.reach[2 * a] = uint8_t(c[a] - lo[a]);
-          box.reach[2 * a + 1] = uint8_t(hi[a] - c[a]);
-        }
-        box.leap = (hi - lo).maxCoeff() > 0;
-      }
+  boxes_ = empty_boxes(occupied, bricks_);
 }
 
 size_t RayCaster::occupied_bricks() const {

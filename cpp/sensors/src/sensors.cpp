@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "dronument/core/check.hpp"
 
@@ -49,13 +50,30 @@ LidarScans simulate_lidar(const Trajectory& trajectory, const Scene& scene, cons
   Rng rng(seed);
   const Mat3 R_bs = params.mount.R_body_sensor();
   const uint8_t pass = material_bit(Material::kGlass) | material_bit(Material::kThin);
+  // Each beam is measured at its own time and pose: exact poses at knots every kKnot beams,
+  // linear position and normalized-quaternion interpolation between them (2.5 ms apart at the
+  // default rate, where the difference to the exact attitude is far below a microradian).
+  constexpr int kKnot = 40;
+  const int knots = (params.beams + kKnot - 1) / kKnot + 1;
+  std::vector<Vec3> knot_p(static_cast<size_t>(knots));
+  std::vector<Eigen::Quaterniond> knot_q(static_cast<size_t>(knots));
   for (Eigen::Index k = 0; k < out.stamp_s.size(); ++k) {
+    for (int j = 0; j < knots; ++j) {
+      const BodyState s = trajectory.pose_at(out.stamp_s[k] + j * kKnot * out.time_increment_s);
+      knot_p[size_t(j)] = s.p_world;
+      knot_q[size_t(j)] = Eigen::Quaterniond(s.R_world_body);
+      if (j > 0 && knot_q[size_t(j)].dot(knot_q[size_t(j - 1)]) < 0) knot_q[size_t(j)].coeffs() *= -1.0;
+    }
     for (int i = 0; i < params.beams; ++i) {
       const double t = out.stamp_s[k] + i * out.time_increment_s;  // each beam at its own time
-      const BodyState s = trajectory.pose_at(t);
+      const int j = i / kKnot;
+      const double w = double(i % kKnot) / kKnot;
+      const Eigen::Quaterniond q(((1 - w) * knot_q[size_t(j)].coeffs() + w * knot_q[size_t(j + 1)].coeffs()).normalized());
+      const Mat3 R_world_body = q.toRotationMatrix();
+      const Vec3 p_world = (1 - w) * knot_p[size_t(j)] + w * knot_p[size_t(j + 1)];
       const double angle = out.angle_min_rad + i * out.angle_increment_rad;
-      const Vec3 d = s.R_world_body * (R_bs * Vec3(std::cos(angle), std::sin(angle), 0.0));
-      const Vec3 o = s.p_world + s.R_world_body * params.mount.p_body_m;
+      const Vec3 d = R_world_body * (R_bs * Vec3(std::cos(angle), std::sin(angle), 0.0));
+      const Vec3 o = p_world + R_world_body * params.mount.p_body_m;
       double r = scene.cast(o, d, params.max_range_m, t, pass, rng);
       if (std::isfinite(r)) r += rng.normal() * params.noise_fraction * r;
       if (r < params.min_range_m || rng.chance(params.dropout_probability)) r = kNaN;

@@ -65,10 +65,13 @@ PrimitiveGrid::PrimitiveGrid(const std::vector<Primitive>& primitives, const Aab
   }
   offsets_.reserve(lists.size() + 1);
   offsets_.push_back(0);
-  for (const auto& l : lists) {
-    items_.insert(items_.end(), l.begin(), l.end());
+  std::vector<uint8_t> occupied(lists.size());
+  for (size_t c = 0; c < lists.size(); ++c) {
+    items_.insert(items_.end(), lists[c].begin(), lists[c].end());
     offsets_.push_back(uint32_t(items_.size()));
+    occupied[c] = !lists[c].empty();
   }
+  boxes_ = empty_boxes(occupied, dims_);
 }
 
 double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const Vec3& o, const Vec3& d,
@@ -90,19 +93,43 @@ double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const 
     t1 = std::min(t1, tb);
   }
   if (t0 > t1) return kInf;
-  const Vec3 p = o + t0 * d;
   Vec3i cell, step;
   Vec3 t_next, t_delta;
   for (int a = 0; a < 3; ++a) {
-    cell[a] = std::clamp(static_cast<int>(std::floor((p[a] - origin_m_[a]) / cell_m_)), 0, dims_[a] - 1);
     step[a] = d[a] > 0.0 ? 1 : (d[a] < 0.0 ? -1 : 0);
     t_delta[a] = std::abs(cell_m_ * inv_d[a]);
-    t_next[a] = step[a] == 0 ? kInf : (origin_m_[a] + (cell[a] + (step[a] > 0)) * cell_m_ - o[a]) * inv_d[a];
   }
+  const double inv_cell = 1.0 / cell_m_;
+  auto start = [&](double t) {  // (re)start the cell walk at parameter t
+    const Vec3 p = o + t * d;
+    for (int a = 0; a < 3; ++a) {
+      // Inside the grid box the coordinate is >= 0 up to rounding: truncation (and the clamp) is floor.
+      cell[a] = std::clamp(static_cast<int>((p[a] - origin_m_[a]) * inv_cell), 0, dims_[a] - 1);
+      t_next[a] = step[a] == 0 ? kInf : (origin_m_[a] + (cell[a] + (step[a] > 0)) * cell_m_ - o[a]) * inv_d[a];
+    }
+  };
+  start(t0);
+  double t = t0;
   double best = t_max;
   int best_index = -1;
   while (true) {
     const size_t c = (size_t(cell.z()) * dims_.y() + cell.y()) * dims_.x() + cell.x();
+    if (offsets_[c] == offsets_[c + 1] && boxes_[c].leap) {
+      if (best_index >= 0 && best <= t) break;
+      // Leap to where the ray leaves the empty box around this cell.
+      const EmptyBox& box = boxes_[c];
+      double t_box = kInf;
+      for (int a = 0; a < 3; ++a) {
+        if (step[a] == 0) continue;
+        const int plane = step[a] > 0 ? cell[a] + box.reach[2 * a + 1] + 1 : cell[a] - box.reach[2 * a];
+        t_box = std::min(t_box, (origin_m_[a] + plane * cell_m_ - o[a]) * inv_d[a]);
+      }
+      t = std::max(t, t_box);
+      if (t > t1) break;
+      const Vec3i before = cell;
+      start(t + 1e-9);
+      if (cell != before) continue;
+    }
     for (uint32_t i = offsets_[c]; i < offsets_[c + 1]; ++i) {
       const Primitive& prim = primitives[items_[i]];
       if (pass_materials & material_bit(prim.material)) continue;
@@ -116,6 +143,7 @@ double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const 
     const double cell_exit = t_next[a];
     if (best_index >= 0 && best <= cell_exit) break;  // nothing in later cells can be nearer
     if (cell_exit > t1) break;
+    t = cell_exit;
     cell[a] += step[a];
     if (cell[a] < 0 || cell[a] >= dims_[a]) break;
     t_next[a] += t_delta[a];

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "dronument/core/empty_boxes.hpp"
 #include "dronument/core/types.hpp"
 #include "dronument/map/voxel_grid.hpp"
 
@@ -41,13 +42,6 @@ class RayCaster {
   static constexpr int kBrick = 4;  ///< brick edge in voxels
 
  private:
-  /// Per brick: how many bricks its empty box reaches beyond it towards -x, +x, -y, +y, -z, +z.
-  /// All zero for non-empty bricks and for empty ones that touch a non-empty neighbour.
-  struct EmptyBox {
-    std::array<uint8_t, 6> reach{};
-    bool leap = false;  ///< the box is larger than the brick itself
-  };
-
   void compute_empty_boxes();
   size_t brick_index(int x, int y, int z) const {
     return (size_t(z) * bricks_.y() + size_t(y)) * bricks_.x() + size_t(x);
@@ -58,7 +52,7 @@ class RayCaster {
   Vec3i dims_;    // voxels, padded to whole bricks
   Vec3i bricks_;  // bricks per axis
   std::vector<uint64_t> masks_;  // per brick: bit 16 z + 4 y + x of its voxels, 0 when empty
-  std::vector<EmptyBox> boxes_;
+  std::vector<EmptyBox> boxes_;  // per brick: the empty box it may leap across
 };
 
 }  // namespace dronument

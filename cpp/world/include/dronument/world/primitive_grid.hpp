@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "dronument/core/empty_boxes.hpp"
 #include "dronument/world/primitive.hpp"
 
 namespace dronument {
@@ -12,8 +13,9 @@ namespace dronument {
 /// Cells of equal size over the world's bounds, each listing the primitives whose solid may
 /// overlap it (a conservative test: boxes and cylinders by bounds, shells also by radius and
 /// clipping planes, so a vault is listed only where its shell is). A ray walks the cells in
-/// order and stops at the first cell whose best hit lies inside it; a point query looks at one
-/// cell. Large hollow solids (vaults, domes, walls) cost only where they are.
+/// order, leaping across precomputed empty boxes of cells, and stops at the first cell whose
+/// best hit lies inside it; a point query looks at one cell. Large hollow solids (vaults,
+/// domes, walls) cost only where they are.
 class PrimitiveGrid {
  public:
   /// `max_cells` bounds memory; cells are at least `min_cell_m` wide.
@@ -36,6 +38,7 @@ class PrimitiveGrid {
   Vec3i dims_;
   std::vector<uint32_t> offsets_;  // CSR: cell c lists items_[offsets_[c] .. offsets_[c + 1])
   std::vector<uint32_t> items_;
+  std::vector<EmptyBox> boxes_;  // per empty cell: the empty box a ray may leap across
 };
 
 }  // namespace dronument
