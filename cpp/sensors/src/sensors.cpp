@@ -55,6 +55,11 @@ LidarScans simulate_lidar(const Trajectory& trajectory, const Scene& scene, cons
   // default rate, where the difference to the exact attitude is far below a microradian).
   constexpr int kKnot = 40;
   const int knots = (params.beams + kKnot - 1) / kKnot + 1;
+  std::vector<Vec3> d_body(static_cast<size_t>(params.beams));  // beam directions in the body frame
+  for (int i = 0; i < params.beams; ++i) {
+    const double angle = out.angle_min_rad + i * out.angle_increment_rad;
+    d_body[size_t(i)] = R_bs * Vec3(std::cos(angle), std::sin(angle), 0.0);
+  }
   std::vector<Vec3> knot_p(static_cast<size_t>(knots));
   std::vector<Eigen::Quaterniond> knot_q(static_cast<size_t>(knots));
   for (Eigen::Index k = 0; k < out.stamp_s.size(); ++k) {
@@ -71,8 +76,7 @@ LidarScans simulate_lidar(const Trajectory& trajectory, const Scene& scene, cons
       const Eigen::Quaterniond q(((1 - w) * knot_q[size_t(j)].coeffs() + w * knot_q[size_t(j + 1)].coeffs()).normalized());
       const Mat3 R_world_body = q.toRotationMatrix();
       const Vec3 p_world = (1 - w) * knot_p[size_t(j)] + w * knot_p[size_t(j + 1)];
-      const double angle = out.angle_min_rad + i * out.angle_increment_rad;
-      const Vec3 d = R_world_body * (R_bs * Vec3(std::cos(angle), std::sin(angle), 0.0));
+      const Vec3 d = R_world_body * d_body[size_t(i)];
       const Vec3 o = p_world + R_world_body * params.mount.p_body_m;
       double r = scene.cast(o, d, params.max_range_m, t, pass, rng);
       if (std::isfinite(r)) r += rng.normal() * params.noise_fraction * r;

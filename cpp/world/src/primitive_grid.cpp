@@ -77,76 +77,84 @@ PrimitiveGrid::PrimitiveGrid(const std::vector<Primitive>& primitives, const Aab
 double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const Vec3& o, const Vec3& d,
                                 double t_max, int* hit_index, uint8_t pass_materials) const {
   if (hit_index) *hit_index = -1;
-  // Clip the ray to the grid box, in metres along the ray.
+  // Per-axis constants, in metres along the ray; the walk state lives in registers.
+  double inv[3], delta[3], cell_t0[3];
+  int step[3];
   double t0 = 0.0, t1 = t_max;
-  Vec3 inv_d;
   for (int a = 0; a < 3; ++a) {
-    inv_d[a] = d[a] != 0.0 ? 1.0 / d[a] : kInf;
+    step[a] = d[a] > 0.0 ? 1 : (d[a] < 0.0 ? -1 : 0);
+    inv[a] = step[a] != 0 ? 1.0 / d[a] : kInf;
+    delta[a] = std::abs(cell_m_ * inv[a]);
+    // Parameter of the plane x_a = origin_m_[a] (the grid's lower face), so plane k sits at
+    // cell_t0[a] + k * cell_m_ * inv[a].
+    cell_t0[a] = (origin_m_[a] - o[a]) * inv[a];
     const double lo = origin_m_[a], hi = origin_m_[a] + dims_[a] * cell_m_;
-    if (d[a] == 0.0) {
+    if (step[a] == 0) {
       if (o[a] < lo || o[a] > hi) return kInf;
       continue;
     }
-    double ta = (lo - o[a]) * inv_d[a], tb = (hi - o[a]) * inv_d[a];
+    double ta = (lo - o[a]) * inv[a], tb = (hi - o[a]) * inv[a];
     if (ta > tb) std::swap(ta, tb);
     t0 = std::max(t0, ta);
     t1 = std::min(t1, tb);
   }
   if (t0 > t1) return kInf;
-  Vec3i cell, step;
-  Vec3 t_next, t_delta;
-  for (int a = 0; a < 3; ++a) {
-    step[a] = d[a] > 0.0 ? 1 : (d[a] < 0.0 ? -1 : 0);
-    t_delta[a] = std::abs(cell_m_ * inv_d[a]);
-  }
   const double inv_cell = 1.0 / cell_m_;
-  auto start = [&](double t) {  // (re)start the cell walk at parameter t
-    const Vec3 p = o + t * d;
-    for (int a = 0; a < 3; ++a) {
-      // Inside the grid box the coordinate is >= 0 up to rounding: truncation (and the clamp) is floor.
-      cell[a] = std::clamp(static_cast<int>((p[a] - origin_m_[a]) * inv_cell), 0, dims_[a] - 1);
-      t_next[a] = step[a] == 0 ? kInf : (origin_m_[a] + (cell[a] + (step[a] > 0)) * cell_m_ - o[a]) * inv_d[a];
-    }
+  const int nx = dims_.x(), ny = dims_.y(), nz = dims_.z();
+  int cx, cy, cz;
+  double tx, ty, tz;
+  auto plane_t = [&](int a, int k) { return step[a] == 0 ? kInf : cell_t0[a] + k * cell_m_ * inv[a]; };
+  auto start = [&](double t) {  // (re)start the walk at parameter t
+    // Inside the grid box coordinates are >= 0 up to rounding: truncation (and the clamp) is floor.
+    cx = std::clamp(static_cast<int>((o.x() + t * d.x() - origin_m_.x()) * inv_cell), 0, nx - 1);
+    cy = std::clamp(static_cast<int>((o.y() + t * d.y() - origin_m_.y()) * inv_cell), 0, ny - 1);
+    cz = std::clamp(static_cast<int>((o.z() + t * d.z() - origin_m_.z()) * inv_cell), 0, nz - 1);
+    tx = plane_t(0, cx + (step[0] > 0));
+    ty = plane_t(1, cy + (step[1] > 0));
+    tz = plane_t(2, cz + (step[2] > 0));
   };
   start(t0);
-  double t = t0;
-  double best = t_max;
+  double t = t0, best = t_max;
   int best_index = -1;
   while (true) {
-    const size_t c = (size_t(cell.z()) * dims_.y() + cell.y()) * dims_.x() + cell.x();
-    if (offsets_[c] == offsets_[c + 1] && boxes_[c].leap) {
+    const size_t c = (size_t(cz) * ny + cy) * nx + cx;
+    const uint32_t first = offsets_[c], last = offsets_[c + 1];
+    if (first == last && boxes_[c].leap) {
       if (best_index >= 0 && best <= t) break;
       // Leap to where the ray leaves the empty box around this cell.
-      const EmptyBox& box = boxes_[c];
-      double t_box = kInf;
-      for (int a = 0; a < 3; ++a) {
-        if (step[a] == 0) continue;
-        const int plane = step[a] > 0 ? cell[a] + box.reach[2 * a + 1] + 1 : cell[a] - box.reach[2 * a];
-        t_box = std::min(t_box, (origin_m_[a] + plane * cell_m_ - o[a]) * inv_d[a]);
-      }
-      t = std::max(t, t_box);
+      const auto& r = boxes_[c].reach;
+      const double exit_x = plane_t(0, step[0] > 0 ? cx + r[1] + 1 : cx - r[0]);
+      const double exit_y = plane_t(1, step[1] > 0 ? cy + r[3] + 1 : cy - r[2]);
+      const double exit_z = plane_t(2, step[2] > 0 ? cz + r[5] + 1 : cz - r[4]);
+      t = std::max(t, std::min({exit_x, exit_y, exit_z}));
       if (t > t1) break;
-      const Vec3i before = cell;
+      const int px = cx, py = cy, pz = cz;
       start(t + 1e-9);
-      if (cell != before) continue;
+      if (cx != px || cy != py || cz != pz) continue;
+      // Rounding left the ray in the same cell (a grazing ray): take a plain step.
     }
-    for (uint32_t i = offsets_[c]; i < offsets_[c + 1]; ++i) {
+    for (uint32_t i = first; i < last; ++i) {
       const Primitive& prim = primitives[items_[i]];
       if (pass_materials & material_bit(prim.material)) continue;
-      const double t = prim.intersect(o, d, best);
-      if (t <= best && std::isfinite(t) && (best_index < 0 || t < best)) {
-        best = t;
+      const double hit = prim.intersect(o, d, best);
+      if (std::isfinite(hit) && (best_index < 0 || hit < best)) {
+        best = hit;
         best_index = int(items_[i]);
       }
     }
-    const int a = t_next.x() < t_next.y() ? (t_next.x() < t_next.z() ? 0 : 2) : (t_next.y() < t_next.z() ? 1 : 2);
-    const double cell_exit = t_next[a];
+    // Next cell across the nearest face (branch-free choice: the axis is unpredictable).
+    const bool mx = tx <= ty && tx <= tz, my = !mx && ty <= tz, mz = !mx && !my;
+    const double cell_exit = mx ? tx : (my ? ty : tz);
     if (best_index >= 0 && best <= cell_exit) break;  // nothing in later cells can be nearer
     if (cell_exit > t1) break;
     t = cell_exit;
-    cell[a] += step[a];
-    if (cell[a] < 0 || cell[a] >= dims_[a]) break;
-    t_next[a] += t_delta[a];
+    cx += mx ? step[0] : 0;
+    cy += my ? step[1] : 0;
+    cz += mz ? step[2] : 0;
+    if (unsigned(cx) >= unsigned(nx) || unsigned(cy) >= unsigned(ny) || unsigned(cz) >= unsigned(nz)) break;
+    tx += mx ? delta[0] : 0.0;
+    ty += my ? delta[1] : 0.0;
+    tz += mz ? delta[2] : 0.0;
   }
   if (hit_index) *hit_index = best_index;
   return best_index >= 0 ? best : kInf;
