@@ -29,6 +29,16 @@ function(dronument_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wno-deprecated-copy)
 endfunction()
 
+# One library per block: dronument_block(NAME SOURCES ... [PUBLIC deps] [PRIVATE deps]).
+function(dronument_block name)
+  cmake_parse_arguments(BLOCK "" "" "SOURCES;PUBLIC;PRIVATE" ${ARGN})
+  add_library(dronument_${name} ${BLOCK_SOURCES})
+  add_library(dronument::${name} ALIAS dronument_${name})
+  target_include_directories(dronument_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_link_libraries(dronument_${name} PUBLIC ${BLOCK_PUBLIC} PRIVATE ${BLOCK_PRIVATE})
+  dronument_warnings(dronument_${name})
+endfunction()
+
 add_subdirectory(cpp)
 
 if(DRONUMENT_BUILD_PYTHON)

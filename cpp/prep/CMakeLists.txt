@@ -1,12 +1,8 @@
 # SPDX-License-Identifier: BSD-3-Clause
-# prep: map preparation from a laser survey (filters, ground plane, ground injection).
+# prep: map preparation from a laser survey (filters, ground plane, ground injection, LZF).
 find_package(PCL 1.10 REQUIRED COMPONENTS common sample_consensus)
-add_library(dronument_prep
-  src/cloud_filters.cpp
-  src/ground.cpp
-  src/lzf.cpp)
-add_library(dronument::prep ALIAS dronument_prep)
-target_include_directories(dronument_prep PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+dronument_block(prep
+  SOURCES src/cloud_filters.cpp src/ground.cpp src/lzf.cpp
+  PUBLIC dronument::core
+  PRIVATE ${PCL_LIBRARIES})
 target_include_directories(dronument_prep SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_link_libraries(dronument_prep PUBLIC dronument::core PRIVATE ${PCL_LIBRARIES})
-dronument_warnings(dronument_prep)

@@ -62,6 +62,15 @@ class SensorConfig:
     def native(self) -> dict[str, Any]:
         return {k: (np.asarray(v, np.float64) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
 
+    @classmethod
+    def from_dict(cls, settings: dict[str, Any]) -> "SensorConfig":
+        """Defaults overridden by `settings`; an unknown sensor setting is an error naming it."""
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(settings) - known)
+        if unknown:
+            raise ValueError(f"unknown sensor setting(s) {unknown}; known: {sorted(known)}")
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in settings.items()})
+
 
 @dataclass(frozen=True)
 class WorldEffects:

@@ -151,6 +151,9 @@ def read_flight(path: PathLike, require: tuple[str, ...] = ("scan",), topics: Op
     `require` ('scan', 'imu', 'range_down', 'range_up', 'truth') must be present. `topics`
     overrides topic names (keys of TOPICS); ground truth may be nav_msgs/Odometry or
     geometry_msgs/PoseStamped (then without velocities)."""
+    unknown = sorted(set(topics or {}) - set(TOPICS)) + sorted(set(require) - (set(TOPICS) - {"meta", "depth"}))
+    if unknown:
+        raise ValueError(f"unknown stream name(s) {unknown}; streams: {sorted(TOPICS)}")
     names = {**TOPICS, **(topics or {})}
     from rosbags.highlevel import AnyReader
 

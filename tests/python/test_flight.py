@@ -144,6 +144,11 @@ def test_bad_input(church_world, tmp_path):
         replay_tum(tmp_path / "bad.txt")
     with pytest.raises(FileNotFoundError):
         read_flight(tmp_path / "none")
+    with pytest.raises(ValueError, match="unknown sensor setting"):
+        SensorConfig.from_dict({"lidar_rate_hz": 10.0, "sonar_rate_hz": 5.0})
+    assert SensorConfig.from_dict({"lidar_beams": 400}).lidar_beams == 400
+    with pytest.raises(ValueError, match="unknown stream"):
+        read_flight(tmp_path, require=("gps",))
 
 
 def test_bags_from_elsewhere(shared_data, trial3_flight, tmp_path):

@@ -63,11 +63,7 @@ BodyState Trajectory::pose_at(double t_s) const {
 }
 
 BodyState Trajectory::at(double t_s) const {
-  BodyState s;
-  s.t_s = t_s;
-  double yaw;
-  interpolate(t_s, s.p_world, s.v_world, s.a_world, yaw);
-  s.R_world_body = attitude(s.a_world, yaw);
+  BodyState s = pose_at(t_s);
   // Angular velocity from the attitude change over a short symmetric interval.
   const double h = 2e-3;
   Vec3 p, v, a;
