@@ -26,7 +26,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(octomap REQUIRED)
 
 function(dronument_warnings target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wno-deprecated-copy)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wno-deprecated-copy -fno-math-errno)
 endfunction()
 
 # One library per block: dronument_block(NAME SOURCES ... [PUBLIC deps] [PRIVATE deps]).

@@ -136,6 +136,22 @@ def survey(
 
 
 @app.command()
+def config() -> None:
+    """Print the default settings (world, map preparation, sensors) as JSON."""
+    import json
+    from dataclasses import asdict
+
+    from dronument.flight import SensorConfig
+    from dronument.prepare import PrepareParams
+    from dronument.survey import TlsScanner
+    from dronument.world import ChurchParams
+
+    defaults = {"church": asdict(ChurchParams()), "prepare": asdict(PrepareParams()),
+                "tls_scanner": asdict(TlsScanner()), "sensors": asdict(SensorConfig())}
+    typer.echo(json.dumps(defaults, indent=2))
+
+
+@app.command()
 def simulate(
     output: Path = typer.Option(..., "-o", "--output", help="Flight log to write: a ROS 2 bag folder (MCAP)."),
     trial: int = typer.Option(1, help="The paper's church trial 1, 2 or 3 (ignored with --tum)."),

@@ -41,3 +41,12 @@ def test_console_script_help():
     out = subprocess.run([sys.executable, "-m", "dronument.cli", "--help"], capture_output=True, text=True)
     assert out.returncode == 0
     assert "demo" in out.stdout
+
+
+def test_config_prints_the_defaults():
+    result = CliRunner().invoke(app, ["config"])
+    assert result.exit_code == 0, result.output
+    defaults = json.loads(result.output)
+    assert defaults["sensors"]["lidar_beams"] == 800
+    assert defaults["prepare"]["granularity_m"] == 0.1
+    assert defaults["church"]["nave_length_m"] == 30.0
