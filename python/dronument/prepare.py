@@ -137,7 +137,7 @@ def prepare_map(sources: Sequence[Source], params: PrepareParams = PrepareParams
     octree = OccupancyMap(_native=_core.integrate_survey(survey_points, survey_stations, origins, g, params.max_beam_m))
     t = step("octree", t)
     octree.prepare_fast_queries()
-    t = step("distance field and ray caster", t)
+    t = step("ray caster", t)
     steps.close()
 
     return LocalizationMap(
