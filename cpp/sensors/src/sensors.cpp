@@ -155,19 +155,27 @@ DepthImages simulate_depth_camera(const Trajectory& trajectory, const Scene& sce
   const Mat3 R_bs = params.mount.R_body_sensor();
   const double fx = 0.5 * params.width / std::tan(0.5 * params.hfov_rad);
   const double fy = 0.5 * params.height / std::tan(0.5 * params.vfov_rad);
+  // Pixel rays in the body frame and their length along the optical axis (sensor +x; image u
+  // to the right, -y; v downwards, -z).
+  const int pixels = params.width * params.height;
+  std::vector<Vec3> d_body(static_cast<size_t>(pixels));
+  std::vector<double> axial(static_cast<size_t>(pixels));
+  for (int v = 0; v < params.height; ++v) {
+    for (int u = 0; u < params.width; ++u) {
+      const Vec3 ray(1.0, -(u + 0.5 - 0.5 * params.width) / fx, -(v + 0.5 - 0.5 * params.height) / fy);
+      d_body[size_t(v * params.width + u)] = R_bs * ray.normalized();
+      axial[size_t(v * params.width + u)] = 1.0 / ray.norm();
+    }
+  }
   for (Eigen::Index k = 0; k < out.stamp_s.size(); ++k) {
     const BodyState s = trajectory.pose_at(out.stamp_s[k]);
     const Vec3 o = s.p_world + s.R_world_body * params.mount.p_body_m;
-    for (int v = 0; v < params.height; ++v) {
-      for (int u = 0; u < params.width; ++u) {
-        // Optical axis along sensor +x, image u to the right (-y), v downwards (-z).
-        const Vec3 ray(1.0, -(u + 0.5 - 0.5 * params.width) / fx, -(v + 0.5 - 0.5 * params.height) / fy);
-        const Vec3 d = s.R_world_body * (R_bs * ray.normalized());
-        const double r = scene.cast(o, d, params.max_range_m, s.t_s, material_bit(Material::kGlass), rng);
-        double depth = std::isfinite(r) ? r / ray.norm() : kNaN;  // along the optical axis
-        if (std::isfinite(depth)) depth += rng.normal() * params.noise_fraction * depth;
-        out.depth_m(k, v * params.width + u) = float(depth < params.min_range_m ? kNaN : depth);
-      }
+    for (int i = 0; i < pixels; ++i) {
+      const double r = scene.cast(o, s.R_world_body * d_body[size_t(i)], params.max_range_m, s.t_s,
+                                  material_bit(Material::kGlass), rng);
+      double depth = std::isfinite(r) ? r * axial[size_t(i)] : kNaN;  // along the optical axis
+      if (std::isfinite(depth)) depth += rng.normal() * params.noise_fraction * depth;
+      out.depth_m(k, i) = float(depth < params.min_range_m ? kNaN : depth);
     }
   }
   return out;
