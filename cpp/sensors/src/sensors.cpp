@@ -50,9 +50,10 @@ LidarScans simulate_lidar(const Trajectory& trajectory, const Scene& scene, cons
   Rng rng(seed);
   const Mat3 R_bs = params.mount.R_body_sensor();
   const uint8_t pass = material_bit(Material::kGlass) | material_bit(Material::kThin);
-  // Each beam is measured at its own time and pose: exact poses at knots every kKnot beams,
-  // linear position and normalized-quaternion interpolation between them (2.5 ms apart at the
-  // default rate, where the difference to the exact attitude is far below a microradian).
+  // Each beam is measured at its own time and pose: exact poses at knots every kKnot beams
+  // (2.5 ms apart at the default rate); between knots the beam's origin and direction are
+  // interpolated linearly (the direction renormalized), which differs from the exact attitude
+  // by far less than a microradian.
   constexpr int kKnot = 40;
   const int knots = (params.beams + kKnot - 1) / kKnot + 1;
   std::vector<Vec3> d_body(static_cast<size_t>(params.beams));  // beam directions in the body frame
@@ -60,24 +61,21 @@ LidarScans simulate_lidar(const Trajectory& trajectory, const Scene& scene, cons
     const double angle = out.angle_min_rad + i * out.angle_increment_rad;
     d_body[size_t(i)] = R_bs * Vec3(std::cos(angle), std::sin(angle), 0.0);
   }
-  std::vector<Vec3> knot_p(static_cast<size_t>(knots));
-  std::vector<Eigen::Quaterniond> knot_q(static_cast<size_t>(knots));
+  std::vector<Vec3> knot_o(static_cast<size_t>(knots));
+  std::vector<Mat3> knot_R(static_cast<size_t>(knots));
   for (Eigen::Index k = 0; k < out.stamp_s.size(); ++k) {
     for (int j = 0; j < knots; ++j) {
       const BodyState s = trajectory.pose_at(out.stamp_s[k] + j * kKnot * out.time_increment_s);
-      knot_p[size_t(j)] = s.p_world;
-      knot_q[size_t(j)] = Eigen::Quaterniond(s.R_world_body);
-      if (j > 0 && knot_q[size_t(j)].dot(knot_q[size_t(j - 1)]) < 0) knot_q[size_t(j)].coeffs() *= -1.0;
+      knot_R[size_t(j)] = s.R_world_body;
+      knot_o[size_t(j)] = s.p_world + s.R_world_body * params.mount.p_body_m;
     }
     for (int i = 0; i < params.beams; ++i) {
       const double t = out.stamp_s[k] + i * out.time_increment_s;  // each beam at its own time
-      const int j = i / kKnot;
+      const size_t j = size_t(i / kKnot);
       const double w = double(i % kKnot) / kKnot;
-      const Eigen::Quaterniond q(((1 - w) * knot_q[size_t(j)].coeffs() + w * knot_q[size_t(j + 1)].coeffs()).normalized());
-      const Mat3 R_world_body = q.toRotationMatrix();
-      const Vec3 p_world = (1 - w) * knot_p[size_t(j)] + w * knot_p[size_t(j + 1)];
-      const Vec3 d = R_world_body * d_body[size_t(i)];
-      const Vec3 o = p_world + R_world_body * params.mount.p_body_m;
+      const Vec3& b = d_body[size_t(i)];
+      const Vec3 d = ((1 - w) * (knot_R[j] * b) + w * (knot_R[j + 1] * b)).normalized();
+      const Vec3 o = (1 - w) * knot_o[j] + w * knot_o[j + 1];
       double r = scene.cast(o, d, params.max_range_m, t, pass, rng);
       if (std::isfinite(r)) r += rng.normal() * params.noise_fraction * r;
       if (r < params.min_range_m || rng.chance(params.dropout_probability)) r = kNaN;

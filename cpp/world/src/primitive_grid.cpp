@@ -77,23 +77,30 @@ PrimitiveGrid::PrimitiveGrid(const std::vector<Primitive>& primitives, const Aab
 double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const Vec3& o, const Vec3& d,
                                 double t_max, int* hit_index, uint8_t pass_materials) const {
   if (hit_index) *hit_index = -1;
-  // Per-axis constants, in metres along the ray; the walk state lives in registers.
-  double inv[3], delta[3], cell_t0[3];
+  // Per-axis constants, in metres along the ray; the walk state lives in registers. Plane k of
+  // axis a (x_a = origin + k * cell) sits at t = plane0[a] + k * plane_step[a]; an axis the ray
+  // does not move along has all its planes at +inf.
+  double inv[3], delta[3], plane0[3], plane_step[3];
   int step[3];
+  bool axis_parallel = false;
   double t0 = 0.0, t1 = t_max;
   for (int a = 0; a < 3; ++a) {
     step[a] = d[a] > 0.0 ? 1 : (d[a] < 0.0 ? -1 : 0);
-    inv[a] = step[a] != 0 ? 1.0 / d[a] : kInf;
-    delta[a] = std::abs(cell_m_ * inv[a]);
-    // Parameter of the plane x_a = origin_m_[a] (the grid's lower face), so plane k sits at
-    // cell_t0[a] + k * cell_m_ * inv[a].
-    cell_t0[a] = (origin_m_[a] - o[a]) * inv[a];
     const double lo = origin_m_[a], hi = origin_m_[a] + dims_[a] * cell_m_;
     if (step[a] == 0) {
       if (o[a] < lo || o[a] > hi) return kInf;
+      axis_parallel = true;
+      inv[a] = kInf;
+      delta[a] = 0.0;
+      plane0[a] = kInf;
+      plane_step[a] = 0.0;
       continue;
     }
-    double ta = (lo - o[a]) * inv[a], tb = (hi - o[a]) * inv[a];
+    inv[a] = 1.0 / d[a];
+    delta[a] = std::abs(cell_m_ * inv[a]);
+    plane0[a] = (lo - o[a]) * inv[a];
+    plane_step[a] = cell_m_ * inv[a];
+    double ta = plane0[a], tb = (hi - o[a]) * inv[a];
     if (ta > tb) std::swap(ta, tb);
     t0 = std::max(t0, ta);
     t1 = std::min(t1, tb);
@@ -101,17 +108,28 @@ double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const 
   if (t0 > t1) return kInf;
   const double inv_cell = 1.0 / cell_m_;
   const int nx = dims_.x(), ny = dims_.y(), nz = dims_.z();
+  const int up_x = step[0] > 0, up_y = step[1] > 0, up_z = step[2] > 0;
   int cx, cy, cz;
   double tx, ty, tz;
-  auto plane_t = [&](int a, int k) { return step[a] == 0 ? kInf : cell_t0[a] + k * cell_m_ * inv[a]; };
   auto start = [&](double t) {  // (re)start the walk at parameter t
     // Inside the grid box coordinates are >= 0 up to rounding: truncation (and the clamp) is floor.
     cx = std::clamp(static_cast<int>((o.x() + t * d.x() - origin_m_.x()) * inv_cell), 0, nx - 1);
     cy = std::clamp(static_cast<int>((o.y() + t * d.y() - origin_m_.y()) * inv_cell), 0, ny - 1);
     cz = std::clamp(static_cast<int>((o.z() + t * d.z() - origin_m_.z()) * inv_cell), 0, nz - 1);
-    tx = plane_t(0, cx + (step[0] > 0));
-    ty = plane_t(1, cy + (step[1] > 0));
-    tz = plane_t(2, cz + (step[2] > 0));
+    tx = plane0[0] + (cx + up_x) * plane_step[0];
+    ty = plane0[1] + (cy + up_y) * plane_step[1];
+    tz = plane0[2] + (cz + up_z) * plane_step[2];
+  };
+  // Axis-aligned boxes, most of a world, are tested here with the ray's inverse direction.
+  auto box_entry = [&](const Aabb& b, double t_hi) {
+    double lo = 0.0, hi = t_hi;
+    for (int a = 0; a < 3; ++a) {
+      double ta = (b.min[a] - o[a]) * inv[a], tb = (b.max[a] - o[a]) * inv[a];
+      if (ta > tb) std::swap(ta, tb);
+      lo = std::max(lo, ta);
+      hi = std::min(hi, tb);
+    }
+    return lo <= hi ? lo : kInf;
   };
   start(t0);
   double t = t0, best = t_max;
@@ -123,10 +141,10 @@ double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const 
       if (best_index >= 0 && best <= t) break;
       // Leap to where the ray leaves the empty box around this cell.
       const auto& r = boxes_[c].reach;
-      const double exit_x = plane_t(0, step[0] > 0 ? cx + r[1] + 1 : cx - r[0]);
-      const double exit_y = plane_t(1, step[1] > 0 ? cy + r[3] + 1 : cy - r[2]);
-      const double exit_z = plane_t(2, step[2] > 0 ? cz + r[5] + 1 : cz - r[4]);
-      t = std::max(t, std::min({exit_x, exit_y, exit_z}));
+      const double exit_x = plane0[0] + (up_x ? cx + r[1] + 1 : cx - r[0]) * plane_step[0];
+      const double exit_y = plane0[1] + (up_y ? cy + r[3] + 1 : cy - r[2]) * plane_step[1];
+      const double exit_z = plane0[2] + (up_z ? cz + r[5] + 1 : cz - r[4]) * plane_step[2];
+      t = std::max(t, std::min(exit_x, std::min(exit_y, exit_z)));
       if (t > t1) break;
       const int px = cx, py = cy, pz = cz;
       start(t + 1e-9);
@@ -136,7 +154,9 @@ double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const 
     for (uint32_t i = first; i < last; ++i) {
       const Primitive& prim = primitives[items_[i]];
       if (pass_materials & material_bit(prim.material)) continue;
-      const double hit = prim.intersect(o, d, best);
+      const double hit = prim.kind == Primitive::Kind::kBox && !axis_parallel && prim.clip[0].offset <= -1e299
+                             ? box_entry(prim.box, best)
+                             : prim.intersect(o, d, best);
       if (std::isfinite(hit) && (best_index < 0 || hit < best)) {
         best = hit;
         best_index = int(items_[i]);
