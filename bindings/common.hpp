@@ -24,5 +24,6 @@ void define_map(py::module_& m);
 void define_world(py::module_& m);
 void define_prep(py::module_& m);
 void define_sensors(py::module_& m);
+void define_localization(py::module_& m);
 
 }  // namespace dronument::bindings

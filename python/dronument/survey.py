@@ -83,11 +83,16 @@ def simulate_survey(
     return Cloud(points=points, station=np.concatenate(station_index), station_origins_m=stations, source="simulated survey")
 
 
-def church_stations(nave_length_m: float = 30.0, height_m: float = 1.6, count: int = 4) -> np.ndarray:
-    """Default scanner stations for the procedural church: along the nave, just off its centre line."""
+def church_stations(nave_length_m: float = 30.0, height_m: float = 1.6, count: int = 4, loft: bool = False) -> np.ndarray:
+    """Default scanner stations for the procedural church: along the nave, just off its centre
+    line; with `loft`, one more on the choir loft (the west gallery hides the facade above it
+    from the nave floor)."""
     if count < 1:
         raise ValueError("count must be at least 1")
     x = np.linspace(0.18, 0.88, count) * nave_length_m + 1.0
     y = np.where(np.arange(count) % 2 == 0, 0.4, -0.4)
-    return np.stack([x, y, np.full(count, height_m)], axis=1)
+    stations = np.stack([x, y, np.full(count, height_m)], axis=1)
+    if loft:
+        stations = np.vstack([stations, [2.5, 0.0, 4.35 + height_m]])
+    return stations
 

@@ -1,0 +1,101 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The MCL fed by sensor messages: IMUs drive inertial navigation and dead-reckoning odometry,
+// lidar scans (each beam at its own time, de-skewed by the odometry) and both rangefinders
+// form the observations, and a global fix re-anchors the navigator once MCL has converged.
+#pragma once
+
+#include <deque>
+#include <vector>
+
+#include "dronument/estimation/inertial_navigator.hpp"
+#include "dronument/estimation/odometry.hpp"
+#include "dronument/localization/mcl.hpp"
+
+namespace dronument {
+
+/// Where a sensor sits on the body (metres) and how it is turned (roll, pitch, yaw, radians).
+struct SensorMount {
+  Vec3 p_body_m = Vec3::Zero();
+  Vec3 rpy_rad = Vec3::Zero();
+  Mat3 R_body_sensor() const;
+};
+
+struct GlobalLocalizerParams {
+  MclParams mcl;
+  InertialParams inertial;
+  int global_particles = 50000;      ///< particles of the global initialization
+  int scan_beams = 60;               ///< lidar beams per MCL update, evenly spread over the returns
+  double update_interval_s = 0.1;    ///< MCL update period (a scan at most this often)
+  double range_weight = 3.0;         ///< a rangefinder reading counts as this many lidar beams
+  double lidar_min_range_m = 0.15, lidar_max_range_m = 25.0;
+  double range_min_m = 0.05, range_max_m = 40.0;
+  int range_median = 5;              ///< median filter length of the rangefinders
+  double range_max_age_s = 0.1;      ///< older rangefinder readings are not used
+  SensorMount lidar{Vec3(0.0, 0.0, 0.12), Vec3::Zero()};
+  SensorMount range_up{Vec3(0.0, 0.0, 0.10), Vec3::Zero()};
+  SensorMount range_down{Vec3(0.0, 0.0, -0.08), Vec3::Zero()};
+  bool feed_back = true;             ///< converged MCL estimates correct the navigator
+};
+
+/// One MCL update's output, map frame.
+struct GlobalEstimate {
+  double t_s = 0.0;
+  MclEstimate mcl;
+  int beams = 0;
+};
+
+class GlobalLocalizer {
+ public:
+  /// `map` must outlive the localizer.
+  GlobalLocalizer(const OccupancyMap& map, const GlobalLocalizerParams& params, uint64_t seed);
+
+  /// Start from a known pose instead of globally (before the first scan).
+  void set_initial_pose(const Pose4& pose, const Eigen::Vector4d& sigma, int particles);
+
+  /// Mean reading of the IMUs at `t_s` (gyro rad/s, specific force m/s^2, body frame).
+  void add_imu(double t_s, const Vec3& gyro_rps, const Vec3& accel_mps2);
+  /// A rangefinder reading (`up` or down); NaN or out-of-range readings are invalid (skipped).
+  void add_range(double t_s, bool up, double range_m);
+  /// A lidar scan whose first beam is at `t_s`, beam i at t_s + i time_increment_s and angle
+  /// angle_min_rad + i angle_increment_rad. Ranges: +inf no return, NaN invalid. It is used
+  /// once the IMUs have reached its last beam. Returns the number of MCL updates it caused.
+  int add_scan(double t_s, const std::vector<float>& range_m, double angle_min_rad, double angle_increment_rad,
+               double time_increment_s);
+
+  const std::vector<GlobalEstimate>& estimates() const { return estimates_; }
+  const MonteCarloLocalizer& mcl() const { return mcl_; }
+  const InertialNavigator& navigator() const { return navigator_; }
+  const Odometry& odometry() const { return odometry_; }
+  /// The last observation given to the MCL (for inspection and benchmarks).
+  const BeamSet& last_beams() const { return beams_; }
+
+ private:
+  struct Scan {
+    double t_s, t_end_s;
+    std::vector<float> range_m;
+    double angle_min_rad, angle_increment_rad, time_increment_s;
+  };
+  int process_ready_scans();
+  void build_beams(const Scan& scan);
+  double filtered_range(bool up, double t_s) const;
+
+  const OccupancyMap& map_;
+  GlobalLocalizerParams params_;
+  MonteCarloLocalizer mcl_;
+  InertialNavigator navigator_;
+  Odometry odometry_;
+  std::deque<Scan> pending_;
+  std::deque<std::pair<double, double>> ranges_[2];  // (t, range), [0] down, [1] up
+  BeamSet beams_;
+  std::vector<GlobalEstimate> estimates_;
+  double last_imu_t_ = -1e300, last_scan_t_ = -1e300, last_update_t_ = -1e300;
+  double range_t_[2] = {-1e300, -1e300};
+  Pose4 last_update_odometry_;
+  bool mcl_started_ = false, anchored_ = false;
+  bool have_initial_pose_ = false;
+  Pose4 initial_pose_;
+  Eigen::Vector4d initial_sigma_ = Eigen::Vector4d::Zero();
+  int initial_particles_ = 0;
+};
+
+}  // namespace dronument
