@@ -96,6 +96,56 @@ def bench_raycast() -> dict[str, dict]:
     return results
 
 
+@benchmark("mcl")
+def bench_mcl() -> dict[str, dict]:
+    from dronument import _core
+    from dronument.prepare import prepare_map
+    from dronument.survey import TlsScanner, church_stations, simulate_survey
+
+    world = dronument.church()
+    survey = simulate_survey(world, church_stations(count=4, loft=True),
+                             TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4), seed=1, progress=False)
+    octree = prepare_map([survey], progress=False).octree
+    rng = np.random.default_rng(0)
+    # One observation: 60 lidar beams and both rangefinders from a pose in the nave, cast into
+    # the world (heading frame = world frame at yaw 0).
+    pose = np.array([14.0, 1.0, 2.5])
+    angles = np.linspace(-np.pi, np.pi, 60, endpoint=False)
+    dirs = np.vstack([np.stack([np.cos(angles), np.sin(angles), np.zeros(60)], axis=1), [[0, 0, 1.0], [0, 0, -1.0]]])
+    ranges = world.cast_rays(pose, dirs, 25.0).range_m
+    offsets = np.zeros((62, 3))
+    weights = np.r_[np.ones(60), 3.0, 3.0]
+
+    def particles(n: int) -> np.ndarray:
+        rows = np.zeros((n, 5))
+        rows[:, :3] = pose + rng.normal(size=(n, 3)) * [0.3, 0.3, 0.1]
+        rows[:, 3] = rng.normal(size=n) * 0.1
+        rows[:, 4] = 1.0 / n
+        return rows
+
+    results = {}
+    for n, model, key in ((1000, "likelihood_field", "mcl.update_1000x60.field"),
+                          (1000, "beam_octomap", "mcl.update_1000x60.raycast"),
+                          (1000, "beam", "mcl.update_1000x60.beam_fast"),
+                          (20000, "likelihood_field", "mcl.update_20000x60.field")):
+        settings = {"model": model, "min_particles": n, "max_particles": n, "search_min_particles": 0}
+        mcl = _core.MonteCarloLocalizer(octree._map, settings, 0)
+        start = particles(n)
+
+        def update() -> None:
+            mcl.set_particles(start)
+            mcl.update(offsets, dirs, ranges, weights, float("nan"))
+
+        repeats = 3 if model == "beam_octomap" else 21
+        results[key] = {**timed(update, repeats), "particles": n, "beams": 62,
+                        "what": f"one MCL measurement update (weigh, KLD resampling, estimate) of {n} particles "
+                                f"with 60 lidar beams + 2 rangefinders, {model} model, church map from a survey"}
+    field_s = results["mcl.update_1000x60.field"]["median_s"]
+    results["mcl.update_1000x60.field"]["speedup_vs_raycast"] = results["mcl.update_1000x60.raycast"]["median_s"] / field_s
+    results["mcl.update_20000x60.field"]["rate_hz"] = 1.0 / results["mcl.update_20000x60.field"]["median_s"]
+    return results
+
+
 @benchmark("sim")
 def bench_sensors() -> dict[str, dict]:
     from dronument.flight import simulate_flight

@@ -42,6 +42,7 @@ MclParams mcl_params(py::dict d) {
   Settings s(d, "MCL settings");
   s.read("min_particles", p.min_particles);
   s.read("max_particles", p.max_particles);
+  s.read("search_min_particles", p.search_min_particles);
   s.read("kld_epsilon", p.kld_epsilon);
   s.read("kld_z", p.kld_z);
   s.read("bin_xy_m", p.bin_xy_m);
@@ -149,6 +150,7 @@ GlobalLocalizerParams localizer_params(py::dict d) {
   s.read("range_median", p.range_median);
   s.read("range_max_age_s", p.range_max_age_s);
   s.read("feed_back", p.feed_back);
+  s.read("fix_inflation", p.fix_inflation);
   p.lidar = mount(s.sub("lidar"), "lidar mount", p.lidar);
   p.range_up = mount(s.sub("range_up"), "up rangefinder mount", p.range_up);
   p.range_down = mount(s.sub("range_down"), "down rangefinder mount", p.range_down);

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include "common.hpp"
+#include "dronument/world/voxel_world.hpp"
 #include "dronument/world/church.hpp"
 #include "dronument/world/world.hpp"
 
@@ -85,6 +86,7 @@ void define_world(py::module_& m) {
       .def("voxelize", &World::voxelize, py::arg("resolution_m"), py::call_guard<py::gil_scoped_release>());
 
   m.def("make_church", &make_church, py::arg("params"), py::call_guard<py::gil_scoped_release>());
+  m.def("voxel_world", &voxel_world, py::arg("map"), py::arg("name"), py::call_guard<py::gil_scoped_release>());
 }
 
 }  // namespace dronument::bindings

@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike
 from tqdm.auto import tqdm
 
 from dronument.cloud import Cloud
-from dronument.map import RayHits
+from dronument.map import OccupancyMap, RayHits
 
 
 class RayTarget(Protocol):
@@ -96,3 +96,35 @@ def church_stations(nave_length_m: float = 30.0, height_m: float = 1.6, count: i
         stations = np.vstack([stations, [2.5, 0.0, 4.35 + height_m]])
     return stations
 
+
+
+def free_space_stations(octree: OccupancyMap, count: int, height_m: float = 1.2, clearance_m: float = 0.6,
+                        seed: int = 0) -> np.ndarray:
+    """Scanner stations spread over the free space of a building known as an occupancy map:
+    free voxels `height_m` (+-0.1 m) above the floor below them, at least `clearance_m` from
+    any occupied voxel, chosen by farthest-point sampling from a seeded first station."""
+    if count < 1:
+        raise ValueError("count must be at least 1")
+    states, origin = octree._map.grid_states()
+    dist, _ = octree._map.distance_field()
+    res = octree.resolution_m
+    occupied = states == 2
+    # Height above the nearest occupied voxel below, per voxel (inf where there is none).
+    nz = states.shape[0]
+    floor = np.full(states.shape[1:], -1, np.int64)
+    height = np.full(states.shape, np.inf)
+    for z in range(nz):
+        height[z] = np.where(floor >= 0, (z - floor) * res, np.inf)
+        floor = np.where(occupied[z], z, floor)
+    ok = (states == 1) & (dist >= clearance_m) & (np.abs(height - height_m) <= 0.1 + res / 2)
+    cells = np.argwhere(ok)
+    if len(cells) == 0:
+        raise ValueError(f"no free space {height_m} m above a floor with {clearance_m} m clearance for a station")
+    centers = origin + (cells[:, ::-1] + 0.5) * res
+    rng = np.random.default_rng(seed)
+    chosen = [int(rng.integers(len(centers)))]
+    nearest = np.linalg.norm(centers - centers[chosen[0]], axis=1)
+    for _ in range(1, count):
+        chosen.append(int(np.argmax(nearest)))
+        nearest = np.minimum(nearest, np.linalg.norm(centers - centers[chosen[-1]], axis=1))
+    return centers[chosen]

@@ -90,6 +90,12 @@ class World:
         """True where a point lies inside a solid."""
         return np.asarray(self._world.contains(points(p_map, "p_map")))
 
+    @classmethod
+    def from_map(cls, octree: OccupancyMap, name: str = "voxel world") -> "World":
+        """A world whose solids are the occupied voxels of `octree` (merged into boxes): a real
+        building known only as an occupancy map becomes something sensors can fly through."""
+        return cls(_native=_core.voxel_world(octree._map, name))
+
     def voxelize(self, resolution_m: float = 0.1) -> OccupancyMap:
         """Reference octree: every voxel a solid touches is occupied (no free space is known)."""
         native = self._world.voxelize(positive(resolution_m, "resolution_m"))

@@ -107,11 +107,19 @@ void InertialNavigator::propagate(double t_s, const Vec3& gyro_rps, const Vec3& 
   // so |f| alone cannot tell a tilted acceleration from hover).
   if ((R_ * f - Vec3(0, 0, kGravity)).norm() <= params_.gravity_gate_mps2) {
     const Vec3 h0 = R_.transpose() * Vec3(0, 0, kGravity);
+    // Only the two directions across gravity: they tell the tilt. Along gravity the reading is
+    // g plus any vertical acceleration, which the filter must not mistake for a bias.
+    const Vec3 up = h0.normalized();
+    const Vec3 b1 = up.cross(std::abs(up.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY()).normalized();
+    const Vec3 b2 = up.cross(b1);
+    Eigen::Matrix<double, 2, 3> B;
+    B.row(0) = b1.transpose();
+    B.row(1) = b2.transpose();
     Eigen::Matrix<double, 3, 15> H = Eigen::Matrix<double, 3, 15>::Zero();
     H.block<3, 3>(0, kTheta) = skew(h0);
     H.block<3, 3>(0, kBa) = Mat3::Identity();
-    const Mat3 R = Mat3::Identity() * params_.gravity_noise_mps2 * params_.gravity_noise_mps2;
-    correct<3>(accel_mps2 - (h0 + ba_), H, R, 1e9);
+    const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * params_.gravity_noise_mps2 * params_.gravity_noise_mps2;
+    correct<2>(B * (accel_mps2 - (h0 + ba_)), B * H, R, 1e9);
   }
 }
 

@@ -169,8 +169,10 @@ int GlobalLocalizer::process_ready_scans() {
     if (!params_.feed_back) continue;
     // The fix, carried from the scan's end to the navigator's time by the odometry.
     const Pose4 now = e.pose.compose(odo.inverse().compose(odometry_.pose()));
-    const Mat3 cov = e.covariance.topLeftCorner<3, 3>();
-    const double var_yaw = e.covariance(3, 3);
+    // Fixes are inflated (x fix_inflation in variance): the MCL's particles move with this very
+    // odometry, so its estimate is not independent of the navigator it corrects.
+    const Mat3 cov = params_.fix_inflation * e.covariance.topLeftCorner<3, 3>();
+    const double var_yaw = params_.fix_inflation * e.covariance(3, 3);
     if (!anchored_ || !navigator_.correct_position(now.p, cov, 25.0)) {
       navigator_.reanchor(now.p, now.yaw, std::sqrt(cov.trace() / 3.0), std::sqrt(var_yaw));
       anchored_ = true;

@@ -225,20 +225,26 @@ std::vector<double> MonteCarloLocalizer::log_likelihoods(const BeamSet& beams) c
 double MonteCarloLocalizer::tempering(const std::vector<double>& log_w, double top) const {
   // Largest exponent <= likelihood_exponent whose weights keep the effective sample size
   // (sum w)^2 / sum w^2 above min_ess_share of the particles (bisection; ESS falls with beta).
+  std::vector<float> gap(log_w.size()), prior(log_w.size());
+  for (size_t i = 0; i < log_w.size(); ++i) {
+    gap[i] = float(log_w[i] - top);
+    prior[i] = float(w_[i]);
+  }
   const auto ess_share = [&](double beta) {
-    double s = 0.0, s2 = 0.0;
-    for (size_t i = 0; i < log_w.size(); ++i) {
-      const double w = w_[i] * std::exp(beta * (log_w[i] - top));
+    float s = 0.0f, s2 = 0.0f;
+    const float b = float(beta);
+    for (size_t i = 0; i < gap.size(); ++i) {
+      const float w = prior[i] * std::exp(b * gap[i]);
       s += w;
       s2 += w * w;
     }
-    return s2 > 0 ? s * s / s2 / double(log_w.size()) : 0.0;
+    return s2 > 0 ? double(s) * double(s) / double(s2) / double(gap.size()) : 0.0;
   };
   const double beta_max =
       estimate_.status == MclStatus::kConverged ? params_.likelihood_exponent : std::min(params_.search_exponent, params_.likelihood_exponent);
   if (params_.min_ess_share <= 0 || ess_share(beta_max) >= params_.min_ess_share) return beta_max;
   double lo = 0.0, hi = beta_max;
-  for (int k = 0; k < 14; ++k) {
+  for (int k = 0; k < 8; ++k) {  // beta to 1/256 of its maximum
     const double mid = 0.5 * (lo + hi);
     (ess_share(mid) >= params_.min_ess_share ? lo : hi) = mid;
   }
@@ -310,7 +316,9 @@ void MonteCarloLocalizer::resample(const std::vector<double>& w, double /*w_avg*
   // Eq. (KLD): particles for the bins the resampled set would occupy.
   const auto support = low_variance(w, size_t(params_.max_particles), rng_);
   const int bins = count_bins(support);
-  const int m = std::clamp(kld_bound(bins, params_.kld_epsilon, params_.kld_z), params_.min_particles,
+  const int floor = estimate_.status == MclStatus::kConverged ? params_.min_particles
+                                                               : std::max(params_.min_particles, params_.search_min_particles);
+  const int m = std::clamp(kld_bound(bins, params_.kld_epsilon, params_.kld_z), std::min(floor, params_.max_particles),
                            params_.max_particles);
   const double ratio = estimate_.w_slow > 0 ? estimate_.w_fast / estimate_.w_slow : 1.0;
   const int cap = int(params_.injection_cap * m);
@@ -452,7 +460,7 @@ void MonteCarloLocalizer::set_particles(const Eigen::Ref<const Eigen::Matrix<dou
     w_[i] = rows(Eigen::Index(i), 4) / sum;
   }
   if (estimate_.status == MclStatus::kUninitialized) estimate_.status = MclStatus::kSearching;
-  compute_estimate();
+  estimate_.particles = int(n);  // the estimate itself follows at the next update
 }
 
 }  // namespace dronument

@@ -177,6 +177,29 @@ void add_furnishings(Builder& b, const ChurchParams& p, Rng& rng) {
       }
     }
   }
+  // Seeded wall monuments (epitaphs) on the aisle walls between the windows, and a side altar
+  // at the east end of the north aisle: what makes one side of a real church unlike the other.
+  for (const double side : {-1.0, 1.0}) {
+    for (int i = 1; i < p.bays; ++i) {
+      if (!rng.chance(0.8)) continue;
+      const double x = i * bay + rng.uniform(-0.3, 0.3), w = rng.uniform(0.35, 0.6);
+      const double z0 = rng.uniform(1.2, 3.0), z1 = z0 + rng.uniform(1.0, 2.5), depth = rng.uniform(0.15, 0.45);
+      const double y0 = side > 0 ? W - depth : -W, y1 = side > 0 ? W : -W + depth;
+      b.box({x - w, y0, z0}, {x + w, y1, std::min(z1, p.aisle_height_m - 0.3)}, "epitaph");
+    }
+  }
+  // Plaques (stations of the cross, memorials) on some pillars, facing the aisles or the nave.
+  for (int i = 1; i < p.bays; ++i) {
+    for (const double side : {-1.0, 1.0}) {
+      if (!rng.chance(0.5)) continue;
+      const double x = i * bay, face = rng.chance(0.5) ? 1.0 : -1.0;  // towards the aisle or the nave
+      const double y = side * (half + 0.3) + face * side * 0.5, z0 = rng.uniform(1.5, 3.5);
+      b.box({x - 0.3, std::min(y, y + face * side * 0.12), z0}, {x + 0.3, std::max(y, y + face * side * 0.12), z0 + 0.8},
+            "plaque");
+    }
+  }
+  b.box({L - 1.2, half + 0.6, 0.0}, {L - 0.2, W - 0.4, 1.1}, "side altar");
+  b.box({L - 0.5, half + 0.9, 1.1}, {L - 0.2, W - 0.7, 3.4}, "side altar retable");
 }
 
 }  // namespace

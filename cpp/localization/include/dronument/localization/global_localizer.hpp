@@ -35,6 +35,7 @@ struct GlobalLocalizerParams {
   SensorMount range_up{Vec3(0.0, 0.0, 0.10), Vec3::Zero()};
   SensorMount range_down{Vec3(0.0, 0.0, -0.08), Vec3::Zero()};
   bool feed_back = true;             ///< converged MCL estimates correct the navigator
+  double fix_inflation = 4.0;        ///< variance factor of those corrections
 };
 
 /// One MCL update's output, map frame.

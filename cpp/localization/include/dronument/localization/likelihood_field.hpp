@@ -15,7 +15,8 @@ namespace dronument {
 /// Per-beam likelihood of an endpoint at distance d from the nearest occupied voxel:
 /// p(d) = z_hit exp(-d^2 / (2 sigma^2)) + z_rand (Thrun et al., "likelihood field"), used as
 /// its logarithm. Endpoints in unknown space farther than `unknown_after_m` from any occupied
-/// voxel get p = `p_unknown` instead (the map cannot say); a vehicle position inside an occupied
+/// voxel get p = `p_unknown` instead (the map cannot say); endpoints outside the map's grid count
+/// as far from everything. A vehicle position inside an occupied
 /// voxel, or outside the map, adds `log_penalty_occupied`; in unknown space `log_penalty_unknown`.
 struct FieldParams {
   double sigma_hit_m = 0.15;
@@ -42,11 +43,11 @@ class LikelihoodField {
   /// Log penalty of the vehicle being at `p_map` (0 in free space).
   float position_penalty(const Vec3& p_map) const;
 
-  /// Code of the voxel holding p (the outside of the grid reads as unknown).
+  /// Code of the voxel holding p (the outside of the grid reads as far from everything).
   uint8_t code_at(const Vec3& p_map) const {
     const double fx = (p_map.x() - origin_m_.x()) * inv_res_, fy = (p_map.y() - origin_m_.y()) * inv_res_,
                  fz = (p_map.z() - origin_m_.z()) * inv_res_;
-    if (!(fx >= 0 && fy >= 0 && fz >= 0 && fx < dims_.x() && fy < dims_.y() && fz < dims_.z())) return kUnknownCode;
+    if (!(fx >= 0 && fy >= 0 && fz >= 0 && fx < dims_.x() && fy < dims_.y() && fz < dims_.z())) return kFarCode;
     return codes_[(size_t(int(fz)) * dims_.y() + size_t(int(fy))) * dims_.x() + size_t(int(fx))];
   }
   const std::array<float, 256>& table() const { return table_; }
@@ -64,6 +65,7 @@ class LikelihoodField {
   double floor_below(const Vec3& p_map, double max_depth_m) const;
   Vec3 center_of(uint32_t index) const;
   static constexpr uint8_t kUnknownCode = 255;
+  static constexpr uint8_t kFarCode = 254;  ///< max_distance_m or more from any occupied voxel
 
  private:
   FieldParams params_;

@@ -24,8 +24,8 @@ struct MotionNoise {
   double yaw_per_rad = 0.10;  ///< rad per rad turned
   double yaw_per_m = 0.03;    ///< rad per m travelled
   double z_per_m = 0.05;      ///< m per m travelled
-  double xy_per_sqrt_s = 0.08;   ///< m/sqrt(s): dead-reckoning drift while hovering
-  double z_per_sqrt_s = 0.05;    ///< m/sqrt(s)
+  double xy_per_sqrt_s = 0.20;   ///< m/sqrt(s): dead-reckoning drift while hovering
+  double z_per_sqrt_s = 0.30;    ///< m/sqrt(s): the rangefinders, not the IMUs, hold the height
   double yaw_per_sqrt_s = 0.02;  ///< rad/sqrt(s)
 };
 
@@ -45,6 +45,7 @@ struct MclParams {
   // KLD sampling (Fox 2001): bins and bound.
   int min_particles = 300;
   int max_particles = 50000;
+  int search_min_particles = 5000;  ///< lower bound while not converged: rival modes keep particles
   double kld_epsilon = 0.05;
   double kld_z = 2.326;  ///< upper 1 - delta quantile of N(0, 1); delta = 0.01
   double bin_xy_m = 0.5, bin_z_m = 0.5, bin_yaw_rad = 0.1745;

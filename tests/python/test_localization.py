@@ -1,0 +1,153 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Monte Carlo localization: global starts, kidnapping, consistency while tracking, bad input.
+Worlds are never the maps: each map is prepared from a simulated TLS survey of its world."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import dronument
+from dronument import _core
+from dronument.flight import simulate_flight
+from dronument.localization import GlobalLocalizer, LocalizerSettings, truth_in_map
+from dronument.map import OccupancyMap
+from dronument.prepare import prepare_map
+from dronument.survey import TlsScanner, church_stations, free_space_stations, simulate_survey
+from dronument.trajectory import collisions, paper_trial, plan
+
+SCANNER = TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4)
+
+
+@pytest.fixture(scope="module")
+def church_mcl_map(church_world):
+    survey = simulate_survey(church_world, church_stations(count=4, loft=True), SCANNER, seed=1, progress=False)
+    return prepare_map([survey], progress=False)
+
+
+@pytest.fixture(scope="module")
+def geb079_world_and_map(geb079_path):
+    octree = OccupancyMap.load(str(geb079_path))
+    world = dronument.World.from_map(octree, "geb079")
+    survey = simulate_survey(world, free_space_stations(octree, count=20, seed=0), SCANNER, seed=1, progress=False)
+    return world, prepare_map([survey], progress=False)
+
+
+def random_flight(world, lmap, rng):
+    """A short flight from a uniform start in the map's flight space: hover 1 s, move 1-2.5 m
+    while turning up to 45 degrees, hover."""
+    space = _core.MonteCarloLocalizer(lmap.octree._map, {}, 0).flight_space(0.5, 0.5, 6.0)
+    while True:
+        p0 = space[rng.integers(len(space))]
+        yaw0 = rng.uniform(-np.pi, np.pi)
+        step = rng.normal(size=3)
+        step[2] *= 0.2
+        step *= rng.uniform(1.0, 2.5) / np.linalg.norm(step)
+        traj = plan(np.array([p0, p0 + step]), 0.5, hover_s=[1.0, 3.0], yaw_rad=[yaw0, yaw0 + rng.uniform(-0.8, 0.8)])
+        if len(collisions(world, traj)) == 0 and traj.duration_s >= 6.0:
+            return traj
+
+
+def global_success(world, lmap, trials: int, seed: int) -> float:
+    rng = np.random.default_rng(seed)
+    good = 0
+    for trial in range(trials):
+        flight = simulate_flight(world, random_flight(world, lmap, rng), seed=trial)
+        track = GlobalLocalizer(lmap, seed=trial).run(flight, progress=False)
+        err, yaw_err = track.errors(*truth_in_map(flight, lmap.origin_shift_m))
+        k = min(int(np.searchsorted(track.t_s, track.t_s[0] + 5.0)), len(track) - 1)
+        good += bool(err[k] < 0.3 and yaw_err[k] < np.radians(5.0))
+    return good / trials
+
+
+def test_global_localization_in_the_church_from_uniform_starts(church_world, church_mcl_map):
+    # 40 seeded trials (measured 0.95 with this seed; the church's near 180-degree symmetry
+    # is what the rest lose to).
+    assert global_success(church_world, church_mcl_map, 40, seed=5) >= 0.9
+
+
+def test_global_localization_in_geb079_from_uniform_starts(geb079_world_and_map):
+    world, lmap = geb079_world_and_map
+    assert global_success(world, lmap, 40, seed=5) >= 0.925
+
+
+def shifted(flight, dt_s: float):
+    """The flight with every stream moved later by dt_s."""
+    return replace(flight, scan_stamp_s=flight.scan_stamp_s + dt_s, range_down_stamp_s=flight.range_down_stamp_s + dt_s,
+                   range_up_stamp_s=flight.range_up_stamp_s + dt_s, truth_stamp_s=flight.truth_stamp_s + dt_s,
+                   imu=[{**d, "stamp_s": d["stamp_s"] + dt_s} for d in flight.imu])
+
+
+def test_kidnapped_vehicle_is_reported_lost_and_recovers(church_world, church_mcl_map):
+    first = plan(np.array([[8.0, 1.0, 2.5], [10.0, 1.5, 2.5]]), 0.5, hover_s=[1.0, 4.0], yaw_rad=[0.3, 0.5])
+    second = plan(np.array([[22.0, -2.0, 3.5], [20.5, -1.0, 3.5]]), 0.5, hover_s=[1.0, 12.0], yaw_rad=[2.0, 2.2])
+    a = simulate_flight(church_world, first, seed=1)
+    teleport_s = a.duration_s + 0.01
+    b = shifted(simulate_flight(church_world, second, seed=2), teleport_s)
+    loc = GlobalLocalizer(church_mcl_map, seed=0)
+    loc.run(a, progress=False)
+    track = loc.run(b, progress=False)
+    truth = [np.concatenate(parts) for parts in zip(truth_in_map(a), truth_in_map(b))]
+    err, yaw_err = track.errors(*truth)
+    before = track.t_s < teleport_s
+    assert track.status_names()[int(np.flatnonzero(before)[-1])] == "converged" and err[before][-1] < 0.3
+    after = np.flatnonzero(~before)
+    lost = [k for k in after if track.status[k] == 3]
+    assert lost and track.t_s[lost[0]] - teleport_s < 3.0  # lost raised soon after the teleport
+    ok = [k for k in after if err[k] < 0.3 and yaw_err[k] < np.radians(5) and track.status[k] == 2]
+    assert ok and track.t_s[ok[0]] - teleport_s < 10.0  # and recovered to the same tolerance
+
+
+def test_tracking_estimate_is_consistent_with_its_covariance(church_world, church_mcl_map):
+    flight = simulate_flight(church_world, paper_trial(1, church_world), seed=0)
+    t, p, yaw = truth_in_map(flight, church_mcl_map.origin_shift_m)
+    loc = GlobalLocalizer(church_mcl_map, seed=0)
+    loc.set_initial_pose(p[0], yaw[0], (0.1, 0.1, 0.05, 0.03))
+    track = loc.run(flight, progress=False)
+    i = np.clip(np.searchsorted(t, track.t_s), 0, len(t) - 1)
+    airborne = p[i, 2] > 0.5
+    d = (track.p_map - p[i])[airborne]
+    dyaw = ((track.yaw_rad - yaw[i] + np.pi) % (2 * np.pi) - np.pi)[airborne]
+    cov = track.covariance[airborne]
+    m2_xy = np.einsum("ni,nij,nj->n", d[:, :2], np.linalg.inv(cov[:, :2, :2]), d[:, :2])
+    assert np.mean(m2_xy <= 9.0) >= 0.95  # inside the 3-sigma ellipse
+    assert np.mean(np.abs(d[:, 2]) <= 3 * np.sqrt(cov[:, 2, 2])) >= 0.95
+    assert np.mean(np.abs(dyaw) <= 3 * np.sqrt(cov[:, 3, 3])) >= 0.95
+    assert np.sqrt(np.mean(np.sum(d**2, axis=1))) < 0.1 and np.all(track.status[airborne] == 2)
+
+
+def test_kld_bound_follows_fox():
+    for k in (2, 10, 100, 1000):
+        a = 2.0 / (9.0 * (k - 1))
+        expected = (k - 1) / (2 * 0.05) * (1 - a + np.sqrt(a) * 2.326) ** 3
+        assert abs(_core.kld_bound(k, 0.05, 2.326) - np.ceil(expected)) <= 1
+    assert _core.kld_bound(1, 0.05, 2.326) == 1
+
+
+def test_bad_input_is_refused_or_skipped(church_world, church_mcl_map):
+    loc = GlobalLocalizer(church_mcl_map, seed=0)
+    loc.add_imu(0.0, [0, 0, 0], [0, 0, 9.81])
+    loc.add_imu(0.01, [0, 0, 0], [0, 0, 9.81])
+    with pytest.raises(ValueError, match="backwards"):
+        loc.add_imu(0.005, [0, 0, 0], [0, 0, 9.81])
+    with pytest.raises(ValueError, match="finite"):
+        loc.add_imu(0.02, [np.nan, 0, 0], [0, 0, 9.81])
+    # A scan without any valid return is skipped: no update, no NaN estimate.
+    assert loc.add_scan(0.0, np.full(800, np.nan), -np.pi, 2 * np.pi / 800, 0.0) == 0
+    assert len(loc.track()) == 0
+    with pytest.raises(ValueError, match="no beams"):
+        loc.add_scan(0.05, [], -np.pi, 0.01, 0.0)
+    with pytest.raises(ValueError, match="negative"):
+        loc.add_scan(0.05, [-1.0] * 10, -np.pi, 0.01, 0.0)
+    with pytest.raises(ValueError, match="unknown localizer setting"):
+        GlobalLocalizer(church_mcl_map, {"particles": 3})
+    with pytest.raises(ValueError, match="unknown observation model"):
+        GlobalLocalizer(church_mcl_map, LocalizerSettings.from_dict({"mcl": {"model": "magic"}}))
+    with pytest.raises(ValueError, match="no free space"):
+        GlobalLocalizer(church_world.voxelize(0.2))  # occupied voxels only: nowhere to fly
+    mcl = _core.MonteCarloLocalizer(church_mcl_map.octree._map, {}, 0)
+    mcl.init_pose(np.array([10.0, 0.0, 2.0]), 0.0, np.array([0.1, 0.1, 0.1, 0.1]), 100)
+    with pytest.raises(ValueError, match="NaN"):
+        mcl.update(np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([np.nan]), np.ones(1), np.nan)
