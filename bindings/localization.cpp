@@ -75,6 +75,7 @@ MclParams mcl_params(py::dict d) {
   s.read("converged_sigma_yaw_rad", p.converged_sigma_yaw_rad);
   s.read("converged_weight", p.converged_weight);
   s.read("lost_ratio", p.lost_ratio);
+  s.read("min_fit", p.min_fit);
   s.read("lost_updates", p.lost_updates);
   s.read("covariance_floor_xy_m", p.covariance_floor_xy_m);
   s.read("covariance_floor_z_m", p.covariance_floor_z_m);
@@ -184,12 +185,13 @@ py::dict estimate_dict(const MclEstimate& e) {
   d["w_fast"] = e.w_fast;
   d["injected"] = e.injected;
   d["exponent"] = e.exponent;
+  d["fit"] = e.fit;
   return d;
 }
 
 py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from) {
   const Eigen::Index n = Eigen::Index(all.size() - std::min(from, all.size()));
-  VecX t(n), yaw(n), cluster(n), w_slow(n), w_fast(n), exponent(n);
+  VecX t(n), yaw(n), cluster(n), w_slow(n), w_fast(n), exponent(n), fit(n);
   Points p(n, 3);
   Eigen::Matrix<double, Eigen::Dynamic, 16, Eigen::RowMajor> cov(n, 16);
   Eigen::VectorXi status(n), particles(n), beams(n), injected(n);
@@ -204,6 +206,7 @@ py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from) {
     w_slow[k] = g.mcl.w_slow;
     w_fast[k] = g.mcl.w_fast;
     exponent[k] = g.mcl.exponent;
+    fit[k] = g.mcl.fit;
     status[k] = int(g.mcl.status);
     particles[k] = g.mcl.particles;
     beams[k] = g.beams;
@@ -222,6 +225,7 @@ py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from) {
   d["w_slow"] = w_slow;
   d["w_fast"] = w_fast;
   d["exponent"] = exponent;
+  d["fit"] = fit;
   return d;
 }
 

@@ -107,6 +107,7 @@ def survey(
     stations: int = typer.Option(4, help="Scanner stations (church: along the nave)."),
     step: float = typer.Option(0.2, help="Angular step of the scanner in degrees."),
     seed: int = typer.Option(0, help="Seed of the church and of the scanner noise."),
+    loft: bool = typer.Option(True, help="Church: one more station on the choir loft."),
 ) -> None:
     """Simulate a terrestrial laser survey of a world (its cloud, stations in the file name's .json)."""
     import json
@@ -118,7 +119,7 @@ def survey(
         if world == "church":
             from dronument.world import church
 
-            target, origins = church(seed=seed), church_stations(count=stations)
+            target, origins = church(seed=seed), church_stations(count=stations, loft=loft)
         else:
             import numpy as np
 
@@ -179,6 +180,59 @@ def simulate(
     except (FileNotFoundError, FileExistsError, ValueError) as error:
         _fail(error)
     typer.echo(f"{flight.duration_s:.1f} s flight ({trajectory.length_m:.2f} m) written to {output.resolve()}")
+
+
+@app.command()
+def localize(
+    map_path: Path = typer.Argument(..., help="The prepared map (.dmap) to localize in."),
+    log: Path = typer.Argument(..., help="Flight log: a ROS 2 bag folder (MCAP or SQLite) or a ROS 1 .bag."),
+    output: Path = typer.Option(..., "-o", "--output", help="CSV of the estimates to write (a PNG figure beside it)."),
+    initial: str = typer.Option("", help="Track from 'x,y,z,yaw' (map frame) instead of a global start."),
+    seed: int = typer.Option(0, help="Seed of the particle filter."),
+) -> None:
+    """Localize a flight in a map with Monte Carlo localization; compare with its ground truth
+    (in the log) when there is one."""
+    import numpy as np
+
+    from dronument.flightlog import read_flight
+    from dronument.localization import GlobalLocalizer, truth_in_map
+    from dronument.localization_map import LocalizationMap
+    from dronument.plotting import localization_figure
+
+    try:
+        lmap = LocalizationMap.load(map_path)
+        flight = read_flight(log, require=("scan", "imu"))
+        loc = GlobalLocalizer(lmap, seed=seed)
+        if initial:
+            values = [float(v) for v in initial.split(",")]
+            if len(values) != 4:
+                raise ValueError(f"--initial needs x,y,z,yaw, got {initial!r}")
+            loc.set_initial_pose(values[:3], values[3])
+        track = loc.run(flight)
+    except (FileNotFoundError, ValueError) as error:
+        _fail(error)
+    if len(track) == 0:
+        _fail(ValueError("no MCL update happened: the log has no usable scans after its first IMU reading"))
+    cov = track.covariance
+    table = np.column_stack([track.t_s, track.p_map, track.yaw_rad, track.status, track.particles,
+                             np.sqrt(cov[:, [0, 1, 2, 3], [0, 1, 2, 3]])])
+    output.parent.mkdir(parents=True, exist_ok=True)
+    np.savetxt(output, table, delimiter=",", fmt="%.6f",
+               header="t_s,x_m,y_m,z_m,yaw_rad,status,particles,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad",
+               comments="")
+    truth = truth_in_map(flight, lmap.origin_shift_m) if len(flight.truth_stamp_s) else None
+    figure = localization_figure(lmap.octree, track, truth, title=f"{log.name} in {map_path.name}")
+    figure.savefig(output.with_suffix(".png"), dpi=110)
+    converged = np.flatnonzero(track.status == 2)
+    typer.echo(f"{len(track)} estimates written to {output.resolve()} (figure {output.with_suffix('.png').name})")
+    if len(converged):
+        typer.echo(f"  converged {track.t_s[converged[0]] - track.t_s[0]:.1f} s after the first scan")
+    if truth is not None:
+        err, yaw_err = track.errors(*truth)
+        done = track.status == 2
+        if done.any():
+            typer.echo(f"  while converged: position RMSE {np.sqrt(np.mean(err[done] ** 2)):.3f} m, "
+                       f"heading RMSE {np.degrees(np.sqrt(np.mean(yaw_err[done] ** 2))):.2f} deg")
 
 
 if __name__ == "__main__":

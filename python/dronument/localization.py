@@ -82,7 +82,7 @@ class MclSettings:
     the fast caster) or "beam_octomap" (the reference, OctoMap castRay)."""
 
     min_particles: int = 300
-    max_particles: int = 50000
+    max_particles: int = 100000
     search_min_particles: int = 5000
     kld_epsilon: float = 0.05
     kld_z: float = 2.326
@@ -110,6 +110,7 @@ class MclSettings:
     converged_sigma_yaw_rad: float = 0.1
     converged_weight: float = 0.7
     converged_updates: int = 10
+    min_fit: float = 0.2
     lost_ratio: float = 0.2
     lost_updates: int = 5
     covariance_floor_xy_m: float = 0.02
@@ -147,7 +148,7 @@ class LocalizerSettings:
 
     mcl: MclSettings = MclSettings()
     inertial: InertialSettings = InertialSettings()
-    global_particles: int = 50000
+    global_particles: int = 100000
     scan_beams: int = 60
     update_interval_s: float = 0.1
     range_weight: float = 3.0
@@ -208,7 +209,7 @@ def _track(d: dict[str, Any]) -> GlobalTrack:
         covariance=np.asarray(d["covariance"]).reshape(-1, 4, 4), status=np.asarray(d["status"], np.int32),
         particles=np.asarray(d["particles"], np.int32), cluster_weight=np.asarray(d["cluster_weight"]),
         w_slow=np.asarray(d["w_slow"]), w_fast=np.asarray(d["w_fast"]),
-        extra={k: np.asarray(d[k]) for k in ("beams", "injected", "exponent")})
+        extra={k: np.asarray(d[k]) for k in ("beams", "injected", "exponent", "fit")})
 
 
 def imu_mean(flight: Flight) -> tuple[FloatArray, FloatArray, FloatArray]:

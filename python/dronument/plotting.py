@@ -129,3 +129,53 @@ def map_overview(octree: OccupancyMap, title: str = "", slice_heights_m: Optiona
     if title:
         fig.suptitle(title)
     return fig
+
+
+def localization_figure(occupancy_map: OccupancyMap, track, truth: Optional[tuple] = None, title: str = ""):
+    """The estimated track over the map seen from above (coloured by status), and, with a
+    reference (t_s, p_map, yaw_rad), the position and heading errors over time."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    states, origin = occupancy_map.grid_states()
+    res = occupancy_map.resolution_m
+    nz, ny, nx = states.shape
+    height = float(np.median(track.p_map[:, 2])) if len(track) else origin[2] + 0.5 * nz * res
+    z_slab = _slab(height, origin[2], res, nz, half_width_m=0.5)
+    rows = 2 if truth is not None else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(11, 5 + 3 * rows), constrained_layout=True,
+                             gridspec_kw={"height_ratios": [2, 1][:rows]})
+    axes = np.atleast_1d(axes)
+    ax = axes[0]
+    ax.imshow((states == 2)[z_slab].any(axis=0), origin="lower", cmap="Greys",
+              extent=(origin[0], origin[0] + nx * res, origin[1], origin[1] + ny * res), interpolation="nearest")
+    colours = {1: ("tab:orange", "searching"), 2: ("tab:green", "converged"), 3: ("tab:red", "lost")}
+    if truth is not None:
+        ax.plot(truth[1][:, 0], truth[1][:, 1], c="tab:blue", lw=1.5, label="reference")
+    for status, (colour, name) in colours.items():
+        sel = track.status == status
+        if sel.any():
+            ax.scatter(track.p_map[sel, 0], track.p_map[sel, 1], s=6, c=colour, label=f"MCL {name}")
+    ax.set_title(f"Estimated track over the map (occupied voxels within ±0.5 m of z = {height:.1f} m)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    if truth is not None:
+        err, yaw_err = track.errors(*truth)
+        t = track.t_s - track.t_s[0]
+        ax_e = axes[1]
+        ax_e.plot(t, err, c="tab:purple", label="position error [m]")
+        ax_e.set_xlabel("time since the first estimate [s]")
+        ax_e.set_ylabel("position error [m]")
+        ax_e.set_yscale("log")
+        ax_y = ax_e.twinx()
+        ax_y.plot(t, np.degrees(yaw_err), c="tab:gray", lw=0.8, label="heading error [deg]")
+        ax_y.set_ylabel("heading error [deg]")
+        ax_e.set_title("Errors against the reference")
+        ax_e.grid(True, alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig

@@ -50,3 +50,28 @@ def test_config_prints_the_defaults():
     assert defaults["sensors"]["lidar_beams"] == 800
     assert defaults["prepare"]["granularity_m"] == 0.1
     assert defaults["church"]["nave_length_m"] == 30.0
+
+
+def test_survey_prepare_simulate_localize(tmp_path):
+    runner = CliRunner()
+    cloud = tmp_path / "survey.ply"
+    steps = [["survey", "-o", str(cloud), "--step", "0.4"],
+             ["map", "prepare", str(cloud), "-o", str(tmp_path / "church.dmap")],
+             ["simulate", "--trial", "3", "-o", str(tmp_path / "trial3")],
+             # trial 3 starts on the floor at (10, 0) heading +x: tracked from there
+             ["localize", str(tmp_path / "church.dmap"), str(tmp_path / "trial3"), "-o", str(tmp_path / "track.csv"),
+              "--initial", "10.0,0.0,0.15,0.0"]]
+    for step in steps:
+        result = runner.invoke(app, step)
+        assert result.exit_code == 0, (step, result.output)
+    assert "while converged: position RMSE" in result.output
+    rmse = float(result.output.split("position RMSE")[1].split("m")[0])
+    assert rmse < 0.1
+    import numpy as np
+
+    table = np.loadtxt(tmp_path / "track.csv", delimiter=",", skiprows=1)
+    assert table.shape[1] == 11 and np.isfinite(table).all() and (table[:, 5] == 2).mean() > 0.9
+    assert (tmp_path / "track.png").read_bytes()[:4] == b"\x89PNG"
+    bad = runner.invoke(app, ["localize", str(tmp_path / "church.dmap"), str(tmp_path / "missing"), "-o",
+                              str(tmp_path / "x.csv")])
+    assert bad.exit_code == 2 and "error" in bad.output

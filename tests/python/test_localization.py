@@ -63,14 +63,14 @@ def global_success(world, lmap, trials: int, seed: int) -> float:
 
 
 def test_global_localization_in_the_church_from_uniform_starts(church_world, church_mcl_map):
-    # 40 seeded trials (measured 0.95 with this seed; the church's near 180-degree symmetry
-    # is what the rest lose to).
-    assert global_success(church_world, church_mcl_map, 40, seed=5) >= 0.9
+    # 40 seeded trials; all succeed with this seed (fewer initial particles lose some to the
+    # church's near 180-degree symmetry).
+    assert global_success(church_world, church_mcl_map, 40, seed=5) >= 0.95
 
 
 def test_global_localization_in_geb079_from_uniform_starts(geb079_world_and_map):
     world, lmap = geb079_world_and_map
-    assert global_success(world, lmap, 40, seed=5) >= 0.925
+    assert global_success(world, lmap, 40, seed=5) >= 0.95
 
 
 def shifted(flight, dt_s: float):

@@ -163,7 +163,12 @@ int GlobalLocalizer::process_ready_scans() {
     estimates_.push_back({scan.t_end_s, e, int(beams_.size())});
     ++updates;
     if (e.status != MclStatus::kConverged) {
-      if (e.status == MclStatus::kLost) anchored_ = false;
+      if (e.status == MclStatus::kLost) {
+        // Lost: search the whole map again, as at the start (injection alone refills a large
+        // building too slowly).
+        anchored_ = false;
+        mcl_.init_global(params_.global_particles, z_down);
+      }
       continue;
     }
     if (!params_.feed_back) continue;

@@ -96,6 +96,7 @@ void MonteCarloLocalizer::init_global(int particles, double z_down_m) {
   was_converged_ = false;
   low_ratio_updates_ = 0;
   tight_updates_ = 0;
+  low_fit_updates_ = 0;
 }
 
 void MonteCarloLocalizer::init_pose(const Pose4& pose, const Eigen::Vector4d& sigma, int particles) {
@@ -120,6 +121,7 @@ void MonteCarloLocalizer::init_pose(const Pose4& pose, const Eigen::Vector4d& si
   was_converged_ = false;
   low_ratio_updates_ = 0;
   tight_updates_ = 0;
+  low_fit_updates_ = 0;
   compute_estimate();
 }
 
@@ -296,7 +298,12 @@ const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_do
   estimate_.exponent = beta;
   if (!(sum > 0) || !std::isfinite(sum)) std::fill(w_.begin(), w_.end(), 1.0);
   sum = std::accumulate(w_.begin(), w_.end(), 0.0);
-  for (double& w : w_) w /= sum;
+  double fit = 0.0;
+  for (size_t i = 0; i < w_.size(); ++i) {
+    w_[i] /= sum;
+    fit += w_[i] * std::exp(log_w[i] / total_weight);
+  }
+  estimate_.fit = fit;
   // Eq. (Augmented MCL): short- and long-term averages of the observation likelihood.
   MclEstimate& e = estimate_;
   if (e.w_slow <= 0.0) e.w_slow = e.w_fast = w_avg;
@@ -424,7 +431,8 @@ void MonteCarloLocalizer::compute_estimate() {
                      std::sqrt(cov(3, 3)) <= params_.converged_sigma_yaw_rad;
   const double ratio = e.w_slow > 0 ? e.w_fast / e.w_slow : 1.0;
   low_ratio_updates_ = ratio < params_.lost_ratio ? low_ratio_updates_ + 1 : 0;
-  const bool collapsed = low_ratio_updates_ >= params_.lost_updates;
+  low_fit_updates_ = e.fit < params_.min_fit ? low_fit_updates_ + 1 : 0;
+  const bool collapsed = low_ratio_updates_ >= params_.lost_updates || low_fit_updates_ >= params_.lost_updates;
   tight_updates_ = tight ? tight_updates_ + 1 : 0;
   if (tight && !collapsed && (was_converged_ || tight_updates_ >= params_.converged_updates)) {
     e.status = MclStatus::kConverged;

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -78,12 +79,34 @@ def _vertices(raw: bytes, offset: int, fmt: str, count: int, props, path: Path) 
     colour = None
     if {"red", "green", "blue"} <= set(data):
         colour = np.stack([np.asarray(data[c]) for c in ("red", "green", "blue")], axis=1).astype(np.uint8)
-    return Cloud(points=points, intensity=intensity, colour=colour, source=str(path))
+    station, origins = np.zeros(0, np.int32), np.zeros((0, 3))
+    if "station" in data:
+        origins = _station_origins(path)
+        if len(origins):  # indices mean something only with the scanner positions beside them
+            station = np.asarray(data["station"], np.int32)
+    return Cloud(points=points, intensity=intensity, colour=colour, station=station, station_origins_m=origins,
+                 source=str(path))
+
+
+def _station_origins(path: Path) -> np.ndarray:
+    """Scanner positions from `<name>.stations.json` beside the file (as `dronument survey`
+    writes it); none when it is absent."""
+    sidecar = path.with_suffix(".stations.json")
+    if not sidecar.is_file():
+        return np.zeros((0, 3))
+    try:
+        return np.asarray(json.loads(sidecar.read_text())["station_origins_m"], np.float64).reshape(-1, 3)
+    except (ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"'{sidecar}' is not a stations file (station_origins_m: K x 3): {error}") from None
 
 
 def write(cloud: Cloud, path: Path) -> None:
-    """Binary little-endian PLY: double x y z, float intensity and uchar colour when present."""
+    """Binary little-endian PLY: double x y z, float intensity, uchar colour and int station
+    (the scanner position index) when present."""
     props = [("x", "f8"), ("y", "f8"), ("z", "f8")]
+    with_station = len(cloud.station) and cloud.station.max(initial=-1) >= 0
+    if with_station:
+        props.append(("station", "i4"))
     if cloud.intensity is not None:
         props.append(("intensity", "f4"))
     if cloud.colour is not None:
@@ -96,7 +119,9 @@ def write(cloud: Cloud, path: Path) -> None:
     if cloud.colour is not None:
         for i, c in enumerate(("red", "green", "blue")):
             records[c] = cloud.colour[:, i]
-    names = {"f8": "double", "f4": "float", "u1": "uchar"}
+    if with_station:
+        records["station"] = cloud.station
+    names = {"f8": "double", "f4": "float", "u1": "uchar", "i4": "int"}
     header = "ply\nformat binary_little_endian 1.0\ncomment written by dronument\n"
     header += f"element vertex {len(cloud)}\n" + "".join(f"property {names[t]} {n}\n" for n, t in props)
     header += "end_header\n"

@@ -23,7 +23,7 @@ struct SensorMount {
 struct GlobalLocalizerParams {
   MclParams mcl;
   InertialParams inertial;
-  int global_particles = 50000;      ///< particles of the global initialization
+  int global_particles = 100000;     ///< particles of the global initialization
   int scan_beams = 60;               ///< lidar beams per MCL update, evenly spread over the returns
   double update_interval_s = 0.1;    ///< MCL update period (a scan at most this often)
   double range_weight = 3.0;         ///< a rangefinder reading counts as this many lidar beams

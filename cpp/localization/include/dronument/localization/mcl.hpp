@@ -44,7 +44,7 @@ enum class MclStatus : int { kUninitialized = 0, kSearching = 1, kConverged = 2,
 struct MclParams {
   // KLD sampling (Fox 2001): bins and bound.
   int min_particles = 300;
-  int max_particles = 50000;
+  int max_particles = 100000;
   int search_min_particles = 5000;  ///< lower bound while not converged: rival modes keep particles
   double kld_epsilon = 0.05;
   double kld_z = 2.326;  ///< upper 1 - delta quantile of N(0, 1); delta = 0.01
@@ -80,6 +80,9 @@ struct MclParams {
   double cluster_radius_m = 1.0, cluster_yaw_rad = 0.5;
   double converged_sigma_xy_m = 0.3, converged_sigma_yaw_rad = 0.1, converged_weight = 0.7;
   int converged_updates = 10;  ///< the tight-cluster test must hold this many updates in a row
+  /// Posterior mean per-beam likelihood below this: the scan does not fit the map where the
+  /// particles are (a wrong pose, or a map that lacks what the sensors see); not converged.
+  double min_fit = 0.2;
   double lost_ratio = 0.2;   ///< w_fast / w_slow below this ...
   int lost_updates = 5;      ///< ... for this many updates in a row: lost
   double covariance_floor_xy_m = 0.02, covariance_floor_z_m = 0.02, covariance_floor_yaw_rad = 0.005;
@@ -96,6 +99,7 @@ struct MclEstimate {
   double w_slow = 0.0, w_fast = 0.0;
   int injected = 0;
   double exponent = 0.0;  ///< likelihood exponent the last update used (adaptive tempering)
+  double fit = 1.0;       ///< posterior mean per-beam likelihood of the last update, in (0, 1]
 };
 
 class MonteCarloLocalizer {
@@ -148,6 +152,7 @@ class MonteCarloLocalizer {
   bool have_estimate_ = false;
   int low_ratio_updates_ = 0;
   int tight_updates_ = 0;
+  int low_fit_updates_ = 0;
   bool was_converged_ = false;
 };
 
