@@ -146,6 +146,37 @@ def bench_mcl() -> dict[str, dict]:
     return results
 
 
+@benchmark("occlusion")
+def bench_occlusion() -> dict[str, dict]:
+    from dronument import _core
+    from dronument.prepare import PrepareParams, prepare_map
+    from dronument.refinement import TargetSettings
+    from dronument.survey import TlsScanner, church_stations, simulate_survey
+
+    world = dronument.church()
+    survey = simulate_survey(world, church_stations(count=4, loft=True),
+                             TlsScanner(azimuth_step_deg=0.2, elevation_step_deg=0.2), seed=1, progress=False)
+    lmap = prepare_map([survey], PrepareParams(granularity_m=0.04), progress=False)
+    settings = {**TargetSettings().__dict__, "d_pla_m": 0.5, "point_radius_m": 0.06}
+    origin, normal = np.array([14.0, 1.0, 2.5]), np.array([0.0, 0.0, 1.0])
+    q_pla = lmap.points_m[np.asarray(_core.slab_points(lmap.points_m, origin, normal, settings))]
+    fast = np.asarray(_core.visible_mask(q_pla, origin, normal, settings))
+    ref = np.asarray(_core.visible_mask_octomap(lmap.octree._map, q_pla, origin, settings))
+    what = (f"visibility of the {len(q_pla)} map points within +-0.5 m of the scan plane (Q_pla) from a sensor in "
+            f"the nave, church map at 0.04 m from a survey")
+    results = {
+        "occlusion.target.octomap": {**timed(lambda: _core.visible_mask_octomap(lmap.octree._map, q_pla, origin, settings), 3),
+                                     "points": len(q_pla), "what": what + ", one OctoMap castRay per point"},
+        "occlusion.target.fast": {**timed(lambda: _core.visible_mask(q_pla, origin, normal, settings), 21),
+                                  "points": len(q_pla), "what": what + ", range-image z-buffer of the slab's points",
+                                  "agreement_with_octomap": float(np.mean(fast == ref)),
+                                  "visible_fast": int(fast.sum()), "visible_octomap": int(ref.sum())},
+    }
+    results["occlusion.target.fast"]["speedup_vs_octomap"] = (
+        results["occlusion.target.octomap"]["median_s"] / results["occlusion.target.fast"]["median_s"])
+    return results
+
+
 @benchmark("sim")
 def bench_sensors() -> dict[str, dict]:
     from dronument.flight import simulate_flight

@@ -4,6 +4,7 @@
 #include "common.hpp"
 #include "dronument/core/check.hpp"
 #include "dronument/localization/global_localizer.hpp"
+#include "dronument/localization/scan_target.hpp"
 
 namespace dronument::bindings {
 
@@ -261,8 +262,57 @@ void run_streams(GlobalLocalizer& loc, const VecX& imu_t, const PointsRef& gyro,
 
 }  // namespace
 
+TargetParams target_params(py::dict d) {
+  TargetParams p;
+  Settings s(d, "target settings");
+  s.read("d_pla_m", p.d_pla_m);
+  s.read("max_range_m", p.max_range_m);
+  s.read("azimuth_step_rad", p.azimuth_step_rad);
+  s.read("elevation_step_rad", p.elevation_step_rad);
+  s.read("point_radius_m", p.point_radius_m);
+  s.read("tolerance_m", p.tolerance_m);
+  s.finish();
+  return p;
+}
+
 void define_localization(py::module_& m) {
   const auto release = py::call_guard<py::gil_scoped_release>();
+  m.def(
+      "slab_points",
+      [](const PointsRef& q, const Vec3& o, const Vec3& n, py::dict d) { return slab_points(q, o, n, target_params(d)); },
+      py::arg("points_map"), py::arg("origin_map"), py::arg("normal_map"), py::arg("settings"));
+  m.def(
+      "visible_target",
+      [](const PointsRef& q, const Vec3& o, const Vec3& n, py::dict d) {
+        const TargetParams p = target_params(d);
+        py::gil_scoped_release unlocked;
+        return visible_target(q, o, n, p);
+      },
+      py::arg("points_map"), py::arg("origin_map"), py::arg("normal_map"), py::arg("settings"));
+  m.def(
+      "visible_mask",
+      [](const PointsRef& q, const Vec3& o, const Vec3& n, py::dict d) {
+        const TargetParams p = target_params(d);
+        py::gil_scoped_release unlocked;
+        return visible_mask(q, o, n, p);
+      },
+      py::arg("q_pla"), py::arg("origin_map"), py::arg("normal_map"), py::arg("settings"));
+  m.def(
+      "visible_mask_octomap",
+      [](const OccupancyMap& map, const PointsRef& q, const Vec3& o, py::dict d) {
+        const TargetParams p = target_params(d);
+        py::gil_scoped_release unlocked;
+        return visible_mask_octomap(map, q, o, p);
+      },
+      py::arg("map"), py::arg("q_pla"), py::arg("origin_map"), py::arg("settings"));
+  m.def(
+      "visible_target_octomap",
+      [](const OccupancyMap& map, const PointsRef& q, const Vec3& o, const Vec3& n, py::dict d) {
+        const TargetParams p = target_params(d);
+        py::gil_scoped_release unlocked;
+        return visible_target_octomap(map, q, o, n, p);
+      },
+      py::arg("map"), py::arg("points_map"), py::arg("origin_map"), py::arg("normal_map"), py::arg("settings"));
   m.def("kld_bound", &MonteCarloLocalizer::kld_bound, py::arg("bins"), py::arg("epsilon"), py::arg("z"));
   m.def("check_mcl_settings", [](py::dict d) { mcl_params(d); }, py::arg("settings"));
   m.def("check_localizer_settings", [](py::dict d) { localizer_params(d); }, py::arg("settings"));

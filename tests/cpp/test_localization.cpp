@@ -6,6 +6,7 @@
 #include "dronument/estimation/inertial_navigator.hpp"
 #include "dronument/estimation/odometry.hpp"
 #include "dronument/localization/mcl.hpp"
+#include "dronument/localization/scan_target.hpp"
 
 namespace dronument {
 namespace {
@@ -98,6 +99,29 @@ TEST(Mcl, TrackedEstimateStaysOnTheTruthAndGlobalSearchFindsIt) {
   EXPECT_LT(std::abs(wrap_angle(mcl.estimate().pose.yaw - truth.yaw)), 0.05);
   BeamSet empty;
   EXPECT_THROW(mcl.update(empty), std::invalid_argument);
+}
+
+TEST(ScanTarget, TheZBufferHidesWhatThePillarHidesLikeOctreeRays) {
+  const OccupancyMap map = box_room();
+  const Points q = map.occupied_voxel_centers();
+  const Vec3 sensor(2.3, 3.0, 1.5), up = Vec3::UnitZ();
+  TargetParams params;
+  params.point_radius_m = 0.1;
+  const IndexVector slab = slab_points(q, sensor, up, params);
+  ASSERT_GT(slab.size(), 100);
+  Points q_pla(slab.size(), 3);
+  for (Eigen::Index k = 0; k < slab.size(); ++k) q_pla.row(k) = q.row(slab[k]);
+  const MaskVector fast = visible_mask(q_pla, sensor, up, params);
+  const MaskVector ref = visible_mask_octomap(map, q_pla, sensor, params);
+  Eigen::Index agree = 0, hidden_wall = 0, seen_wall = 0;
+  for (Eigen::Index k = 0; k < q_pla.rows(); ++k) {
+    agree += fast[k] == ref[k];
+    // The wall y = 8 straight behind the pillar (x 2.0-3.1 at y 5.55) is hidden from the sensor.
+    if (q_pla(k, 1) > 8.0 && std::abs(q_pla(k, 0) - 2.5) < 0.3) (fast[k] ? seen_wall : hidden_wall)++;
+  }
+  EXPECT_GT(double(agree) / double(q_pla.rows()), 0.9);
+  EXPECT_GT(hidden_wall, 5);
+  EXPECT_EQ(seen_wall, 0);
 }
 
 }  // namespace

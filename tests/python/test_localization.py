@@ -151,3 +151,30 @@ def test_bad_input_is_refused_or_skipped(church_world, church_mcl_map):
     mcl.init_pose(np.array([10.0, 0.0, 2.0]), 0.0, np.array([0.1, 0.1, 0.1, 0.1]), 100)
     with pytest.raises(ValueError, match="NaN"):
         mcl.update(np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([np.nan]), np.ones(1), np.nan)
+
+
+def test_icp_target_is_the_visible_slab_and_agrees_with_octree_rays(church_mcl_map):
+    from dronument.refinement import TargetSettings, icp_target
+
+    settings = TargetSettings(point_radius_m=0.1)
+    for p in ([14.0, 1.0, 2.5], [6.0, -6.5, 2.0], [28.0, 0.0, 5.0]):
+        R = np.eye(3)
+        slab = icp_target(church_mcl_map, p, R, settings, method="slab", return_index=True)
+        d = church_mcl_map.points_m[slab] - p
+        assert len(slab) > 3000 and np.all(np.abs(d[:, 2]) <= 0.3 + 1e-9) and np.all(np.linalg.norm(d, axis=1) <= 25.0)
+        fast = set(icp_target(church_mcl_map, p, R, settings, return_index=True).tolist())
+        ref = set(icp_target(church_mcl_map, p, R, settings, method="octomap", return_index=True).tolist())
+        assert fast <= set(slab.tolist()) and 0.4 * len(slab) < len(fast) < len(slab)  # some points are hidden
+        assert 1.0 - len(fast ^ ref) / len(slab) >= 0.9
+    # A tilted scan plane takes points off the horizontal slab.
+    tilted = icp_target(church_mcl_map, [14.0, 1.0, 2.5], dronument_rotation_x(0.2), settings, method="slab")
+    assert np.abs(tilted[:, 2] - 2.5).max() > 0.5
+    with pytest.raises(ValueError, match="finite"):
+        icp_target(church_mcl_map, [np.nan, 0, 0], np.eye(3))
+    with pytest.raises(ValueError, match="unknown target method"):
+        icp_target(church_mcl_map, [14.0, 1.0, 2.5], np.eye(3), method="magic")
+
+
+def dronument_rotation_x(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
