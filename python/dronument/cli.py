@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import typer
 
@@ -137,19 +138,26 @@ def survey(
 
 
 @app.command()
-def config() -> None:
-    """Print the default settings (world, map preparation, sensors) as JSON."""
-    import json
-    from dataclasses import asdict
+def config(fmt: str = typer.Option("yaml", "--format", help="'yaml' or 'json'.")) -> None:
+    """Print the default settings of every section (world, survey, map preparation, sensors,
+    localizer, ICP target); edit and pass them back with --config."""
+    from dronument import config as settings
 
-    from dronument.flight import SensorConfig
-    from dronument.prepare import PrepareParams
-    from dronument.survey import TlsScanner
-    from dronument.world import ChurchParams
+    try:
+        typer.echo(settings.dump(settings.defaults(), fmt))
+    except ValueError as error:
+        _fail(error)
 
-    defaults = {"church": asdict(ChurchParams()), "prepare": asdict(PrepareParams()),
-                "tls_scanner": asdict(TlsScanner()), "sensors": asdict(SensorConfig())}
-    typer.echo(json.dumps(defaults, indent=2))
+
+def _load_config(path: Optional[Path]) -> dict:
+    from dronument import config as settings
+
+    if path is None:
+        return {name: cls() for name, cls in settings._sections().items()}
+    try:
+        return settings.load(path)
+    except (FileNotFoundError, ValueError) as error:
+        _fail(error)
 
 
 @app.command()
@@ -161,6 +169,7 @@ def simulate(
     people: int = typer.Option(0, help="People walking in the nave under the flight."),
     dust: float = typer.Option(0.0, help="Probability per beam of an early return from dust."),
     moved: bool = typer.Option(False, help="Move the pews 0.3 m since the survey."),
+    config_file: Optional[Path] = typer.Option(None, "--config", help="Settings file (see `dronument config`)."),
 ) -> None:
     """Fly a trajectory through the default church and record every sensor stream."""
     from dronument.flight import WorldEffects, simulate_flight
@@ -175,7 +184,8 @@ def simulate(
         effects = WorldEffects(walkers=walkers, dust_probability=dust, moved_labels=("pew",) if moved else (),
                                moved_offset_m=(0.3, 0.0, 0.0))
         name = tum.stem if tum else f"trial{trial}"
-        flight = simulate_flight(world, trajectory, effects=effects, seed=seed, name=name)
+        sensors = _load_config(config_file)["sensors"]
+        flight = simulate_flight(world, trajectory, sensors=sensors, effects=effects, seed=seed, name=name)
         write_flight(flight, output)
     except (FileNotFoundError, FileExistsError, ValueError) as error:
         _fail(error)
@@ -189,6 +199,7 @@ def localize(
     output: Path = typer.Option(..., "-o", "--output", help="CSV of the estimates to write (a PNG figure beside it)."),
     initial: str = typer.Option("", help="Track from 'x,y,z,yaw' (map frame) instead of a global start."),
     seed: int = typer.Option(0, help="Seed of the particle filter."),
+    config_file: Optional[Path] = typer.Option(None, "--config", help="Settings file (see `dronument config`)."),
 ) -> None:
     """Localize a flight in a map with Monte Carlo localization; compare with its ground truth
     (in the log) when there is one."""
@@ -202,7 +213,7 @@ def localize(
     try:
         lmap = LocalizationMap.load(map_path)
         flight = read_flight(log, require=("scan", "imu"))
-        loc = GlobalLocalizer(lmap, seed=seed)
+        loc = GlobalLocalizer(lmap, _load_config(config_file)["localizer"], seed=seed)
         if initial:
             values = [float(v) for v in initial.split(",")]
             if len(values) != 4:

@@ -43,11 +43,34 @@ def test_console_script_help():
     assert "demo" in out.stdout
 
 
-def test_config_prints_the_defaults():
+def test_config_prints_the_defaults_and_reads_them_back(tmp_path):
+    import yaml
+
+    from dronument import config
+    from dronument.localization import LocalizerSettings
+
     result = CliRunner().invoke(app, ["config"])
     assert result.exit_code == 0, result.output
-    defaults = json.loads(result.output)
-    assert defaults["sensors"]["lidar_beams"] == 800
+    defaults = yaml.safe_load(result.output)
+    assert json.loads(CliRunner().invoke(app, ["config", "--format", "json"]).output) == defaults
+    path = tmp_path / "settings.yaml"
+    defaults["localizer"]["mcl"]["motion"]["xy_per_m"] = 0.2
+    defaults["sensors"]["lidar_beams"] = 400
+    path.write_text(yaml.safe_dump(defaults))
+    loaded = config.load(path)
+    assert loaded["sensors"].lidar_beams == 400 and loaded["sensors"].lidar_p_body_m == (0.0, 0.0, 0.12)
+    assert loaded["localizer"].mcl.motion.xy_per_m == 0.2 and loaded["localizer"].mcl.kld_epsilon == LocalizerSettings().mcl.kld_epsilon
+    path.write_text("localizer:\n  mcl:\n    particles: 5\n")
+    import pytest
+
+    with pytest.raises(ValueError, match="particles.*localizer.mcl"):
+        config.load(path)
+    path.write_text("flight: {}\n")
+    with pytest.raises(ValueError, match="unknown section"):
+        config.load(path)
+    bad = CliRunner().invoke(app, ["simulate", "-o", str(tmp_path / "log"), "--config", str(tmp_path / "nope.yaml")])
+    assert bad.exit_code == 2 and "no settings file" in bad.output
+    assert defaults["sensors"]["lidar_beams"] == 400
     assert defaults["prepare"]["granularity_m"] == 0.1
     assert defaults["church"]["nave_length_m"] == 30.0
 

@@ -1,0 +1,88 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Settings as data: every settings dataclass of the package in one YAML (or JSON) document,
+with the defaults printed by ``dronument config`` and files loaded back section by section."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, fields, is_dataclass
+from pathlib import Path
+from typing import Any, Union
+
+PathLike = Union[str, Path]
+
+
+def _sections() -> dict[str, type]:
+    from dronument.flight import SensorConfig
+    from dronument.localization import LocalizerSettings
+    from dronument.prepare import PrepareParams
+    from dronument.refinement import TargetSettings
+    from dronument.survey import TlsScanner
+    from dronument.world import ChurchParams
+
+    return {"church": ChurchParams, "tls_scanner": TlsScanner, "prepare": PrepareParams, "sensors": SensorConfig,
+            "localizer": LocalizerSettings, "target": TargetSettings}
+
+
+def _plain(value: Any) -> Any:
+    """Tuples become lists (YAML and JSON have no tuples)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def defaults() -> dict[str, dict[str, Any]]:
+    """The default settings of every section."""
+    return {name: _plain(asdict(cls())) for name, cls in _sections().items()}
+
+
+def dump(settings: dict[str, Any], fmt: str = "yaml") -> str:
+    if fmt == "json":
+        return json.dumps(_plain(settings), indent=2)
+    if fmt != "yaml":
+        raise ValueError(f"unknown format {fmt!r}: use 'yaml' or 'json'")
+    import yaml
+
+    return yaml.safe_dump(_plain(settings), sort_keys=False)
+
+
+def _build(cls: type, values: dict[str, Any], where: str) -> Any:
+    if not isinstance(values, dict):
+        raise ValueError(f"section '{where}' must be a mapping of settings")
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValueError(f"unknown setting(s) {unknown} in '{where}'; known: {sorted(known)}")
+    out = {}
+    for key, value in values.items():
+        default = getattr(cls(), key)
+        if is_dataclass(default):
+            out[key] = _build(type(default), value, f"{where}.{key}")
+        elif isinstance(default, tuple) and isinstance(value, list):
+            out[key] = tuple(value)
+        else:
+            out[key] = value
+    return cls(**out)
+
+
+def load(path: PathLike) -> dict[str, Any]:
+    """A settings file (YAML or JSON, by content) as section objects; missing sections and
+    missing keys keep their defaults; an unknown section or key is an error naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no settings file at '{path}'")
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as error:
+        raise ValueError(f"'{path}' is not valid YAML or JSON: {error}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"'{path}' must hold a mapping of sections ({', '.join(_sections())})")
+    sections = _sections()
+    unknown = sorted(set(data) - set(sections))
+    if unknown:
+        raise ValueError(f"unknown section(s) {unknown} in '{path}'; sections: {sorted(sections)}")
+    return {name: _build(cls, data.get(name, {}), name) for name, cls in sections.items()}
