@@ -48,7 +48,8 @@ def dump(settings: dict[str, Any], fmt: str = "yaml") -> str:
     return yaml.safe_dump(_plain(settings), sort_keys=False)
 
 
-def _build(cls: type, values: dict[str, Any], where: str) -> Any:
+def build_settings(cls: type, values: dict[str, Any], where: str) -> Any:
+    """A settings dataclass from a (nested) mapping; unknown keys are errors naming them."""
     if not isinstance(values, dict):
         raise ValueError(f"section '{where}' must be a mapping of settings")
     known = {f.name for f in fields(cls)}
@@ -59,7 +60,7 @@ def _build(cls: type, values: dict[str, Any], where: str) -> Any:
     for key, value in values.items():
         default = getattr(cls(), key)
         if is_dataclass(default):
-            out[key] = _build(type(default), value, f"{where}.{key}")
+            out[key] = build_settings(type(default), value, f"{where}.{key}")
         elif isinstance(default, tuple) and isinstance(value, list):
             out[key] = tuple(value)
         else:
@@ -85,4 +86,4 @@ def load(path: PathLike) -> dict[str, Any]:
     unknown = sorted(set(data) - set(sections))
     if unknown:
         raise ValueError(f"unknown section(s) {unknown} in '{path}'; sections: {sorted(sections)}")
-    return {name: _build(cls, data.get(name, {}), name) for name, cls in sections.items()}
+    return {name: build_settings(cls, data.get(name, {}), name) for name, cls in sections.items()}

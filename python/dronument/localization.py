@@ -4,7 +4,7 @@ fed sensor messages one by one or a whole flight (paper, "Monte Carlo Localizati
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, Optional, Union
 
 import numpy as np
@@ -12,28 +12,13 @@ from numpy.typing import ArrayLike, NDArray
 from tqdm.auto import tqdm
 
 from dronument import _core
+from dronument.config import build_settings
 from dronument.flight import Flight
 from dronument.localization_map import LocalizationMap
 from dronument.map import OccupancyMap
 
 FloatArray = NDArray[np.float64]
 STATUS = ("uninitialized", "searching", "converged", "lost")
-
-
-def _from_dict(cls: Any, settings: dict[str, Any], where: str) -> Any:
-    """A settings dataclass from a (nested) dict; unknown keys are errors naming them."""
-    known = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(settings) - set(known))
-    if unknown:
-        raise ValueError(f"unknown {where} setting(s) {unknown}; known: {sorted(known)}")
-    values = {}
-    for key, value in settings.items():
-        default = getattr(cls(), key)
-        if is_dataclass(default):
-            values[key] = _from_dict(type(default), value, f"{where}.{key}")
-        else:
-            values[key] = tuple(value) if isinstance(value, list) else value
-    return cls(**values)
 
 
 @dataclass(frozen=True)
@@ -169,7 +154,7 @@ class LocalizerSettings:
 
     @classmethod
     def from_dict(cls, settings: dict[str, Any]) -> "LocalizerSettings":
-        return _from_dict(cls, settings, "localizer")
+        return build_settings(cls, settings, "localizer")
 
 
 @dataclass

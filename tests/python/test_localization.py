@@ -141,7 +141,7 @@ def test_bad_input_is_refused_or_skipped(church_world, church_mcl_map):
         loc.add_scan(0.05, [], -np.pi, 0.01, 0.0)
     with pytest.raises(ValueError, match="negative"):
         loc.add_scan(0.05, [-1.0] * 10, -np.pi, 0.01, 0.0)
-    with pytest.raises(ValueError, match="unknown localizer setting"):
+    with pytest.raises(ValueError, match=r"unknown setting.*particles.*localizer"):
         GlobalLocalizer(church_mcl_map, {"particles": 3})
     with pytest.raises(ValueError, match="unknown observation model"):
         GlobalLocalizer(church_mcl_map, LocalizerSettings.from_dict({"mcl": {"model": "magic"}}))
