@@ -18,13 +18,22 @@ def demo(
     output: Path = typer.Option(Path("out/demo"), "-o", "--output", help="Folder for the figure and summary."),
     seed: int = typer.Option(0, help="Seed of the procedural church."),
 ) -> None:
-    """Build the default church, map it, cast a lidar scan and draw both."""
+    """Build the default church, survey and map it, cast a lidar scan, and localize two flights
+    (a global start and the paper's trial 1) in the map; figures and a summary."""
+    import json
+
     from dronument.demo import run
 
     result = run(output, seed=seed)
     typer.echo(f"demo output in {result.output_dir.resolve()}")
     typer.echo(f"  figure:  {result.figure.resolve()}")
+    for path in result.localization_figures:
+        typer.echo(f"  figure:  {path.resolve()}")
     typer.echo(f"  summary: {result.summary.resolve()}")
+    for name, stats in json.loads(result.summary.read_text())["localization"].items():
+        if isinstance(stats, dict) and stats.get("rmse_translation_m") is not None:
+            typer.echo(f"  {name}: converged after {stats['converged_after_s']} s, RMSE {stats['rmse_translation_m']:.3f} m "
+                       f"/ {stats['rmse_yaw_deg']:.2f} deg, {stats['realtime_factor']}x real time")
 
 
 def _fail(error: Exception) -> None:

@@ -19,6 +19,12 @@ def test_demo_writes_outputs(tmp_path):
     assert summary["beams"] == 800
     assert summary["returns"] > 600
     assert summary["median_abs_range_difference_world_vs_map_m"] < 0.1
+    local = summary["localization"]
+    assert local["global"]["converged_after_s"] is not None and local["global"]["rmse_translation_m"] < 0.15
+    assert local["trial1"]["rmse_translation_m"] < 0.1 and local["trial1"]["max_yaw_error_deg"] < 3.0
+    for name in ("global", "trial1"):
+        assert (tmp_path / "demo" / f"localization_{name}.png").read_bytes()[:4] == b"\x89PNG"
+    assert "RMSE" in result.output
     png = (tmp_path / "demo" / "church_scan.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
     assert "demo output in" in result.output
