@@ -82,14 +82,12 @@ double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const 
   // does not move along has all its planes at +inf.
   double inv[3], delta[3], plane0[3], plane_step[3];
   int step[3];
-  bool axis_parallel = false;
   double t0 = 0.0, t1 = t_max;
   for (int a = 0; a < 3; ++a) {
     step[a] = d[a] > 0.0 ? 1 : (d[a] < 0.0 ? -1 : 0);
     const double lo = origin_m_[a], hi = origin_m_[a] + dims_[a] * cell_m_;
     if (step[a] == 0) {
       if (o[a] < lo || o[a] > hi) return kInf;
-      axis_parallel = true;
       inv[a] = kInf;
       delta[a] = 0.0;
       plane0[a] = kInf;
@@ -124,6 +122,10 @@ double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const 
   auto box_entry = [&](const Aabb& b, double t_hi) {
     double lo = 0.0, hi = t_hi;
     for (int a = 0; a < 3; ++a) {
+      if (step[a] == 0) {  // parallel to this pair of faces: inside the slab or never
+        if (o[a] < b.min[a] || o[a] > b.max[a]) return kInf;
+        continue;
+      }
       double ta = (b.min[a] - o[a]) * inv[a], tb = (b.max[a] - o[a]) * inv[a];
       if (ta > tb) std::swap(ta, tb);
       lo = std::max(lo, ta);
@@ -154,7 +156,7 @@ double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const 
     for (uint32_t i = first; i < last; ++i) {
       const Primitive& prim = primitives[items_[i]];
       if (pass_materials & material_bit(prim.material)) continue;
-      const double hit = prim.kind == Primitive::Kind::kBox && !axis_parallel && prim.clip[0].offset <= -1e299
+      const double hit = prim.kind == Primitive::Kind::kBox && prim.clip[0].offset <= -1e299
                              ? box_entry(prim.box, best)
                              : prim.intersect(o, d, best);
       if (std::isfinite(hit) && (best_index < 0 || hit < best)) {
