@@ -315,11 +315,11 @@ const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_do
   const double n_eff = 1.0 / sum_sq;
   const double ratio = e.w_slow > 0 ? e.w_fast / e.w_slow : 1.0;
   estimate_.injected = 0;
-  if (n_eff < params_.resample_threshold * double(w_.size()) || ratio < 1.0) resample(w_, w_avg, z_down_m);
+  if (n_eff < params_.resample_threshold * double(w_.size()) || ratio < 1.0) resample(w_, z_down_m);
   return estimate_;
 }
 
-void MonteCarloLocalizer::resample(const std::vector<double>& w, double /*w_avg*/, double z_down_m) {
+void MonteCarloLocalizer::resample(const std::vector<double>& w, double z_down_m) {
   // Eq. (KLD): particles for the bins the resampled set would occupy.
   const auto support = low_variance(w, size_t(params_.max_particles), rng_);
   const int bins = count_bins(support);

@@ -6,7 +6,6 @@
 
 #include <cstdint>
 #include <limits>
-#include <memory>
 #include <vector>
 
 #include <Eigen/Core>
@@ -138,7 +137,7 @@ class MonteCarloLocalizer {
   double beam_log_likelihood(const BeamSet& beams, size_t particle) const;
   int count_bins(const std::vector<uint32_t>& pick) const;
   double tempering(const std::vector<double>& log_w, double top) const;
-  void resample(const std::vector<double>& w, double w_avg, double z_down_m);
+  void resample(const std::vector<double>& w, double z_down_m);
   void sample_free(size_t i, double z_down_m);
   void compute_estimate();
 
