@@ -25,5 +25,6 @@ void define_world(py::module_& m);
 void define_prep(py::module_& m);
 void define_sensors(py::module_& m);
 void define_localization(py::module_& m);
+void define_pipeline(py::module_& m);
 
 }  // namespace dronument::bindings

@@ -1,42 +1,16 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include <set>
 
-#include "common.hpp"
 #include "dronument/core/check.hpp"
 #include "dronument/localization/global_localizer.hpp"
 #include "dronument/localization/scan_target.hpp"
+#include "settings.hpp"
 
 namespace dronument::bindings {
 
 namespace {
 
 using Rows5 = Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor>;
-
-// Reads the keys of a settings dict into a struct; a key nobody reads is an error naming it.
-class Settings {
- public:
-  Settings(py::dict d, std::string where) : d_(std::move(d)), where_(std::move(where)) {}
-  template <typename T>
-  void read(const char* key, T& field) {
-    used_.insert(key);
-    if (d_.contains(key)) field = d_[key].cast<T>();
-  }
-  py::dict sub(const char* key) {
-    used_.insert(key);
-    return d_.contains(key) ? d_[key].cast<py::dict>() : py::dict();
-  }
-  void finish() const {
-    for (const auto& item : d_) {
-      const std::string key = py::str(item.first);
-      if (!used_.count(key)) throw std::invalid_argument("unknown setting '" + key + "' in " + where_);
-    }
-  }
-
- private:
-  py::dict d_;
-  std::string where_;
-  std::set<std::string> used_;
-};
 
 MclParams mcl_params(py::dict d) {
   MclParams p;
@@ -55,10 +29,15 @@ MclParams mcl_params(py::dict d) {
   s.read("injection_cap", p.injection_cap);
   std::string model = "likelihood_field";
   s.read("model", model);
-  if (model == "likelihood_field") p.model = ObservationModel::kLikelihoodField;
-  else if (model == "beam") p.model = ObservationModel::kBeamFast;
-  else if (model == "beam_octomap") p.model = ObservationModel::kBeamOctomap;
-  else throw std::invalid_argument("unknown observation model '" + model + "' (likelihood_field, beam, beam_octomap)");
+  if (model == "likelihood_field")
+    p.model = ObservationModel::kLikelihoodField;
+  else if (model == "beam")
+    p.model = ObservationModel::kBeamFast;
+  else if (model == "beam_octomap")
+    p.model = ObservationModel::kBeamOctomap;
+  else
+    throw std::invalid_argument("unknown observation model '" + model +
+                                "' (likelihood_field, beam, beam_octomap)");
   s.read("likelihood_exponent", p.likelihood_exponent);
   s.read("min_ess_share", p.min_ess_share);
   s.read("search_exponent", p.search_exponent);
@@ -136,31 +115,8 @@ InertialParams inertial_params(py::dict d) {
   return p;
 }
 
-GlobalLocalizerParams localizer_params(py::dict d) {
-  GlobalLocalizerParams p;
-  Settings s(d, "localizer settings");
-  p.mcl = mcl_params(s.sub("mcl"));
-  p.inertial = inertial_params(s.sub("inertial"));
-  s.read("global_particles", p.global_particles);
-  s.read("scan_beams", p.scan_beams);
-  s.read("update_interval_s", p.update_interval_s);
-  s.read("range_weight", p.range_weight);
-  s.read("lidar_min_range_m", p.lidar_min_range_m);
-  s.read("lidar_max_range_m", p.lidar_max_range_m);
-  s.read("range_min_m", p.range_min_m);
-  s.read("range_max_m", p.range_max_m);
-  s.read("range_median", p.range_median);
-  s.read("range_max_age_s", p.range_max_age_s);
-  s.read("feed_back", p.feed_back);
-  s.read("fix_inflation", p.fix_inflation);
-  p.lidar = mount(s.sub("lidar"), "lidar mount", p.lidar);
-  p.range_up = mount(s.sub("range_up"), "up rangefinder mount", p.range_up);
-  p.range_down = mount(s.sub("range_down"), "down rangefinder mount", p.range_down);
-  s.finish();
-  return p;
-}
-
-BeamSet beams_from(const PointsRef& offset_h, const PointsRef& dir_h, const VecX& range_m, const VecX& weight) {
+BeamSet beams_from(const PointsRef& offset_h, const PointsRef& dir_h, const VecX& range_m,
+                   const VecX& weight) {
   const Eigen::Index n = offset_h.rows();
   require(dir_h.rows() == n && range_m.size() == n && (weight.size() == n || weight.size() == 0),
           "beams: offset_h, dir_h, range_m (and weight) need one row per beam");
@@ -189,6 +145,8 @@ py::dict estimate_dict(const MclEstimate& e) {
   d["fit"] = e.fit;
   return d;
 }
+
+}  // namespace
 
 py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from) {
   const Eigen::Index n = Eigen::Index(all.size() - std::min(from, all.size()));
@@ -230,37 +188,29 @@ py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from) {
   return d;
 }
 
-// Feeds whole streams in time order (IMU before rangefinders before scans at equal times).
-void run_streams(GlobalLocalizer& loc, const VecX& imu_t, const PointsRef& gyro, const PointsRef& accel,
-                 const VecX& down_t, const VecX& down_r, const VecX& up_t, const VecX& up_r, const VecX& scan_t,
-                 const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>& scans,
-                 double angle_min, double angle_inc, double time_inc) {
-  require(gyro.rows() == imu_t.size() && accel.rows() == imu_t.size(), "imu: gyro and accel need one row per stamp");
-  require(down_r.size() == down_t.size() && up_r.size() == up_t.size(), "ranges: one reading per stamp");
-  require(scans.rows() == scan_t.size(), "scans: one row per stamp");
-  Eigen::Index i = 0, d = 0, u = 0, s = 0;
-  const double inf = std::numeric_limits<double>::infinity();
-  std::vector<float> row(size_t(scans.cols()));
-  while (i < imu_t.size() || d < down_t.size() || u < up_t.size() || s < scan_t.size()) {
-    const double ti = i < imu_t.size() ? imu_t[i] : inf, td = d < down_t.size() ? down_t[d] : inf;
-    const double tu = u < up_t.size() ? up_t[u] : inf, ts = s < scan_t.size() ? scan_t[s] : inf;
-    const double t = std::min({ti, td, tu, ts});
-    if (ti == t) {
-      loc.add_imu(ti, gyro.row(i).transpose(), accel.row(i).transpose());
-      ++i;
-    } else if (td == t) {
-      loc.add_range(td, false, down_r[d++]);
-    } else if (tu == t) {
-      loc.add_range(tu, true, up_r[u++]);
-    } else {
-      for (Eigen::Index k = 0; k < scans.cols(); ++k) row[size_t(k)] = scans(s, k);
-      loc.add_scan(ts, row, angle_min, angle_inc, time_inc);
-      ++s;
-    }
-  }
+GlobalLocalizerParams localizer_params(py::dict d) {
+  GlobalLocalizerParams p;
+  Settings s(d, "localizer settings");
+  p.mcl = mcl_params(s.sub("mcl"));
+  p.inertial = inertial_params(s.sub("inertial"));
+  s.read("global_particles", p.global_particles);
+  s.read("scan_beams", p.scan_beams);
+  s.read("update_interval_s", p.update_interval_s);
+  s.read("range_weight", p.range_weight);
+  s.read("lidar_min_range_m", p.lidar_min_range_m);
+  s.read("lidar_max_range_m", p.lidar_max_range_m);
+  s.read("range_min_m", p.range_min_m);
+  s.read("range_max_m", p.range_max_m);
+  s.read("range_median", p.range_median);
+  s.read("range_max_age_s", p.range_max_age_s);
+  s.read("feed_back", p.feed_back);
+  s.read("fix_inflation", p.fix_inflation);
+  p.lidar = mount(s.sub("lidar"), "lidar mount", p.lidar);
+  p.range_up = mount(s.sub("range_up"), "up rangefinder mount", p.range_up);
+  p.range_down = mount(s.sub("range_down"), "down rangefinder mount", p.range_down);
+  s.finish();
+  return p;
 }
-
-}  // namespace
 
 TargetParams target_params(py::dict d) {
   TargetParams p;
@@ -279,7 +229,9 @@ void define_localization(py::module_& m) {
   const auto release = py::call_guard<py::gil_scoped_release>();
   m.def(
       "slab_points",
-      [](const PointsRef& q, const Vec3& o, const Vec3& n, py::dict d) { return slab_points(q, o, n, target_params(d)); },
+      [](const PointsRef& q, const Vec3& o, const Vec3& n, py::dict d) {
+        return slab_points(q, o, n, target_params(d));
+      },
       py::arg("points_map"), py::arg("origin_map"), py::arg("normal_map"), py::arg("settings"));
   m.def(
       "visible_target",
@@ -312,44 +264,58 @@ void define_localization(py::module_& m) {
         py::gil_scoped_release unlocked;
         return visible_target_octomap(map, q, o, n, p);
       },
-      py::arg("map"), py::arg("points_map"), py::arg("origin_map"), py::arg("normal_map"), py::arg("settings"));
-  m.def("kld_bound", &MonteCarloLocalizer::kld_bound, py::arg("bins"), py::arg("epsilon"), py::arg("z"));
-  m.def("check_mcl_settings", [](py::dict d) { mcl_params(d); }, py::arg("settings"));
-  m.def("check_localizer_settings", [](py::dict d) { localizer_params(d); }, py::arg("settings"));
+      py::arg("map"), py::arg("points_map"), py::arg("origin_map"), py::arg("normal_map"),
+      py::arg("settings"));
+  m.def("kld_bound", &MonteCarloLocalizer::kld_bound, py::arg("bins"), py::arg("epsilon"),
+        py::arg("z"));
+  m.def(
+      "check_mcl_settings", [](py::dict d) { mcl_params(d); }, py::arg("settings"));
+  m.def(
+      "check_localizer_settings", [](py::dict d) { localizer_params(d); }, py::arg("settings"));
 
   py::class_<InertialNavigator>(m, "InertialNavigator")
-      .def(py::init([](py::dict settings) { return std::make_unique<InertialNavigator>(inertial_params(settings)); }),
+      .def(py::init([](py::dict settings) {
+             return std::make_unique<InertialNavigator>(inertial_params(settings));
+           }),
            py::arg("settings"))
-      .def("initialize", &InertialNavigator::initialize, py::arg("t_s"), py::arg("accel_mps2"), py::arg("yaw_rad"),
-           py::arg("p_world"), py::arg("sigma_p_m"), py::arg("sigma_yaw_rad"))
-      .def("propagate", &InertialNavigator::propagate, py::arg("t_s"), py::arg("gyro_rps"), py::arg("accel_mps2"))
-      .def("run",
-           [](InertialNavigator& n, const VecX& t, const PointsRef& gyro, const PointsRef& accel) {
-             require(gyro.rows() == t.size() && accel.rows() == t.size(), "imu: one gyro and accel row per stamp");
-             Points p(t.size(), 3), v(t.size(), 3);
-             VecX yaw(t.size());
-             Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor> R(t.size(), 9);
-             py::gil_scoped_release unlocked;
-             for (Eigen::Index i = 0; i < t.size(); ++i) {
-               n.propagate(t[i], gyro.row(i).transpose(), accel.row(i).transpose());
-               p.row(i) = n.p_world().transpose();
-               v.row(i) = n.v_world().transpose();
-               yaw[i] = n.yaw_rad();
-               Eigen::Matrix<double, 3, 3, Eigen::RowMajor> r = n.R_world_body();
-               R.row(i) = Eigen::Map<Eigen::Matrix<double, 1, 9>>(r.data());
-             }
-             py::gil_scoped_acquire locked;
-             return py::make_tuple(p, v, R, yaw);
-           }, py::arg("t_s"), py::arg("gyro_rps"), py::arg("accel_mps2"))
-      .def("correct_position", &InertialNavigator::correct_position, py::arg("p_world"), py::arg("covariance"),
+      .def("initialize", &InertialNavigator::initialize, py::arg("t_s"), py::arg("accel_mps2"),
+           py::arg("yaw_rad"), py::arg("p_world"), py::arg("sigma_p_m"), py::arg("sigma_yaw_rad"))
+      .def("propagate", &InertialNavigator::propagate, py::arg("t_s"), py::arg("gyro_rps"),
+           py::arg("accel_mps2"))
+      .def(
+          "run",
+          [](InertialNavigator& n, const VecX& t, const PointsRef& gyro, const PointsRef& accel) {
+            require(gyro.rows() == t.size() && accel.rows() == t.size(),
+                    "imu: one gyro and accel row per stamp");
+            Points p(t.size(), 3), v(t.size(), 3);
+            VecX yaw(t.size());
+            Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor> R(t.size(), 9);
+            py::gil_scoped_release unlocked;
+            for (Eigen::Index i = 0; i < t.size(); ++i) {
+              n.propagate(t[i], gyro.row(i).transpose(), accel.row(i).transpose());
+              p.row(i) = n.p_world().transpose();
+              v.row(i) = n.v_world().transpose();
+              yaw[i] = n.yaw_rad();
+              Eigen::Matrix<double, 3, 3, Eigen::RowMajor> r = n.R_world_body();
+              R.row(i) = Eigen::Map<Eigen::Matrix<double, 1, 9>>(r.data());
+            }
+            py::gil_scoped_acquire locked;
+            return py::make_tuple(p, v, R, yaw);
+          },
+          py::arg("t_s"), py::arg("gyro_rps"), py::arg("accel_mps2"))
+      .def("correct_position", &InertialNavigator::correct_position, py::arg("p_world"),
+           py::arg("covariance"), py::arg("gate") = 1e9)
+      .def("correct_yaw", &InertialNavigator::correct_yaw, py::arg("yaw_rad"), py::arg("variance"),
            py::arg("gate") = 1e9)
-      .def("correct_yaw", &InertialNavigator::correct_yaw, py::arg("yaw_rad"), py::arg("variance"), py::arg("gate") = 1e9)
       .def_property_readonly("p_world", &InertialNavigator::p_world)
       .def_property_readonly("v_world", &InertialNavigator::v_world)
-      .def_property_readonly("R_world_body", [](const InertialNavigator& n) { return Eigen::Matrix3d(n.R_world_body()); })
+      .def_property_readonly(
+          "R_world_body",
+          [](const InertialNavigator& n) { return Eigen::Matrix3d(n.R_world_body()); })
       .def_property_readonly("gyro_bias", &InertialNavigator::gyro_bias)
       .def_property_readonly("accel_bias", &InertialNavigator::accel_bias)
-      .def_property_readonly("covariance", [](const InertialNavigator& n) { return Eigen::MatrixXd(n.covariance()); });
+      .def_property_readonly(
+          "covariance", [](const InertialNavigator& n) { return Eigen::MatrixXd(n.covariance()); });
 
   py::class_<MonteCarloLocalizer>(m, "MonteCarloLocalizer")
       .def(py::init([](const OccupancyMap& map, py::dict settings, uint64_t seed) {
@@ -358,21 +324,25 @@ void define_localization(py::module_& m) {
              return std::make_unique<MonteCarloLocalizer>(map, p, seed);
            }),
            py::arg("map"), py::arg("settings"), py::arg("seed"), py::keep_alive<1, 2>())
-      .def("init_global", &MonteCarloLocalizer::init_global, py::arg("particles"), py::arg("z_down_m"), release)
+      .def("init_global", &MonteCarloLocalizer::init_global, py::arg("particles"),
+           py::arg("z_down_m"), release)
       .def(
           "init_pose",
-          [](MonteCarloLocalizer& mcl, const Vec3& p, double yaw, const Eigen::Vector4d& sigma, int n) {
+          [](MonteCarloLocalizer& mcl, const Vec3& p, double yaw, const Eigen::Vector4d& sigma,
+             int n) {
             mcl.init_pose({p, yaw}, sigma, n);
           },
           py::arg("p_map"), py::arg("yaw_rad"), py::arg("sigma"), py::arg("particles"))
       .def(
           "predict",
-          [](MonteCarloLocalizer& mcl, const Vec3& dp, double dyaw, double dt) { mcl.predict({dp, dyaw}, dt); },
+          [](MonteCarloLocalizer& mcl, const Vec3& dp, double dyaw, double dt) {
+            mcl.predict({dp, dyaw}, dt);
+          },
           py::arg("dp_heading_m"), py::arg("dyaw_rad"), py::arg("dt_s"), release)
       .def(
           "update",
-          [](MonteCarloLocalizer& mcl, const PointsRef& o, const PointsRef& d, const VecX& r, const VecX& w,
-             double z_down) {
+          [](MonteCarloLocalizer& mcl, const PointsRef& o, const PointsRef& d, const VecX& r,
+             const VecX& w, double z_down) {
             const BeamSet beams = beams_from(o, d, r, w);
             MclEstimate e;
             {
@@ -381,10 +351,12 @@ void define_localization(py::module_& m) {
             }
             return estimate_dict(e);
           },
-          py::arg("offset_h"), py::arg("dir_h"), py::arg("range_m"), py::arg("weight"), py::arg("z_down_m"))
+          py::arg("offset_h"), py::arg("dir_h"), py::arg("range_m"), py::arg("weight"),
+          py::arg("z_down_m"))
       .def(
           "log_likelihoods",
-          [](const MonteCarloLocalizer& mcl, const PointsRef& o, const PointsRef& d, const VecX& r, const VecX& w) {
+          [](const MonteCarloLocalizer& mcl, const PointsRef& o, const PointsRef& d, const VecX& r,
+             const VecX& w) {
             const BeamSet beams = beams_from(o, d, r, w);
             std::vector<double> ll;
             {
@@ -403,16 +375,19 @@ void define_localization(py::module_& m) {
           [](const MonteCarloLocalizer& mcl, double clearance, double lo, double hi) {
             const auto cells = mcl.field().flight_space(clearance, lo, hi);
             Points out(Eigen::Index(cells.size()), 3);
-            for (size_t k = 0; k < cells.size(); ++k) out.row(Eigen::Index(k)) = mcl.field().center_of(cells[k]).transpose();
+            for (size_t k = 0; k < cells.size(); ++k)
+              out.row(Eigen::Index(k)) = mcl.field().center_of(cells[k]).transpose();
             return out;
           },
           py::arg("clearance_m"), py::arg("min_height_m"), py::arg("max_height_m"),
-          "Centres of the free voxels where a vehicle may fly (clearance, height above the floor below)")
+          "Centres of the free voxels where a vehicle may fly (clearance, height above the floor "
+          "below)")
       .def(
           "field_log_likelihood",
           [](const MonteCarloLocalizer& mcl, const PointsRef& p) {
             VecX out(p.rows());
-            for (Eigen::Index i = 0; i < p.rows(); ++i) out[i] = mcl.field().log_likelihood(p.row(i).transpose());
+            for (Eigen::Index i = 0; i < p.rows(); ++i)
+              out[i] = mcl.field().log_likelihood(p.row(i).transpose());
             return out;
           },
           py::arg("p_map"));
@@ -430,17 +405,23 @@ void define_localization(py::module_& m) {
             g.set_initial_pose({p, yaw}, sigma, n);
           },
           py::arg("p_map"), py::arg("yaw_rad"), py::arg("sigma"), py::arg("particles"))
-      .def("add_imu", &GlobalLocalizer::add_imu, py::arg("t_s"), py::arg("gyro_rps"), py::arg("accel_mps2"), release)
-      .def("add_range", &GlobalLocalizer::add_range, py::arg("t_s"), py::arg("up"), py::arg("range_m"), release)
-      .def("add_scan", &GlobalLocalizer::add_scan, py::arg("t_s"), py::arg("range_m"), py::arg("angle_min_rad"),
+      .def("add_imu", &GlobalLocalizer::add_imu, py::arg("t_s"), py::arg("gyro_rps"),
+           py::arg("accel_mps2"), release)
+      .def("add_range", &GlobalLocalizer::add_range, py::arg("t_s"), py::arg("up"),
+           py::arg("range_m"), release)
+      .def("add_scan", &GlobalLocalizer::add_scan, py::arg("t_s"), py::arg("range_m"),
+           py::arg("angle_min_rad"), py::arg("angle_increment_rad"), py::arg("time_increment_s"),
+           release)
+      .def("run", &run_streams<GlobalLocalizer>, py::arg("imu_t_s"), py::arg("gyro_rps"),
+           py::arg("accel_mps2"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
+           py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
            py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
-      .def("run", &run_streams, py::arg("imu_t_s"), py::arg("gyro_rps"), py::arg("accel_mps2"), py::arg("down_t_s"),
-           py::arg("down_m"), py::arg("up_t_s"), py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"),
-           py::arg("angle_min_rad"), py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
       .def(
-          "estimates", [](const GlobalLocalizer& g, size_t from) { return estimates_dict(g.estimates(), from); },
+          "estimates",
+          [](const GlobalLocalizer& g, size_t from) { return estimates_dict(g.estimates(), from); },
           py::arg("start") = 0)
-      .def_property_readonly("num_estimates", [](const GlobalLocalizer& g) { return g.estimates().size(); })
+      .def_property_readonly("num_estimates",
+                             [](const GlobalLocalizer& g) { return g.estimates().size(); })
       .def("particles", [](const GlobalLocalizer& g) { return g.mcl().particles(); })
       .def("navigator_state",
            [](const GlobalLocalizer& g) {

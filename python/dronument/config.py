@@ -15,13 +15,14 @@ PathLike = Union[str, Path]
 def _sections() -> dict[str, type]:
     from dronument.flight import SensorConfig
     from dronument.localization import LocalizerSettings
+    from dronument.pipeline import PipelineSettings
     from dronument.prepare import PrepareParams
     from dronument.refinement import TargetSettings
     from dronument.survey import TlsScanner
     from dronument.world import ChurchParams
 
     return {"church": ChurchParams, "tls_scanner": TlsScanner, "prepare": PrepareParams, "sensors": SensorConfig,
-            "localizer": LocalizerSettings, "target": TargetSettings}
+            "localizer": LocalizerSettings, "target": TargetSettings, "pipeline": PipelineSettings}
 
 
 def _plain(value: Any) -> Any:

@@ -176,16 +176,20 @@ int GlobalLocalizer::process_ready_scans() {
     const Pose4 now = e.pose.compose(odo.inverse().compose(odometry_.pose()));
     // Fixes are inflated (x fix_inflation in variance): the MCL's particles move with this very
     // odometry, so its estimate is not independent of the navigator it corrects.
-    const Mat3 cov = params_.fix_inflation * e.covariance.topLeftCorner<3, 3>();
-    const double var_yaw = params_.fix_inflation * e.covariance(3, 3);
-    if (!anchored_ || !navigator_.correct_position(now.p, cov, 25.0)) {
-      navigator_.reanchor(now.p, now.yaw, std::sqrt(cov.trace() / 3.0), std::sqrt(var_yaw));
-      anchored_ = true;
-    } else {
-      navigator_.correct_yaw(now.yaw, var_yaw, 25.0);
-    }
+    correct_navigator(now, params_.fix_inflation * e.covariance.topLeftCorner<3, 3>(),
+                      params_.fix_inflation * e.covariance(3, 3));
   }
   return updates;
+}
+
+void GlobalLocalizer::correct_navigator(const Pose4& now, const Mat3& cov, double var_yaw) {
+  if (!now.p.allFinite() || !std::isfinite(now.yaw) || !cov.allFinite() || !std::isfinite(var_yaw)) return;
+  if (!anchored_ || !navigator_.correct_position(now.p, cov, 25.0)) {
+    navigator_.reanchor(now.p, now.yaw, std::sqrt(cov.trace() / 3.0), std::sqrt(var_yaw));
+    anchored_ = true;
+  } else {
+    navigator_.correct_yaw(now.yaw, var_yaw, 25.0);
+  }
 }
 
 }  // namespace dronument

@@ -63,6 +63,17 @@ class GlobalLocalizer {
   int add_scan(double t_s, const std::vector<float>& range_m, double angle_min_rad, double angle_increment_rad,
                double time_increment_s);
 
+  /// Median of the recent valid readings of a rangefinder at `t_s` (NaN when there are none).
+  double filtered_range(bool up, double t_s) const;
+  /// Whether converged MCL estimates correct the navigator (a local refinement may take over).
+  void set_feed_back(bool on) { params_.feed_back = on; }
+  /// The MCL update period from now on (a local refinement that holds the pose needs fewer).
+  void set_update_interval(double interval_s) { params_.update_interval_s = interval_s; }
+  /// Corrects (or, the first time and after a jump, re-anchors) the navigator with a map pose
+  /// at the navigator's time, position covariance `cov` and heading variance `var_yaw`.
+  void correct_navigator(const Pose4& now, const Mat3& cov, double var_yaw);
+  const GlobalLocalizerParams& params() const { return params_; }
+
   const std::vector<GlobalEstimate>& estimates() const { return estimates_; }
   const MonteCarloLocalizer& mcl() const { return mcl_; }
   const InertialNavigator& navigator() const { return navigator_; }
@@ -78,7 +89,6 @@ class GlobalLocalizer {
   };
   int process_ready_scans();
   void build_beams(const Scan& scan);
-  double filtered_range(bool up, double t_s) const;
 
   const OccupancyMap& map_;
   GlobalLocalizerParams params_;

@@ -1,0 +1,85 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// Settings dicts read into the C++ parameter structs, and the stream feeder the localizers share.
+#pragma once
+
+#include <algorithm>
+#include <limits>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "common.hpp"
+#include "dronument/core/check.hpp"
+#include "dronument/localization/global_localizer.hpp"
+#include "dronument/localization/scan_target.hpp"
+
+namespace dronument::bindings {
+
+// Reads the keys of a settings dict into a struct; a key nobody reads is an error naming it.
+class Settings {
+ public:
+  Settings(py::dict d, std::string where) : d_(std::move(d)), where_(std::move(where)) {}
+  template <typename T>
+  void read(const char* key, T& field) {
+    used_.insert(key);
+    if (d_.contains(key)) field = d_[key].cast<T>();
+  }
+  py::dict sub(const char* key) {
+    used_.insert(key);
+    return d_.contains(key) ? d_[key].cast<py::dict>() : py::dict();
+  }
+  void finish() const {
+    for (const auto& item : d_) {
+      const std::string key = py::str(item.first);
+      if (!used_.count(key))
+        throw std::invalid_argument("unknown setting '" + key + "' in " + where_);
+    }
+  }
+
+ private:
+  py::dict d_;
+  std::string where_;
+  std::set<std::string> used_;
+};
+
+GlobalLocalizerParams localizer_params(py::dict d);
+TargetParams target_params(py::dict d);
+/// MCL estimates from index `from` on, as arrays.
+py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from);
+
+// Feeds whole streams in time order (IMU before rangefinders before scans at equal times).
+template <typename Localizer>
+void run_streams(
+    Localizer& loc, const VecX& imu_t, const PointsRef& gyro, const PointsRef& accel,
+    const VecX& down_t, const VecX& down_r, const VecX& up_t, const VecX& up_r, const VecX& scan_t,
+    const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>&
+        scans,
+    double angle_min, double angle_inc, double time_inc) {
+  require(gyro.rows() == imu_t.size() && accel.rows() == imu_t.size(),
+          "imu: gyro and accel need one row per stamp");
+  require(down_r.size() == down_t.size() && up_r.size() == up_t.size(),
+          "ranges: one reading per stamp");
+  require(scans.rows() == scan_t.size(), "scans: one row per stamp");
+  Eigen::Index i = 0, d = 0, u = 0, s = 0;
+  const double inf = std::numeric_limits<double>::infinity();
+  std::vector<float> row(size_t(scans.cols()));
+  while (i < imu_t.size() || d < down_t.size() || u < up_t.size() || s < scan_t.size()) {
+    const double ti = i < imu_t.size() ? imu_t[i] : inf, td = d < down_t.size() ? down_t[d] : inf;
+    const double tu = u < up_t.size() ? up_t[u] : inf, ts = s < scan_t.size() ? scan_t[s] : inf;
+    const double t = std::min({ti, td, tu, ts});
+    if (ti == t) {
+      loc.add_imu(ti, gyro.row(i).transpose(), accel.row(i).transpose());
+      ++i;
+    } else if (td == t) {
+      loc.add_range(td, false, down_r[d++]);
+    } else if (tu == t) {
+      loc.add_range(tu, true, up_r[u++]);
+    } else {
+      for (Eigen::Index k = 0; k < scans.cols(); ++k) row[size_t(k)] = scans(s, k);
+      loc.add_scan(ts, row, angle_min, angle_inc, time_inc);
+      ++s;
+    }
+  }
+}
+
+}  // namespace dronument::bindings

@@ -1,0 +1,101 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// Lateral estimation of the local refinement: weighted point-to-point ICP of a levelled scan
+// bundle against the target Q projected on the horizontal plane, with the paper's
+// correspondence rejectors (median distance, one-to-one, RANSAC) and a covariance.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace dronument {
+
+using Vec2 = Eigen::Vector2d;
+/// (x, y, yaw): metres, metres, radians.
+using Pose2 = Eigen::Vector3d;
+
+struct IcpParams {
+  int max_iterations = 30;
+  double max_correspondence_m = 0.3;  ///< pairs farther apart are never formed
+  double median_factor = 3.0;         ///< median rejector: drop pairs beyond factor x median ...
+  double median_floor_m = 0.05;       ///< ... but never reject below this distance
+  bool one_to_one = true;  ///< duplicate rejector: a target point pairs with one reference point
+  bool ransac = true;      ///< RANSAC rejector over rigid 2-point hypotheses
+  int ransac_iterations = 40;
+  int ransac_sample = 200;  ///< hypotheses are scored on this many random pairs
+  double ransac_threshold_m = 0.1;
+  double kernel_m = 0.1;  ///< Cauchy weights w = 1 / (1 + (d / kernel)^2); <= 0: all 1
+  double translation_epsilon_m = 5e-4;
+  double rotation_epsilon_rad = 2e-4;
+  int min_correspondences = 30;
+  double min_inlier_share = 0.3;  ///< of the reference points, after rejection
+  double covariance_inflation =
+      2.0;  ///< factor on the point-to-line covariance (residuals are correlated)
+  double covariance_floor_xy_m = 0.005;
+  double covariance_floor_yaw_rad = 0.001;
+  uint64_t seed = 1;
+};
+
+enum class IcpStatus { kOk = 0, kTooFewPoints = 1, kTooFewCorrespondences = 2, kNotConverged = 3 };
+
+struct IcpResult {
+  Pose2 pose = Pose2::Zero();  ///< map <- reference frame
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Identity();
+  double eps_m2 =
+      std::numeric_limits<double>::quiet_NaN();  ///< mean square distance of the final pairs
+  int iterations = 0;
+  int correspondences = 0;    ///< final pairs after rejection
+  double inlier_share = 0.0;  ///< correspondences / reference points
+  IcpStatus status = IcpStatus::kTooFewPoints;
+  bool valid() const { return status == IcpStatus::kOk; }
+};
+
+/// The target: 2-D points with normals, and a raster of each cell's nearest point (grown from
+/// the points out to `reach_m`), so that a nearest-neighbour query is a few lookups.
+class IcpTarget {
+ public:
+  IcpTarget() = default;
+  /// `cell_m` is the raster pitch; normals come from the points within `normal_radius_m`;
+  /// queries find neighbours up to `reach_m` away.
+  IcpTarget(std::vector<Vec2> points, double cell_m = 0.05, double normal_radius_m = 0.15,
+            double reach_m = 0.5);
+
+  /// Index of the nearest point within min(max_distance_m, reach) of `p` (and its squared
+  /// distance), or -1. Candidates are the nearest points of p's cell and its four neighbours.
+  int nearest(const Vec2& p, double max_distance_m, double& d2) const;
+  const std::vector<Vec2>& points() const { return points_; }
+  /// Unit normals; zero where too few neighbours define a line.
+  const std::vector<Vec2>& normals() const { return normals_; }
+  size_t size() const { return points_.size(); }
+  bool empty() const { return points_.empty(); }
+
+ private:
+  void grow_raster(double reach_m);
+  void estimate_normals(double radius_m);
+  std::vector<Vec2> points_, normals_;
+  double cell_m_ = 0.05, inv_cell_ = 20.0;
+  Vec2 origin_ = Vec2::Zero();
+  int nx_ = 0, ny_ = 0;
+  std::vector<int32_t> nearest_;  // per raster cell: index of the nearest point, -1 beyond reach
+};
+
+/// 3-D target points projected on the horizontal plane, one per `cell_m` square (their mean).
+std::vector<Vec2> project_dedup(const std::vector<Eigen::Vector3d>& points, double cell_m);
+
+/// Aligns `reference` (points in the frame to be estimated) to `target` from `guess`. The
+/// optional `weights` (one per reference point, e.g. inverse range variances) multiply the
+/// kernel weights of the point-to-point cost and weigh the covariance.
+IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, const Pose2& guess,
+                const IcpParams& params, const std::vector<double>* weights = nullptr);
+
+/// The point-to-line covariance of a pose for given pairs: s^2 (sum w J^T J)^-1 with
+/// J = n^T d(T p)/d(x, y, yaw), w the prior weights and s^2 the weighted residual variance,
+/// times inflation, plus floors.
+Eigen::Matrix3d icp_covariance(const std::vector<Vec2>& reference, const IcpTarget& target,
+                               const Pose2& pose, const std::vector<std::pair<int, int>>& pairs,
+                               const IcpParams& params,
+                               const std::vector<double>* weights = nullptr);
+
+}  // namespace dronument

@@ -1,0 +1,92 @@
+// SPDX-License-Identifier: BSD-3-Clause
+// The pieces of the paper's local refinement around the ICP: scan pre-processing and the scan
+// bundle (the last K scans stitched by dead reckoning), and the vertical estimate from the up
+// and down rangefinders against ray casts in the map.
+#pragma once
+
+#include <deque>
+#include <vector>
+
+#include "dronument/estimation/odometry.hpp"
+#include "dronument/localization/icp2d.hpp"
+#include "dronument/map/ray_caster.hpp"
+
+namespace dronument {
+
+struct BundleParams {
+  int scans = 5;          ///< K: scans in the bundle
+  double voxel_m = 0.08;  ///< voxel sampling of the bundle (one point per square, their mean)
+  double outlier_jump_m =
+      0.3;  ///< a return this far (+2 % of range) from both neighbours is dropped
+  double min_range_m = 0.15, max_range_m = 25.0;
+  double noise_floor_m =
+      0.01;  ///< weights 1 / (floor^2 + (fraction range)^2): the lidar's range noise
+  double noise_fraction = 0.01;
+};
+
+/// Indices of a scan's usable returns: finite, within range, and not isolated (a return far
+/// from both neighbouring beams, as dust and edge mixtures give, is an outlier).
+std::vector<int> scan_returns(const std::vector<float>& range_m, const BundleParams& params);
+
+/// The reference set P: the returns of the last K scans, each beam placed at its own time in the
+/// (levelled) odometry frame.
+class ScanBundle {
+ public:
+  explicit ScanBundle(const BundleParams& params = {});
+  /// Adds one scan's points (odometry frame) and their ranges; the oldest scan leaves when K are
+  /// held.
+  void add(std::vector<Vec3> p_odom, std::vector<float> range_m);
+  /// P in the heading frame of the odometry pose `odom_ref`, on the horizontal plane, voxel
+  /// sampled, and one weight per point (the inverse range variance of the mean range).
+  void reference(const Pose4& odom_ref, std::vector<Vec2>& points,
+                 std::vector<double>& weights) const;
+  size_t raw_points() const;
+  size_t scans() const { return scans_.size(); }
+  void clear() {
+    scans_.clear();
+    ranges_.clear();
+  }
+
+ private:
+  BundleParams params_;
+  std::deque<std::vector<Vec3>> scans_;
+  std::deque<std::vector<float>> ranges_;
+};
+
+/// Voxel sampling on the plane: one point (the mean) per `voxel_m` square; `values` (one per
+/// point, may be empty) are averaged alike.
+std::vector<Vec2> voxel_sample(const std::vector<Vec2>& points, double voxel_m,
+                               std::vector<double>* values = nullptr);
+
+struct VerticalParams {
+  double obstacle_gate_m =
+      0.15;                   ///< down reading this much shorter than the map: an obstacle below
+  double gate_m = 0.2;        ///< any larger discrepancy from the map: the reading is invalid
+  double sigma_m = 0.03;      ///< standard deviation of the z measurement
+  int stuck_readings = 20;    ///< this many identical readings in a row: a stuck sensor
+  double max_range_m = 40.0;  ///< map ray casts go this far
+  double voxel_offset = 0.5;  ///< map ranges end this fraction of a voxel inside the hit voxel
+  double reacquire_after_s = 0.3;  ///< no valid estimate this long: search for a height where ...
+  double reacquire_gate_m = 1.0;   ///< ... both readings fit, this far from the prediction
+  double agree_m = 0.1;            ///< both readings rejected but agreeing this well: a new height
+  double ray_spread_m =
+      0.06;  ///< map ranges: median of 5 parallel rays this far apart (0: one ray)
+};
+
+enum class VerticalStatus { kBoth = 0, kDown = 1, kUp = 2, kPropagated = 3 };
+
+struct VerticalResult {
+  double z_m = 0.0;
+  VerticalStatus status = VerticalStatus::kPropagated;
+  bool obstacle_below = false;  ///< the down reading was rejected as a dynamic obstacle
+  double map_down_m = 0.0, map_up_m = 0.0;
+};
+
+/// z* of the paper's alpha-weighted least squares at (x, y) of `p_pred_map`, linearized around
+/// its z and iterated. `axis_*` are the sensors' unit directions and `offset_*` their positions
+/// relative to the body origin, both levelled (tilt applied); NaN readings are invalid.
+VerticalResult estimate_z(const RayCaster& caster, const Vec3& p_pred_map, const Vec3& offset_down,
+                          const Vec3& axis_down, double range_down_m, const Vec3& offset_up,
+                          const Vec3& axis_up, double range_up_m, const VerticalParams& params);
+
+}  // namespace dronument

@@ -1,0 +1,429 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "dronument/localization/icp2d.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Eigenvalues>
+
+#include "dronument/core/check.hpp"
+#include "dronument/core/random.hpp"
+
+namespace dronument {
+namespace {
+
+struct Pair {
+  int ref, tgt;
+  double d2;
+};
+
+Eigen::Matrix2d rot2(double yaw) {
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  Eigen::Matrix2d R;
+  R << c, -s, s, c;
+  return R;
+}
+
+// The rigid transform (dyaw, dt) that best maps a onto b in weighted least squares.
+bool procrustes(const std::vector<Vec2>& a, const std::vector<Vec2>& b,
+                const std::vector<double>& w, double& dyaw, Vec2& dt) {
+  double sw = 0.0;
+  Vec2 ca = Vec2::Zero(), cb = Vec2::Zero();
+  for (size_t i = 0; i < a.size(); ++i) {
+    sw += w[i];
+    ca += w[i] * a[i];
+    cb += w[i] * b[i];
+  }
+  if (!(sw > 0.0)) return false;
+  ca /= sw;
+  cb /= sw;
+  double sxx = 0.0, sxy = 0.0;  // sum w (a x b) and sum w (a . b), centred
+  for (size_t i = 0; i < a.size(); ++i) {
+    const Vec2 u = a[i] - ca, v = b[i] - cb;
+    sxx += w[i] * (u.x() * v.y() - u.y() * v.x());
+    sxy += w[i] * u.dot(v);
+  }
+  dyaw = std::atan2(sxx, sxy);
+  dt = cb - rot2(dyaw) * ca;
+  return true;
+}
+
+}  // namespace
+
+IcpTarget::IcpTarget(std::vector<Vec2> points, double cell_m, double normal_radius_m,
+                     double reach_m)
+    : points_(std::move(points)), cell_m_(cell_m), inv_cell_(1.0 / cell_m) {
+  require(cell_m > 0 && std::isfinite(cell_m) && normal_radius_m > 0 && reach_m > 0,
+          "ICP target: cell_m, normal_radius_m and reach_m must be positive");
+  for (const Vec2& p : points_) require(p.allFinite(), "ICP target: points must be finite");
+  normals_.assign(points_.size(), Vec2::Zero());
+  if (points_.empty()) return;
+  grow_raster(reach_m);
+  estimate_normals(normal_radius_m);
+}
+
+void IcpTarget::grow_raster(double reach_m) {
+  Vec2 lo = points_[0], hi = points_[0];
+  for (const Vec2& p : points_) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const int margin = int(std::ceil(reach_m * inv_cell_)) + 1;
+  origin_ = lo - Vec2::Constant(margin * cell_m_);
+  nx_ = int(std::floor((hi.x() - origin_.x()) * inv_cell_)) + margin + 1;
+  ny_ = int(std::floor((hi.y() - origin_.y()) * inv_cell_)) + margin + 1;
+  require(double(nx_) * double(ny_) < 1e8,
+          "ICP target: the points span too large an area for the raster cell");
+  nearest_.assign(size_t(nx_) * size_t(ny_), -1);
+  std::vector<float> best(nearest_.size(), std::numeric_limits<float>::infinity());
+  auto center = [&](int c) {
+    return Vec2(origin_.x() + (double(c % nx_) + 0.5) * cell_m_,
+                origin_.y() + (double(c / nx_) + 0.5) * cell_m_);
+  };
+  // Seeds: each point claims its own cell; then breadth-first growth carries each cell's
+  // nearest point to its neighbours while that point is nearer than theirs (and within reach).
+  std::vector<int> frontier, next;
+  for (size_t i = 0; i < points_.size(); ++i) {
+    const int cx = int((points_[i].x() - origin_.x()) * inv_cell_),
+              cy = int((points_[i].y() - origin_.y()) * inv_cell_);
+    const int c = cy * nx_ + cx;
+    const float d = float((center(c) - points_[i]).squaredNorm());
+    if (d < best[size_t(c)]) {
+      if (nearest_[size_t(c)] < 0) frontier.push_back(c);
+      best[size_t(c)] = d;
+      nearest_[size_t(c)] = int32_t(i);
+    }
+  }
+  const float reach2 = float(reach_m * reach_m);
+  while (!frontier.empty()) {
+    next.clear();
+    for (int c : frontier) {
+      const int cx = c % nx_, cy = c / nx_;
+      const Vec2& site = points_[size_t(nearest_[size_t(c)])];
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int x = cx + dx, y = cy + dy;
+          if ((dx == 0 && dy == 0) || x < 0 || y < 0 || x >= nx_ || y >= ny_) continue;
+          const int n = y * nx_ + x;
+          const float d = float((center(n) - site).squaredNorm());
+          if (d < best[size_t(n)] && d <= reach2) {
+            best[size_t(n)] = d;
+            nearest_[size_t(n)] = nearest_[size_t(c)];
+            next.push_back(n);
+          }
+        }
+      }
+    }
+    std::sort(next.begin(), next.end());
+    next.erase(std::unique(next.begin(), next.end()), next.end());
+    frontier.swap(next);
+  }
+}
+
+void IcpTarget::estimate_normals(double radius_m) {
+  // Neighbours by a uniform grid of pitch radius_m (compressed rows).
+  const double inv = 1.0 / radius_m;
+  const int gx = int(std::floor((nx_ * cell_m_) * inv)) + 1,
+            gy = int(std::floor((ny_ * cell_m_) * inv)) + 1;
+  std::vector<int32_t> start(size_t(gx) * size_t(gy) + 1, 0), order(points_.size()),
+      cell(points_.size());
+  for (size_t i = 0; i < points_.size(); ++i) {
+    const int x = std::min(gx - 1, int((points_[i].x() - origin_.x()) * inv));
+    const int y = std::min(gy - 1, int((points_[i].y() - origin_.y()) * inv));
+    cell[i] = y * gx + x;
+    ++start[size_t(cell[i]) + 1];
+  }
+  for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+  std::vector<int32_t> fill(start.begin(), start.end() - 1);
+  for (size_t i = 0; i < points_.size(); ++i) order[size_t(fill[size_t(cell[i])]++)] = int32_t(i);
+  const double r2 = radius_m * radius_m;
+  for (size_t i = 0; i < points_.size(); ++i) {
+    const Vec2& p = points_[i];
+    const int cx = cell[i] % gx, cy = cell[i] / gx;
+    Vec2 mean = Vec2::Zero();
+    Eigen::Matrix2d S = Eigen::Matrix2d::Zero();
+    int n = 0;
+    for (int y = std::max(0, cy - 1); y <= std::min(gy - 1, cy + 1); ++y) {
+      for (int x = std::max(0, cx - 1); x <= std::min(gx - 1, cx + 1); ++x) {
+        const size_t c = size_t(y) * size_t(gx) + size_t(x);
+        for (int32_t k = start[c]; k < start[c + 1]; ++k) {
+          const Vec2 d = points_[size_t(order[size_t(k)])] - p;
+          if (d.squaredNorm() > r2) continue;
+          mean += d;
+          S += d * d.transpose();
+          ++n;
+        }
+      }
+    }
+    if (n < 3) continue;
+    mean /= n;
+    S = S / n - mean * mean.transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(S);
+    const Eigen::Vector2d ev = eig.eigenvalues();
+    if (ev[1] <= 0.0 || ev[0] > 0.25 * ev[1]) continue;  // a blob, not a line
+    normals_[i] = eig.eigenvectors().col(0).normalized();
+  }
+}
+
+int IcpTarget::nearest(const Vec2& p, double max_distance_m, double& d2) const {
+  if (points_.empty()) return -1;
+  const int cx = int(std::floor((p.x() - origin_.x()) * inv_cell_)),
+            cy = int(std::floor((p.y() - origin_.y()) * inv_cell_));
+  if (cx < 1 || cy < 1 || cx >= nx_ - 1 || cy >= ny_ - 1) return -1;
+  const size_t c = size_t(cy) * size_t(nx_) + size_t(cx);
+  double best = max_distance_m * max_distance_m;
+  int best_i = -1;
+  auto consider = [&](int32_t j) {
+    if (j < 0) return;
+    const double d = (points_[size_t(j)] - p).squaredNorm();
+    if (d <= best) {
+      best = d;
+      best_i = j;
+    }
+  };
+  consider(nearest_[c]);
+  // The cell's own nearest point is exact for p at the cell centre; farther from the points,
+  // the neighbours' may be nearer.
+  if (best_i < 0 || best > 0.25 * cell_m_ * cell_m_) {
+    consider(nearest_[c - 1]);
+    consider(nearest_[c + 1]);
+    consider(nearest_[c - size_t(nx_)]);
+    consider(nearest_[c + size_t(nx_)]);
+  }
+  d2 = best;
+  return best_i;
+}
+
+std::vector<Vec2> project_dedup(const std::vector<Eigen::Vector3d>& points, double cell_m) {
+  require(cell_m > 0, "projection: cell_m must be positive");
+  std::vector<std::pair<int64_t, int32_t>> keyed;
+  keyed.reserve(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    const int64_t ix = int64_t(std::floor(points[i].x() / cell_m)),
+                  iy = int64_t(std::floor(points[i].y() / cell_m));
+    keyed.emplace_back((ix << 32) ^ (iy & 0xffffffff), int32_t(i));
+  }
+  std::sort(keyed.begin(), keyed.end());
+  std::vector<Vec2> out;
+  for (size_t a = 0; a < keyed.size();) {
+    size_t b = a;
+    Vec2 sum = Vec2::Zero();
+    for (; b < keyed.size() && keyed[b].first == keyed[a].first; ++b)
+      sum += points[size_t(keyed[b].second)].head<2>();
+    out.push_back(sum / double(b - a));
+    a = b;
+  }
+  return out;
+}
+
+Eigen::Matrix3d icp_covariance(const std::vector<Vec2>& reference, const IcpTarget& target,
+                               const Pose2& pose, const std::vector<std::pair<int, int>>& pairs,
+                               const IcpParams& params, const std::vector<double>* weights) {
+  const Eigen::Matrix2d R = rot2(pose.z());
+  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+  double sum_r2 = 0.0, sum_w = 0.0;
+  int n = 0;
+  for (const auto& [i, j] : pairs) {
+    const Vec2& nrm = target.normals()[size_t(j)];
+    if (nrm.squaredNorm() == 0.0) continue;
+    const Vec2 rp = R * reference[size_t(i)];
+    const Vec2 s = rp + pose.head<2>();
+    const double r = nrm.dot(s - target.points()[size_t(j)]);
+    const Eigen::Vector3d J(nrm.x(), nrm.y(), nrm.dot(Vec2(-rp.y(), rp.x())));
+    const double w = weights ? (*weights)[size_t(i)] : 1.0;
+    H += w * J * J.transpose();
+    sum_r2 += w * r * r;
+    sum_w += w;
+    ++n;
+  }
+  Eigen::Matrix3d floor =
+      Eigen::Vector3d(params.covariance_floor_xy_m * params.covariance_floor_xy_m,
+                      params.covariance_floor_xy_m * params.covariance_floor_xy_m,
+                      params.covariance_floor_yaw_rad * params.covariance_floor_yaw_rad)
+          .asDiagonal();
+  if (n <= 3) return Eigen::Matrix3d::Identity() * 1e2 + floor;
+  // Residual variance per unit weight (the reduced chi-square when weights are 1 / sigma^2).
+  // (Scale-free: weights scaled by c scale both this and H by c.)
+  const double sigma2 = std::max(sum_r2 / double(n - 3), 1e-12 * sum_w / double(n));
+  // A direction no pair constrains (a long corridor) keeps a large variance instead of infinity.
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(H);
+  Eigen::Vector3d inv = eig.eigenvalues();
+  for (int k = 0; k < 3; ++k) inv[k] = inv[k] > 1e-9 ? 1.0 / inv[k] : 1e9;
+  Eigen::Matrix3d C = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+  C *= sigma2 * params.covariance_inflation;
+  for (int k = 0; k < 3; ++k) C(k, k) = std::min(C(k, k), 1e4);
+  return C + floor;
+}
+
+IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, const Pose2& guess,
+                const IcpParams& params, const std::vector<double>* weights) {
+  require(
+      params.max_iterations >= 1 && params.max_correspondence_m > 0 && params.median_factor > 0 &&
+          params.ransac_iterations >= 1 && params.ransac_sample >= 2 &&
+          params.ransac_threshold_m > 0 && params.min_correspondences >= 3 &&
+          params.covariance_inflation > 0,
+      "ICP settings: need max_iterations >= 1, positive distances and factors, ransac_sample >= 2, "
+      "min_correspondences >= 3");
+  require(guess.allFinite(), "ICP: the initial guess must be finite");
+  require(!weights || weights->size() == reference.size(), "ICP: one weight per reference point");
+  if (weights) {
+    for (double w : *weights)
+      require(std::isfinite(w) && w > 0, "ICP: weights must be finite and positive");
+  }
+  IcpResult res;
+  res.pose = guess;
+  if (int(reference.size()) < params.min_correspondences || target.size() < 3) return res;
+
+  std::vector<Pair> pairs, kept;
+  std::vector<int32_t> owner(target.size(),
+                             -1);  // one-to-one: index into `pairs` of a target point's pair
+  std::vector<Vec2> a, b;
+  std::vector<double> w;
+  std::vector<double> dists;
+  const double max_d = params.max_correspondence_m;
+
+  auto associate = [&](const Pose2& pose, bool with_ransac) {
+    Rng rng(params.seed);
+    const Eigen::Matrix2d R = rot2(pose.z());
+    pairs.clear();
+    for (size_t i = 0; i < reference.size(); ++i) {
+      double d2 = 0.0;
+      const int j = target.nearest(R * reference[i] + pose.head<2>(), max_d, d2);
+      if (j >= 0) pairs.push_back({int(i), j, d2});
+    }
+    // Median distance rejector.
+    if (!pairs.empty()) {
+      dists.resize(pairs.size());
+      for (size_t k = 0; k < pairs.size(); ++k) dists[k] = pairs[k].d2;
+      std::nth_element(dists.begin(), dists.begin() + dists.size() / 2, dists.end());
+      const double med = std::sqrt(dists[dists.size() / 2]);
+      const double lim = std::max(params.median_factor * med, params.median_floor_m);
+      pairs.erase(std::remove_if(pairs.begin(), pairs.end(),
+                                 [&](const Pair& p) { return p.d2 > lim * lim; }),
+                  pairs.end());
+    }
+    // Duplicate rejector: each target point keeps its closest reference point.
+    if (params.one_to_one) {
+      kept.clear();
+      for (const Pair& p : pairs) {
+        int32_t& o = owner[size_t(p.tgt)];
+        if (o < 0) {
+          o = int32_t(kept.size());
+          kept.push_back(p);
+        } else if (p.d2 < kept[size_t(o)].d2) {
+          kept[size_t(o)] = p;
+        }
+      }
+      for (const Pair& p : kept) owner[size_t(p.tgt)] = -1;
+      pairs.swap(kept);
+    }
+    // RANSAC rejector: the rigid correction that most pairs agree with, from two pairs at a time.
+    if (with_ransac && int(pairs.size()) >= params.min_correspondences) {
+      const Eigen::Matrix2d Rp = rot2(pose.z());
+      auto src = [&](const Pair& p) {
+        return Vec2(Rp * reference[size_t(p.ref)] + pose.head<2>());
+      };
+      const int m = int(pairs.size());
+      const int sample = std::min(m, params.ransac_sample);
+      std::vector<int> probe(static_cast<size_t>(sample));
+      for (int k = 0; k < sample; ++k)
+        probe[size_t(k)] = sample == m ? k : int(rng.uniform() * m) % m;
+      const double thr2 = params.ransac_threshold_m * params.ransac_threshold_m;
+      int best_count = -1;
+      double best_yaw = 0.0;
+      Vec2 best_t = Vec2::Zero();
+      for (int it = 0; it < params.ransac_iterations; ++it) {
+        const Pair& p = pairs[size_t(int(rng.uniform() * m) % m)];
+        const Pair& q = pairs[size_t(int(rng.uniform() * m) % m)];
+        const Vec2 sa = src(p), sb = src(q), ta = target.points()[size_t(p.tgt)],
+                   tb = target.points()[size_t(q.tgt)];
+        const Vec2 u = sb - sa, v = tb - ta;
+        if (u.squaredNorm() < 0.25) continue;  // too close together to fix a rotation
+        const double yaw = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
+        const Eigen::Matrix2d Rh = rot2(yaw);
+        const Vec2 t = ta - Rh * sa;
+        int count = 0;
+        for (int k : probe) {
+          const Pair& c = pairs[size_t(k)];
+          count += (Rh * src(c) + t - target.points()[size_t(c.tgt)]).squaredNorm() <= thr2;
+        }
+        if (count > best_count) {
+          best_count = count;
+          best_yaw = yaw;
+          best_t = t;
+        }
+      }
+      if (best_count > 0) {
+        const Eigen::Matrix2d Rh = rot2(best_yaw);
+        kept.clear();
+        for (const Pair& c : pairs) {
+          if ((Rh * src(c) + best_t - target.points()[size_t(c.tgt)]).squaredNorm() <= thr2)
+            kept.push_back(c);
+        }
+        if (int(kept.size()) >= params.min_correspondences) pairs.swap(kept);
+      }
+    }
+  };
+
+  Pose2 pose = guess;
+  res.status = IcpStatus::kNotConverged;
+  for (int it = 0; it < params.max_iterations; ++it) {
+    // RANSAC removes gross outliers where the guess is least certain (the first association)
+    // and in the final pairs; the distance rejectors act at every iteration.
+    associate(pose, params.ransac && it == 0);
+    res.iterations = it + 1;
+    if (int(pairs.size()) < params.min_correspondences) {
+      res.status = IcpStatus::kTooFewCorrespondences;
+      break;
+    }
+    const Eigen::Matrix2d R = rot2(pose.z());
+    a.resize(pairs.size());
+    b.resize(pairs.size());
+    w.resize(pairs.size());
+    const double k2 = params.kernel_m * params.kernel_m;
+    for (size_t k = 0; k < pairs.size(); ++k) {
+      a[k] = R * reference[size_t(pairs[k].ref)] + pose.head<2>();
+      b[k] = target.points()[size_t(pairs[k].tgt)];
+      w[k] = (params.kernel_m > 0 ? 1.0 / (1.0 + pairs[k].d2 / k2) : 1.0) *
+             (weights ? (*weights)[size_t(pairs[k].ref)] : 1.0);
+    }
+    double dyaw = 0.0;
+    Vec2 dt = Vec2::Zero();
+    if (!procrustes(a, b, w, dyaw, dt)) {
+      res.status = IcpStatus::kTooFewCorrespondences;
+      break;
+    }
+    // pose <- (dyaw, dt) o pose
+    pose.head<2>() = rot2(dyaw) * pose.head<2>() + dt;
+    pose.z() = std::remainder(pose.z() + dyaw, 2.0 * M_PI);
+    if (dt.norm() < params.translation_epsilon_m && std::abs(dyaw) < params.rotation_epsilon_rad) {
+      res.status = IcpStatus::kOk;
+      break;
+    }
+  }
+  if (res.status == IcpStatus::kTooFewCorrespondences) return res;
+  // Final pairs at the solution: the error and the covariance.
+  associate(pose, params.ransac);
+  res.pose = pose;
+  res.correspondences = int(pairs.size());
+  res.inlier_share = double(pairs.size()) / double(reference.size());
+  if (int(pairs.size()) < params.min_correspondences) {
+    res.status = IcpStatus::kTooFewCorrespondences;
+    return res;
+  }
+  double sum = 0.0;
+  std::vector<std::pair<int, int>> ij;
+  ij.reserve(pairs.size());
+  for (const Pair& p : pairs) {
+    sum += p.d2;
+    ij.emplace_back(p.ref, p.tgt);
+  }
+  res.eps_m2 = sum / double(pairs.size());
+  res.covariance = icp_covariance(reference, target, pose, ij, params, weights);
+  if (res.inlier_share < params.min_inlier_share && res.status == IcpStatus::kOk) {
+    res.status = IcpStatus::kTooFewCorrespondences;
+  }
+  return res;
+}
+
+}  // namespace dronument

@@ -1,0 +1,369 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "dronument/localization/localizer.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include "dronument/core/check.hpp"
+
+namespace dronument {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kLocalFresh_s = 0.5;     // a fused estimate is "local" this long after an ICP fix
+constexpr double kGlobalFresh_s = 1.0;    // ... and "global" this long after an MCL fix
+constexpr double kVerticalFresh_s = 2.0;  // MCL's z is used when the vertical estimate is older
+
+}  // namespace
+
+Localizer::Localizer(const OccupancyMap& map, const PointsRef& points_map,
+                     const PipelineParams& params, uint64_t seed)
+    : params_(params),
+      global_(map, params.global, seed),
+      caster_(map.ray_caster()),
+      bundle_(params.bundle),
+      filter_(params.fusion) {
+  const SupervisorParams& s = params.supervisor;
+  require(s.icp_interval_s >= 0 && s.global_interval_s >= 0 && s.max_eps_m2 > 0 &&
+              s.max_disagreement_m > 0 && s.max_disagreement_yaw_rad > 0 && s.reset_after >= 1 &&
+              s.mcl_inflation > 0 && s.mcl_gate > 0 && s.icp_gate > 0 && s.target_refresh_m >= 0 &&
+              s.target_cell_m > 0 && s.raster_cell_m > 0 && s.normal_radius_m > 0,
+          "supervisor settings: intervals and refresh distances must be >= 0, gates, factors and "
+          "cells positive, "
+          "reset_after >= 1");
+  require(
+      params.vertical.obstacle_gate_m > 0 && params.vertical.gate_m > 0 &&
+          params.vertical.sigma_m > 0 && params.vertical.stuck_readings >= 2 &&
+          params.vertical.max_range_m > 0,
+      "vertical settings: gates, sigma_m and max_range_m must be positive, stuck_readings >= 2");
+  require(points_map.rows() >= 3,
+          "localizer: the map needs survey points for the local refinement (got " +
+              std::to_string(points_map.rows()) + ")");
+  require_finite(points_map, "map points");
+  // Map points sorted by height: a target's slab is then one contiguous block.
+  std::vector<Eigen::Index> order(size_t(points_map.rows()));
+  std::iota(order.begin(), order.end(), Eigen::Index(0));
+  std::sort(order.begin(), order.end(),
+            [&](Eigen::Index a, Eigen::Index b) { return points_map(a, 2) < points_map(b, 2); });
+  points_.resize(points_map.rows(), 3);
+  z_sorted_.resize(order.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    points_.row(Eigen::Index(k)) = points_map.row(order[k]);
+    z_sorted_[k] = points_map(order[k], 2);
+  }
+}
+
+void Localizer::set_initial_pose(const Pose4& pose, const Eigen::Vector4d& sigma, int particles) {
+  global_.set_initial_pose(pose, sigma, particles);
+}
+
+Pose4 Localizer::carried(const Pose4& pose_then, double t_then_s) const {
+  const Odometry& odo = global_.odometry();
+  return pose_then.compose(odo.at(t_then_s).inverse().compose(odo.pose()));
+}
+
+void Localizer::add_imu(double t_s, const Vec3& gyro_rps, const Vec3& accel_mps2) {
+  const Pose4 before = global_.odometry().pose();
+  const bool had_odometry = !global_.odometry().empty();
+  global_.add_imu(t_s, gyro_rps, accel_mps2);
+  last_imu_t_ = t_s;
+  if (filter_.initialized() && had_odometry)
+    filter_.predict(t_s, before.inverse().compose(global_.odometry().pose()));
+  take_global_estimates();
+  process_scans();
+  if (last_range_t_ > (vertical_.empty() ? -1e300 : vertical_.back().t_s)) estimate_vertical(t_s);
+  if (filter_.initialized() &&
+      (!filter_.pose().p.allFinite() || !std::isfinite(filter_.pose().yaw) ||
+       !filter_.covariance().allFinite())) {
+    filter_.reset();  // never hand out a non-finite state: wait for the next global fix
+  }
+  if (!filter_.initialized()) return;
+  feed_navigator();
+  FusedEstimate f;
+  f.t_s = t_s;
+  f.pose = filter_.pose();
+  f.covariance = filter_.covariance();
+  f.status = t_s - last_local_ok_t_ <= kLocalFresh_s     ? FusedStatus::kLocal
+             : t_s - last_global_ok_t_ <= kGlobalFresh_s ? FusedStatus::kGlobal
+                                                         : FusedStatus::kDeadReckoning;
+  fused_.push_back(f);
+}
+
+void Localizer::add_range(double t_s, bool up, double range_m) {
+  global_.add_range(t_s, up, range_m);
+  const int k = up ? 1 : 0;
+  const float r = float(range_m);
+  if (std::isfinite(r) && r == stuck_value_[k]) {
+    ++stuck_count_[k];
+  } else {
+    stuck_value_[k] = std::isfinite(r) ? r : -1.0f;
+    stuck_count_[k] = std::isfinite(r) ? 1 : 0;
+  }
+  last_range_t_ = std::max(last_range_t_, t_s);
+}
+
+void Localizer::add_scan(double t_s, const std::vector<float>& range_m, double angle_min_rad,
+                         double angle_increment_rad, double time_increment_s) {
+  global_.add_scan(t_s, range_m, angle_min_rad, angle_increment_rad,
+                   time_increment_s);  // checks the message
+  pending_.push_back({t_s, t_s + double(range_m.size() - 1) * time_increment_s, range_m,
+                      angle_min_rad, angle_increment_rad, time_increment_s});
+  take_global_estimates();
+  process_scans();
+}
+
+void Localizer::take_global_estimates() {
+  const auto& all = global_.estimates();
+  for (; global_seen_ < all.size(); ++global_seen_) {
+    const GlobalEstimate& e = all[global_seen_];
+    if (e.mcl.status != MclStatus::kConverged) {
+      if (e.mcl.status == MclStatus::kLost) have_global_ = false;
+      continue;
+    }
+    have_global_ = true;
+    last_global_ = e.mcl.pose;
+    last_global_t_ = e.t_s;
+    last_global_cov_ = e.mcl.covariance;
+    const Pose4 now = carried(e.mcl.pose, e.t_s);
+    const Eigen::Matrix4d R = params_.supervisor.mcl_inflation * e.mcl.covariance;
+    if (!filter_.initialized()) {
+      filter_.init(last_imu_t_, now, R);
+      last_global_ok_t_ = last_imu_t_;
+      global_disagreements_ = 0;
+      continue;
+    }
+    // The vertical estimate holds z; MCL's z (which a person under the vehicle biases) is used
+    // only while the vertical estimate is missing.
+    const bool vertical_fresh = last_imu_t_ - last_vertical_ok_t_ <= kVerticalFresh_s;
+    bool accepted;
+    if (vertical_fresh) {
+      Eigen::Matrix3d R3;
+      const int idx[3] = {0, 1, 3};
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) R3(a, b) = R(idx[a], idx[b]);
+      accepted = filter_.update_planar(Eigen::Vector3d(now.p.x(), now.p.y(), now.yaw), R3,
+                                       params_.supervisor.mcl_gate);
+    } else {
+      accepted = filter_.update_pose(now, R, params_.supervisor.mcl_gate);
+    }
+    if (accepted) {
+      last_global_ok_t_ = last_imu_t_;
+      global_disagreements_ = 0;
+    } else if (++global_disagreements_ >= params_.supervisor.reset_after &&
+               last_imu_t_ - last_local_ok_t_ > kLocalFresh_s) {
+      // MCL insists on another pose and the local refinement is not holding the current one.
+      reset_to_global(last_imu_t_);
+    }
+  }
+}
+
+void Localizer::feed_navigator() {
+  // The fused state (its z held by the rangefinders) corrects the navigator instead of raw MCL
+  // fixes, at the local refinement's rate.
+  if (!params_.supervisor.fused_feeds_navigator || !params_.global.feed_back) return;
+  global_.set_feed_back(false);
+  if (last_imu_t_ - last_feed_t_ < params_.supervisor.icp_interval_s - 1e-9) return;
+  last_feed_t_ = last_imu_t_;
+  const double k = params_.global.fix_inflation;
+  global_.correct_navigator(filter_.pose(), k * filter_.covariance().topLeftCorner<3, 3>(),
+                            k * filter_.covariance()(3, 3));
+}
+
+void Localizer::reset_to_global(double t_s) {
+  if (have_global_) {
+    Pose4 pose = carried(last_global_, last_global_t_);
+    Eigen::Matrix4d cov = params_.supervisor.mcl_inflation * last_global_cov_;
+    if (filter_.initialized() && t_s - last_vertical_ok_t_ <= kVerticalFresh_s) {
+      // The rangefinders hold the height: keep it.
+      pose.p.z() = filter_.pose().p.z();
+      cov.row(2).setZero();
+      cov.col(2).setZero();
+      cov(2, 2) = filter_.covariance()(2, 2);
+    }
+    filter_.init(t_s, pose, cov);
+    last_global_ok_t_ = t_s;
+  } else {
+    filter_.reset();
+  }
+  local_failures_ = 0;
+  global_disagreements_ = 0;
+  target_origin_ = Vec3::Constant(1e300);
+  global_.set_feed_back(params_.global.feed_back);
+  global_.set_update_interval(params_.global.update_interval_s);
+}
+
+void Localizer::process_scans() {
+  const GlobalLocalizerParams& g = global_.params();
+  while (!pending_.empty() && pending_.front().t_end_s <= last_imu_t_ &&
+         global_.navigator().initialized()) {
+    const Scan scan = std::move(pending_.front());
+    pending_.pop_front();
+    const std::vector<int> returns = scan_returns(scan.range_m, params_.bundle);
+    const Mat3 tilt = tilt_of(global_.navigator().R_world_body());
+    const Mat3 R_bl = g.lidar.R_body_sensor();
+    const Odometry& odo = global_.odometry();
+    std::vector<Vec3> points;
+    std::vector<float> ranges;
+    points.reserve(returns.size());
+    ranges.reserve(returns.size());
+    for (int i : returns) {
+      const double a = scan.angle_min_rad + double(i) * scan.angle_increment_rad;
+      const double r = scan.range_m[size_t(i)];
+      const Vec3 levelled =
+          tilt * (g.lidar.p_body_m + R_bl * Vec3(r * std::cos(a), r * std::sin(a), 0.0));
+      points.push_back(odo.at(scan.t_s + double(i) * scan.time_increment_s).apply(levelled));
+      ranges.push_back(float(r));
+    }
+    bundle_.add(std::move(points), std::move(ranges));
+    if (scan.t_end_s - last_icp_t_ >= params_.supervisor.icp_interval_s - 1e-9)
+      refine(scan.t_end_s);
+  }
+}
+
+void Localizer::rebuild_target(const Vec3& origin_map, const Vec3& normal_map) {
+  const TargetParams& tp = params_.target;
+  const double nz = std::max(std::abs(normal_map.z()), 0.2);
+  const double nxy = normal_map.head<2>().norm();
+  const double dz = (tp.d_pla_m + nxy * tp.max_range_m) / nz;
+  const auto lo = std::lower_bound(z_sorted_.begin(), z_sorted_.end(), origin_map.z() - dz);
+  const auto hi = std::upper_bound(z_sorted_.begin(), z_sorted_.end(), origin_map.z() + dz);
+  const Eigen::Index first = Eigen::Index(lo - z_sorted_.begin()), count = Eigen::Index(hi - lo);
+  std::vector<Eigen::Vector3d> seen;
+  if (count > 0) {
+    const auto block = points_.middleRows(first, count);
+    const IndexVector index = visible_target(block, origin_map, normal_map, tp);
+    seen.reserve(size_t(index.size()));
+    for (Eigen::Index k = 0; k < index.size(); ++k) seen.push_back(block.row(index[k]).transpose());
+  }
+  const SupervisorParams& s = params_.supervisor;
+  target_ = IcpTarget(project_dedup(seen, s.target_cell_m), s.raster_cell_m, s.normal_radius_m,
+                      params_.icp.max_correspondence_m);
+  target_origin_ = origin_map;
+}
+
+void Localizer::refine(double t_end_s) {
+  last_icp_t_ = t_end_s;
+  LocalEstimate le;
+  le.t_s = t_end_s;
+  if (!filter_.initialized()) {
+    le.status = LocalStatus::kWaiting;
+    local_.push_back(le);
+    return;
+  }
+  const GlobalLocalizerParams& g = global_.params();
+  const Odometry& odo = global_.odometry();
+  const Pose4 odo_end = odo.at(t_end_s);
+  // The fused state carried back to the scan's end: the initial guess.
+  const Pose4 guess = filter_.pose().compose(odo.pose().inverse().compose(odo_end));
+  const Mat3 tilt = tilt_of(global_.navigator().R_world_body());
+  const Mat3 turn = rot_z(guess.yaw);
+  const Vec3 origin = guess.p + turn * (tilt * g.lidar.p_body_m);
+  const Vec3 normal = turn * (tilt * (g.lidar.R_body_sensor() * Vec3::UnitZ()));
+  if (target_.empty() || (origin - target_origin_).norm() > params_.supervisor.target_refresh_m) {
+    rebuild_target(origin, normal);
+  }
+  bundle_.reference(odo_end, reference_, weights_);
+  le.points = int(reference_.size());
+  le.target_points = int(target_.size());
+  IcpParams ip = params_.icp;
+  ip.seed = params_.icp.seed + local_.size();
+  const IcpResult res =
+      icp2d(reference_, target_, Pose2(guess.p.x(), guess.p.y(), guess.yaw), ip, &weights_);
+  le.pose = res.pose;
+  le.covariance = res.covariance;
+  le.eps_m2 = std::isfinite(res.eps_m2) ? res.eps_m2 : 0.0;
+  le.correspondences = res.correspondences;
+  le.iterations = res.iterations;
+  le.icp_status = res.status;
+  double disagree_yaw = 0.0;
+  if (have_global_) {
+    const Pose4 mcl_then = last_global_.compose(odo.at(last_global_t_).inverse().compose(odo_end));
+    le.disagreement_m = (mcl_then.p.head<2>() - res.pose.head<2>()).norm();
+    disagree_yaw = std::abs(wrap_angle(mcl_then.yaw - res.pose.z()));
+  }
+  const SupervisorParams& s = params_.supervisor;
+  if (!res.valid() || !res.pose.allFinite() || !res.covariance.allFinite()) {
+    le.status = LocalStatus::kInvalid;
+  } else if (res.eps_m2 > s.max_eps_m2 || le.disagreement_m > s.max_disagreement_m ||
+             disagree_yaw > s.max_disagreement_yaw_rad) {
+    le.status = LocalStatus::kRejected;
+  } else {
+    const Pose4 now =
+        carried(Pose4{Vec3(res.pose.x(), res.pose.y(), guess.p.z()), res.pose.z()}, t_end_s);
+    le.status = filter_.update_planar(Eigen::Vector3d(now.p.x(), now.p.y(), now.yaw),
+                                      res.covariance, s.icp_gate)
+                    ? LocalStatus::kOk
+                    : LocalStatus::kRejected;
+  }
+  if (le.status == LocalStatus::kOk) {
+    local_failures_ = 0;
+    last_local_ok_t_ = last_imu_t_;
+    global_.set_update_interval(s.global_interval_s);
+  } else {
+    global_.set_update_interval(params_.global.update_interval_s);
+    // Repeated failures reset the filter to MCL, but only when MCL sees the vehicle elsewhere:
+    // too few points (on the ground, say) leave the filter on MCL fixes and dead reckoning.
+    if (++local_failures_ >= s.reset_after && have_global_) {
+      const Pose4 mcl_now = carried(last_global_, last_global_t_);
+      if ((mcl_now.p.head<2>() - filter_.pose().p.head<2>()).norm() > s.max_disagreement_m ||
+          std::abs(wrap_angle(mcl_now.yaw - filter_.pose().yaw)) > s.max_disagreement_yaw_rad) {
+        reset_to_global(last_imu_t_);
+        le.status = LocalStatus::kReset;
+      }
+    }
+  }
+  local_.push_back(le);
+}
+
+void Localizer::estimate_vertical(double t_s) {
+  if (!filter_.initialized()) return;
+  const GlobalLocalizerParams& g = global_.params();
+  const VerticalParams& vp = params_.vertical;
+  VerticalEstimate ve;
+  ve.t_s = t_s;
+  ve.down_stuck = stuck_count_[0] >= vp.stuck_readings;
+  ve.up_stuck = stuck_count_[1] >= vp.stuck_readings;
+  const double r_down = ve.down_stuck ? kNaN : global_.filtered_range(false, t_s);
+  const double r_up = ve.up_stuck ? kNaN : global_.filtered_range(true, t_s);
+  const Mat3 tilt = tilt_of(global_.navigator().R_world_body());
+  const Mat3 turn = rot_z(filter_.pose().yaw);
+  const Vec3 off_d = turn * (tilt * g.range_down.p_body_m),
+             off_u = turn * (tilt * g.range_up.p_body_m);
+  const Vec3 ax_d = turn * (tilt * (g.range_down.R_body_sensor() * Vec3(0, 0, -1.0)));
+  const Vec3 ax_u = turn * (tilt * (g.range_up.R_body_sensor() * Vec3(0, 0, 1.0)));
+  // The gate widens with the filter's own height uncertainty (after a stretch without readings).
+  VerticalParams gated = vp;
+  gated.gate_m = std::clamp(3.0 * std::sqrt(std::max(filter_.covariance()(2, 2), 0.0)), vp.gate_m,
+                            1.5 * vp.gate_m);
+  VerticalResult res =
+      estimate_z(caster_, filter_.pose().p, off_d, ax_d, r_down, off_u, ax_u, r_up, gated);
+  if (res.status == VerticalStatus::kPropagated &&
+      t_s - last_vertical_ok_t_ > vp.reacquire_after_s) {
+    // Without a valid estimate for a while (a wrong start height, a long gap): re-acquire at the
+    // height nearest the prediction, within reacquire_gate_m, where both readings fit the map.
+    for (int k = 1; k <= int(vp.reacquire_gate_m / 0.05); ++k) {
+      for (int sign : {1, -1}) {
+        const Vec3 p = filter_.pose().p + Vec3(0.0, 0.0, sign * 0.05 * k);
+        const VerticalResult r = estimate_z(caster_, p, off_d, ax_d, r_down, off_u, ax_u, r_up, vp);
+        if (r.status == VerticalStatus::kBoth) {
+          res = r;
+          k = 1 << 20;
+          break;
+        }
+      }
+    }
+  }
+  ve.z_m = res.z_m;
+  ve.status = res.status;
+  ve.obstacle_below = res.obstacle_below;
+  if (res.status != VerticalStatus::kPropagated) {
+    filter_.update_z(res.z_m, vp.sigma_m * vp.sigma_m);
+    last_vertical_ok_t_ = t_s;
+  }
+  if (res.status == VerticalStatus::kPropagated) ve.z_m = filter_.pose().p.z();
+  vertical_.push_back(ve);
+}
+
+}  // namespace dronument

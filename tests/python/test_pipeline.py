@@ -1,0 +1,148 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""The full localization pipeline (MCL, scan-bundle ICP, vertical estimate, Kalman filter) on the
+paper's three trials in the church. The map is prepared from a simulated TLS survey of the world
+the flights are simulated in: world != map."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from dronument import _core
+from dronument.flight import WorldEffects, simulate_flight
+from dronument.localization import truth_in_map
+from dronument.pipeline import Localizer, PipelineSettings, pose_errors
+from dronument.prepare import prepare_map
+from dronument.survey import TlsScanner, church_stations, simulate_survey
+from dronument.trajectory import paper_trial
+
+
+@pytest.fixture(scope="module")
+def church_map(church_world):
+    survey = simulate_survey(church_world, church_stations(count=4, loft=True),
+                             TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4), seed=1, progress=False)
+    return prepare_map([survey], progress=False)
+
+
+def localize(lmap, flight, settings=None, seed=0):
+    truth = truth_in_map(flight, lmap.origin_shift_m)
+    loc = Localizer(lmap, settings, seed=seed)
+    loc.set_initial_pose(truth[1][0], truth[2][0], (0.1, 0.1, 0.05, 0.03))
+    return loc, loc.run(flight, progress=False), truth
+
+
+@pytest.fixture(scope="module")
+def trials(church_world, church_map):
+    out = {}
+    for n in (1, 2, 3):
+        flight = simulate_flight(church_world, paper_trial(n, church_world), seed=3)
+        out[n] = (flight, *localize(church_map, flight)[1:])
+    return out
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_fused_accuracy_on_the_paper_trials(trials, n):
+    flight, res, (tt, pt, yt) = trials[n]
+    f = res.fused
+    assert np.isfinite(f.p_map).all() and np.isfinite(f.covariance).all()
+    assert f.t_s[0] - tt[0] < 1.0 and tt[-1] - f.t_s[-1] < 0.1  # the whole flight, takeoff included
+    dp, dyaw = pose_errors(f.t_s, f.p_map, f.yaw_rad, tt, pt, yt)
+    err = np.linalg.norm(dp, axis=1)
+    assert np.sqrt(np.mean(err ** 2)) <= 0.05
+    assert np.degrees(np.sqrt(np.mean(dyaw ** 2))) <= 0.75
+    assert err.max() <= 0.20 and np.degrees(np.abs(dyaw).max()) <= 3.0
+    # The local refinement holds most of the flight and beats MCL alone laterally.
+    assert np.mean(res.local.status == 1) > 0.8
+    g = res.global_track
+    gp, _ = pose_errors(g.t_s, g.p_map, g.yaw_rad, tt, pt, yt)
+    assert np.sqrt(np.mean(np.sum(dp[:, :2] ** 2, 1))) < np.sqrt(np.mean(np.sum(gp[:, :2] ** 2, 1)))
+
+
+def test_icp_covariance_is_consistent(trials):
+    # Normalized estimation error squared of the accepted ICP results over the three trials (3 DoF).
+    nees = []
+    for flight, res, (tt, pt, yt) in trials.values():
+        loc = res.local
+        ok = loc.status == 1
+        dp, dyaw = pose_errors(loc.t_s[ok], loc.pose[ok, :2], loc.pose[ok, 2], tt, pt, yt)
+        e = np.c_[dp[:, :2], dyaw]
+        nees.append(np.einsum("ni,nij,nj->n", e, np.linalg.inv(loc.covariance[ok]), e))
+    nees = np.concatenate(nees)
+    assert len(nees) > 1000
+    assert 1.0 <= nees.mean() <= 6.0
+    assert np.mean(nees <= 14.16) >= 0.95  # 14.16: the 99.7 % quantile of chi-square with 3 DoF
+
+
+def test_people_below_and_no_ceiling_keep_z(church_world, church_map):
+    traj = paper_trial(1, church_world)
+    t, p = traj.t_s - traj.t_s[0], traj.p_world
+    a, b = p[np.searchsorted(t, 20.0)], p[np.searchsorted(t, 35.0)]
+    walkers = ((a[0], a[1], 0.0, b[0], b[1], 0.0, 0.6, 0.3, 1.8), (b[0], b[1], 0.0, a[0], a[1], 0.0, 0.4, 0.3, 1.7))
+    flight = simulate_flight(church_world, traj, effects=WorldEffects(walkers=walkers), seed=4)
+    no_ceiling = (flight.range_up_stamp_s > 40.0) & (flight.range_up_stamp_s < 50.0)
+    flight = replace(flight, range_up_m=np.where(no_ceiling, np.inf, flight.range_up_m))
+    _, res, (tt, pt, yt) = localize(church_map, flight)
+    f = res.fused
+    dp, _ = pose_errors(f.t_s, f.p_map, f.yaw_rad, tt, pt, yt)
+    assert np.abs(dp[:, 2]).max() < 0.1
+    assert res.vertical.obstacle_below.any()  # the people were seen, and not taken for the floor
+
+
+def test_bad_input_reports_invalid_and_carries_on(church_world, church_map):
+    flight = simulate_flight(church_world, paper_trial(3, church_world), seed=5)
+    ranges = flight.scan_range_m.copy()
+    ranges[100:130, 10:] = np.inf  # scans with too few points
+    ranges[200:205] = np.nan  # invalid beams
+    down = flight.range_down_m.copy()
+    down[1500:2500] = down[1500]  # a stuck rangefinder
+    keep = [(d["stamp_s"] < 25.0) | (d["stamp_s"] > 25.5) for d in flight.imu]  # an IMU gap
+    imu = [{k: (v[m] if isinstance(v, np.ndarray) and len(v) == len(m) else v) for k, v in d.items()}
+           for d, m in zip(flight.imu, keep)]
+    bad = replace(flight, scan_range_m=ranges, range_down_m=down, imu=imu)
+    _, res, (tt, pt, yt) = localize(church_map, bad)
+    f = res.fused
+    assert np.isfinite(f.p_map).all() and np.isfinite(f.yaw_rad).all() and np.isfinite(f.covariance).all()
+    assert res.vertical.down_stuck.any()
+    few = (res.local.t_s > flight.scan_stamp_s[100]) & (res.local.t_s < flight.scan_stamp_s[129])
+    assert (res.local.status[few] != 1).any()
+    dp, _ = pose_errors(f.t_s, f.p_map, f.yaw_rad, tt, pt, yt)
+    assert np.linalg.norm(dp, axis=1).max() < 0.5
+
+
+def test_fast_icp_matches_pcl_on_a_bundle(church_world, church_map):
+    flight = simulate_flight(church_world, paper_trial(2, church_world), seed=6)
+    cut = flight.duration_s * 0.5
+    part = replace(flight, scan_range_m=flight.scan_range_m[flight.scan_stamp_s < cut],
+                   scan_stamp_s=flight.scan_stamp_s[flight.scan_stamp_s < cut])
+    loc, res, (tt, pt, yt) = localize(church_map, part)
+    ref, w = loc.last_reference()
+    target = loc.target_points()
+    t_ref = res.local.t_s[-1]
+    truth_p, truth_yaw = np.interp(t_ref, tt, pt[:, 0]), np.interp(t_ref, tt, pt[:, 1])
+    truth = np.array([truth_p, truth_yaw, np.interp(t_ref, tt, np.unwrap(yt))])
+    guess = truth + [0.04, -0.03, 0.01]
+    fast = _core.icp2d(ref, _core.IcpTarget(target, 0.05, 0.15, 0.3), guess, {}, w)
+    pcl = _core.icp2d_pcl(ref, target, guess, {})
+    e_fast = np.hypot(*(fast["pose"][:2] - truth[:2]))
+    e_pcl = np.hypot(*(pcl["pose"][:2] - truth[:2]))
+    assert fast["status"] in (0, 3) and e_fast < 0.03
+    assert e_fast <= e_pcl + 0.005
+    assert abs(fast["pose"][2] - truth[2]) < np.radians(0.3)
+
+
+def test_pipeline_settings_are_checked(church_map):
+    with pytest.raises(ValueError, match="unknown setting"):
+        PipelineSettings.from_dict({"icp": {"iterations": 3}})
+    with pytest.raises(ValueError, match="ICP settings"):
+        Localizer(church_map, PipelineSettings.from_dict({"icp": {"max_iterations": 0}})).run(
+            simulate_flight(_church(), paper_trial(3, _church()), seed=1), progress=False)
+    with pytest.raises(ValueError, match="LocalizationMap"):
+        Localizer(church_map.octree)
+
+
+def _church():
+    from dronument.world import church
+
+    return church()
