@@ -244,6 +244,92 @@ def bench_map_prepare() -> dict[str, dict]:
     }}
 
 
+def _church_pipeline_setup():
+    from dronument.localization import truth_in_map
+    from dronument.prepare import prepare_map
+    from dronument.survey import TlsScanner, church_stations, simulate_survey
+    from dronument.trajectory import paper_trial
+
+    world = dronument.church()
+    survey = simulate_survey(world, church_stations(count=4, loft=True),
+                             TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4), seed=1, progress=False)
+    lmap = prepare_map([survey], progress=False)
+    from dronument.flight import simulate_flight
+
+    flight = simulate_flight(world, paper_trial(1, world), seed=3)
+    return world, lmap, flight, truth_in_map(flight, lmap.origin_shift_m)
+
+
+@benchmark("icp")
+def bench_icp() -> dict[str, dict]:
+    from dataclasses import replace
+
+    from dronument import _core
+    from dronument.pipeline import BundleSettings, Localizer, PipelineSettings
+
+    _, lmap, flight, (tt, pt, yt) = _church_pipeline_setup()
+    # A bundle of 5 raw scans (no voxel sampling: about 4000 points) from the middle of trial 1.
+    cut = flight.scan_stamp_s < 30.0
+    part = replace(flight, scan_stamp_s=flight.scan_stamp_s[cut], scan_range_m=flight.scan_range_m[cut])
+    loc = Localizer(lmap, PipelineSettings(bundle=BundleSettings(voxel_m=0.0)), seed=0)
+    loc.set_initial_pose(pt[0], yt[0], (0.1, 0.1, 0.05, 0.03))
+    res = loc.run(part, progress=False)
+    ref, w = loc.last_reference()
+    target = loc.target_points()
+    t_ref = res.local.t_s[-1]
+    truth = np.array([np.interp(t_ref, tt, pt[:, 0]), np.interp(t_ref, tt, pt[:, 1]),
+                      np.interp(t_ref, tt, np.unwrap(yt))])
+    # The guess errs as dead reckoning over a few ICP periods would: 3 cm and 0.5 degrees.
+    guess = truth + np.array([0.03, -0.02, np.radians(0.5)])
+    grid = _core.IcpTarget(target, 0.05, 0.15, 0.3)
+    fast = _core.icp2d(ref, grid, guess, {}, w)
+    pcl = _core.icp2d_pcl(ref, target, guess, {})
+
+    def err(r):
+        return float(np.hypot(*(r["pose"][:2] - truth[:2]))), float(abs(np.degrees(r["pose"][2] - truth[2])))
+
+    what = (f"point-to-point ICP of a {len(ref)}-point bundle of 5 lidar scans against the {len(target)}-point "
+            f"visible target (church, trial 1 at {t_ref:.1f} s), guess off by 3.6 cm and 0.5 deg, median, "
+            f"one-to-one and RANSAC rejectors")
+    results = {
+        "icp.bundle_4000.pcl": {**timed(lambda: _core.icp2d_pcl(ref, target, guess, {}), 5),
+                                "points": len(ref), "what": what + "; PCL IterativeClosestPoint (kd-tree built per call)",
+                                "error_m": err(pcl)[0], "error_yaw_deg": err(pcl)[1], "iterations": pcl["iterations"]},
+        "icp.bundle_4000.fast": {**timed(lambda: _core.icp2d(ref, grid, guess, {}, w), 21),
+                                 "points": len(ref), "what": what + "; ours, nearest-point raster built beforehand "
+                                 "(once per 0.5 m of motion in the pipeline)",
+                                 "error_m": err(fast)[0], "error_yaw_deg": err(fast)[1],
+                                 "iterations": fast["iterations"]},
+        "icp.target_raster_build": {**timed(lambda: _core.IcpTarget(target, 0.05, 0.15, 0.3), 21),
+                                    "points": len(target), "what": "building the nearest-point raster and normals of "
+                                    "that target"},
+    }
+    results["icp.bundle_4000.fast"]["speedup_vs_pcl"] = (
+        results["icp.bundle_4000.pcl"]["median_s"] / results["icp.bundle_4000.fast"]["median_s"])
+    results["icp.bundle_4000.fast"]["speedup_vs_pcl_with_build"] = results["icp.bundle_4000.pcl"]["median_s"] / (
+        results["icp.bundle_4000.fast"]["median_s"] + results["icp.target_raster_build"]["median_s"])
+    return results
+
+
+@benchmark("pipeline")
+def bench_pipeline() -> dict[str, dict]:
+    from dronument.pipeline import Localizer
+
+    _, lmap, flight, (tt, pt, yt) = _church_pipeline_setup()
+
+    def run() -> None:
+        loc = Localizer(lmap, seed=0)
+        loc.set_initial_pose(pt[0], yt[0], (0.1, 0.1, 0.05, 0.03))
+        loc.run(flight, progress=False)
+
+    entry = timed(run, 3)
+    entry["realtime_factor"] = flight.duration_s / entry["median_s"]
+    entry["flight_s"] = flight.duration_s
+    entry["what"] = ("paper trial 1 in the church (67 s) through MCL, scan-bundle ICP (10 Hz), vertical estimate and "
+                     "Kalman filter (100 Hz), one thread, from the takeoff pose")
+    return {"pipeline.realtime_factor": entry}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--output", type=Path, default=Path("bench/results.json"))
