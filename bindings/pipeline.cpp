@@ -68,6 +68,7 @@ PipelineParams pipeline_params(py::dict d) {
   v.read("obstacle_gate_m", p.vertical.obstacle_gate_m);
   v.read("gate_m", p.vertical.gate_m);
   v.read("sigma_m", p.vertical.sigma_m);
+  v.read("sigma_up_only_m", p.vertical.sigma_up_only_m);
   v.read("stuck_readings", p.vertical.stuck_readings);
   v.read("max_range_m", p.vertical.max_range_m);
   v.read("voxel_offset", p.vertical.voxel_offset);

@@ -32,7 +32,7 @@ class BundleSettings:
     dropped, voxel sampled; each point weighted by the lidar's range noise."""
 
     scans: int = 5
-    voxel_m: float = 0.08
+    voxel_m: float = 0.12
     outlier_jump_m: float = 0.3
     min_range_m: float = 0.15
     max_range_m: float = 25.0
@@ -71,6 +71,7 @@ class VerticalSettings:
     obstacle_gate_m: float = 0.15
     gate_m: float = 0.2
     sigma_m: float = 0.03
+    sigma_up_only_m: float = 0.1
     stuck_readings: int = 20
     max_range_m: float = 40.0
     voxel_offset: float = 0.5
@@ -95,7 +96,7 @@ class SupervisorSettings:
     """When each stage runs, which fixes the filter takes, and when it resets."""
 
     icp_interval_s: float = 0.1
-    global_interval_s: float = 0.2
+    global_interval_s: float = 0.33
     max_eps_m2: float = 0.01
     max_disagreement_m: float = 0.5
     max_disagreement_yaw_rad: float = 0.2

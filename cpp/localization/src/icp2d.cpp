@@ -72,51 +72,28 @@ void IcpTarget::grow_raster(double reach_m) {
   origin_ = lo - Vec2::Constant(margin * cell_m_);
   nx_ = int(std::floor((hi.x() - origin_.x()) * inv_cell_)) + margin + 1;
   ny_ = int(std::floor((hi.y() - origin_.y()) * inv_cell_)) + margin + 1;
-  require(double(nx_) * double(ny_) < 1e8,
-          "ICP target: the points span too large an area for the raster cell");
+  require(double(nx_) * double(ny_) < 1e8, "ICP target: the points span too large an area for the raster cell");
   nearest_.assign(size_t(nx_) * size_t(ny_), -1);
-  std::vector<float> best(nearest_.size(), std::numeric_limits<float>::infinity());
-  auto center = [&](int c) {
-    return Vec2(origin_.x() + (double(c % nx_) + 0.5) * cell_m_,
-                origin_.y() + (double(c / nx_) + 0.5) * cell_m_);
-  };
-  // Seeds: each point claims its own cell; then breadth-first growth carries each cell's
-  // nearest point to its neighbours while that point is nearer than theirs (and within reach).
-  std::vector<int> frontier, next;
+  std::vector<float> best(nearest_.size(), float(reach_m * reach_m));
+  // Each point stamps the cells whose centres lie within reach, keeping per cell the point
+  // nearest to its centre.
+  const int r = margin - 1;
   for (size_t i = 0; i < points_.size(); ++i) {
-    const int cx = int((points_[i].x() - origin_.x()) * inv_cell_),
-              cy = int((points_[i].y() - origin_.y()) * inv_cell_);
-    const int c = cy * nx_ + cx;
-    const float d = float((center(c) - points_[i]).squaredNorm());
-    if (d < best[size_t(c)]) {
-      if (nearest_[size_t(c)] < 0) frontier.push_back(c);
-      best[size_t(c)] = d;
-      nearest_[size_t(c)] = int32_t(i);
-    }
-  }
-  const float reach2 = float(reach_m * reach_m);
-  while (!frontier.empty()) {
-    next.clear();
-    for (int c : frontier) {
-      const int cx = c % nx_, cy = c / nx_;
-      const Vec2& site = points_[size_t(nearest_[size_t(c)])];
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int x = cx + dx, y = cy + dy;
-          if ((dx == 0 && dy == 0) || x < 0 || y < 0 || x >= nx_ || y >= ny_) continue;
-          const int n = y * nx_ + x;
-          const float d = float((center(n) - site).squaredNorm());
-          if (d < best[size_t(n)] && d <= reach2) {
-            best[size_t(n)] = d;
-            nearest_[size_t(n)] = nearest_[size_t(c)];
-            next.push_back(n);
-          }
+    const Vec2 q = (points_[i] - origin_) * inv_cell_ - Vec2::Constant(0.5);  // in cell-centre units
+    const int cx = int(std::lround(q.x())), cy = int(std::lround(q.y()));
+    for (int y = cy - r; y <= cy + r; ++y) {
+      const double dy = (double(y) - q.y()) * cell_m_;
+      float* row_best = &best[size_t(y) * size_t(nx_)];
+      int32_t* row_near = &nearest_[size_t(y) * size_t(nx_)];
+      for (int x = cx - r; x <= cx + r; ++x) {
+        const double dx = (double(x) - q.x()) * cell_m_;
+        const float d = float(dx * dx + dy * dy);
+        if (d < row_best[x]) {
+          row_best[x] = d;
+          row_near[x] = int32_t(i);
         }
       }
     }
-    std::sort(next.begin(), next.end());
-    next.erase(std::unique(next.begin(), next.end()), next.end());
-    frontier.swap(next);
   }
 }
 
@@ -166,32 +143,15 @@ void IcpTarget::estimate_normals(double radius_m) {
 }
 
 int IcpTarget::nearest(const Vec2& p, double max_distance_m, double& d2) const {
-  if (points_.empty()) return -1;
-  const int cx = int(std::floor((p.x() - origin_.x()) * inv_cell_)),
-            cy = int(std::floor((p.y() - origin_.y()) * inv_cell_));
-  if (cx < 1 || cy < 1 || cx >= nx_ - 1 || cy >= ny_ - 1) return -1;
-  const size_t c = size_t(cy) * size_t(nx_) + size_t(cx);
-  double best = max_distance_m * max_distance_m;
-  int best_i = -1;
-  auto consider = [&](int32_t j) {
-    if (j < 0) return;
-    const double d = (points_[size_t(j)] - p).squaredNorm();
-    if (d <= best) {
-      best = d;
-      best_i = j;
-    }
-  };
-  consider(nearest_[c]);
-  // The cell's own nearest point is exact for p at the cell centre; farther from the points,
-  // the neighbours' may be nearer.
-  if (best_i < 0 || best > 0.25 * cell_m_ * cell_m_) {
-    consider(nearest_[c - 1]);
-    consider(nearest_[c + 1]);
-    consider(nearest_[c - size_t(nx_)]);
-    consider(nearest_[c + size_t(nx_)]);
-  }
-  d2 = best;
-  return best_i;
+  const double fx = (p.x() - origin_.x()) * inv_cell_, fy = (p.y() - origin_.y()) * inv_cell_;
+  if (!(fx >= 0.0 && fy >= 0.0 && fx < double(nx_) && fy < double(ny_))) return -1;  // also NaN
+  // The point nearest to the cell's centre: within half a cell diagonal of the exact answer.
+  const int32_t j = nearest_[size_t(int(fy)) * size_t(nx_) + size_t(int(fx))];
+  if (j < 0) return -1;
+  const double d = (points_[size_t(j)] - p).squaredNorm();
+  if (d > max_distance_m * max_distance_m) return -1;
+  d2 = d;
+  return j;
 }
 
 std::vector<Vec2> project_dedup(const std::vector<Eigen::Vector3d>& points, double cell_m) {

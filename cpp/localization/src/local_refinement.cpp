@@ -54,46 +54,60 @@ size_t ScanBundle::raw_points() const {
   return n;
 }
 
-std::vector<Vec2> voxel_sample(const std::vector<Vec2>& points, double voxel_m,
-                               std::vector<double>* values) {
+std::vector<Vec2> voxel_sample(const std::vector<Vec2>& points, double voxel_m, std::vector<double>* values) {
   if (voxel_m <= 0) return points;
-  std::vector<std::pair<int64_t, int32_t>> keyed;
-  keyed.reserve(points.size());
-  for (size_t i = 0; i < points.size(); ++i) {
-    const int64_t ix = int64_t(std::floor(points[i].x() / voxel_m)),
-                  iy = int64_t(std::floor(points[i].y() / voxel_m));
-    keyed.emplace_back((ix << 32) ^ (iy & 0xffffffff), int32_t(i));
-  }
-  std::sort(keyed.begin(), keyed.end());
-  std::vector<Vec2> out;
-  std::vector<double> mean_values;
   const bool with_values = values && !values->empty();
-  for (size_t a = 0; a < keyed.size();) {
-    size_t b = a;
-    Vec2 sum = Vec2::Zero();
-    double vsum = 0.0;
-    for (; b < keyed.size() && keyed[b].first == keyed[a].first; ++b) {
-      sum += points[size_t(keyed[b].second)];
-      if (with_values) vsum += (*values)[size_t(keyed[b].second)];
-    }
-    out.push_back(sum / double(b - a));
-    if (with_values) mean_values.push_back(vsum / double(b - a));
-    a = b;
+  // Open addressing over the squares' keys; output in order of first appearance.
+  size_t capacity = 16;
+  int bits = 4;
+  while (capacity < 2 * points.size()) {
+    capacity *= 2;
+    ++bits;
   }
-  if (with_values) values->swap(mean_values);
+  std::vector<int64_t> keys(capacity);
+  std::vector<int32_t> slot(capacity, -1);
+  std::vector<Vec2> sum;
+  std::vector<double> vsum;
+  std::vector<int32_t> count;
+  const double inv = 1.0 / voxel_m;
+  for (size_t i = 0; i < points.size(); ++i) {
+    const int64_t ix = int64_t(std::floor(points[i].x() * inv)), iy = int64_t(std::floor(points[i].y() * inv));
+    const int64_t key = (ix << 32) ^ (iy & 0xffffffff);
+    size_t h = size_t((uint64_t(key) * 0x9E3779B97F4A7C15ull) >> (64 - bits));  // Fibonacci hashing
+    while (slot[h] >= 0 && keys[h] != key) h = (h + 1) & (capacity - 1);
+    if (slot[h] < 0) {
+      keys[h] = key;
+      slot[h] = int32_t(sum.size());
+      sum.push_back(Vec2::Zero());
+      vsum.push_back(0.0);
+      count.push_back(0);
+    }
+    const size_t k = size_t(slot[h]);
+    sum[k] += points[i];
+    if (with_values) vsum[k] += (*values)[i];
+    ++count[k];
+  }
+  std::vector<Vec2> out(sum.size());
+  for (size_t k = 0; k < sum.size(); ++k) out[k] = sum[k] / double(count[k]);
+  if (with_values) {
+    for (size_t k = 0; k < sum.size(); ++k) vsum[k] /= double(count[k]);
+    values->swap(vsum);
+  }
   return out;
 }
 
 void ScanBundle::reference(const Pose4& odom_ref, std::vector<Vec2>& points,
                            std::vector<double>& weights) const {
   const Pose4 inv = odom_ref.inverse();
+  const double c = std::cos(inv.yaw), s = std::sin(inv.yaw);
   std::vector<Vec2> flat;
   std::vector<double> range;
   flat.reserve(raw_points());
   range.reserve(raw_points());
   for (size_t k = 0; k < scans_.size(); ++k) {
     for (size_t i = 0; i < scans_[k].size(); ++i) {
-      flat.push_back(inv.apply(scans_[k][i]).head<2>());
+      const Vec3& q = scans_[k][i];
+      flat.emplace_back(inv.p.x() + c * q.x() - s * q.y(), inv.p.y() + s * q.x() + c * q.y());
       range.push_back(ranges_[k][i]);
     }
   }
@@ -102,6 +116,56 @@ void ScanBundle::reference(const Pose4& odom_ref, std::vector<Vec2>& points,
   const double f2 = params_.noise_fraction * params_.noise_fraction,
                s2 = params_.noise_floor_m * params_.noise_floor_m;
   for (size_t i = 0; i < points.size(); ++i) weights[i] = 1.0 / (s2 + f2 * range[i] * range[i]);
+}
+
+namespace {
+
+int64_t voxel_key(const Vec3& p, double inv) {
+  const int64_t x = int64_t(std::floor(p.x() * inv)) & 0x1fffff, y = int64_t(std::floor(p.y() * inv)) & 0x1fffff;
+  const int64_t z = int64_t(std::floor(p.z() * inv)) & 0x1fffff;
+  return (x << 42) | (y << 21) | z;
+}
+
+}  // namespace
+
+SurfacePoints::SurfacePoints(const PointsRef& points_map, double voxel_m) : voxel_m_(voxel_m), points_(points_map) {
+  require(voxel_m > 0, "surface points: voxel_m must be positive");
+  const double inv = 1.0 / voxel_m;
+  std::vector<std::pair<int64_t, int32_t>> keyed(size_t(points_.rows()));
+  for (Eigen::Index i = 0; i < points_.rows(); ++i) keyed[size_t(i)] = {voxel_key(points_.row(i).transpose(), inv), int32_t(i)};
+  std::sort(keyed.begin(), keyed.end());
+  keys_.resize(keyed.size());
+  order_.resize(keyed.size());
+  for (size_t k = 0; k < keyed.size(); ++k) {
+    keys_[k] = keyed[k].first;
+    order_[k] = keyed[k].second;
+  }
+}
+
+double SurfacePoints::refine(const Vec3& origin, const Vec3& axis, double coarse_range_m, double radius_m) const {
+  if (order_.empty() || !std::isfinite(coarse_range_m)) return coarse_range_m;
+  const double inv = 1.0 / voxel_m_;
+  const Vec3 hit = origin + coarse_range_m * axis;
+  double along[128];
+  int n = 0;
+  for (int dz = -1; dz <= 1; ++dz) {
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int64_t key = voxel_key(hit + voxel_m_ * Vec3(dx, dy, dz), inv);
+        auto it = std::lower_bound(keys_.begin(), keys_.end(), key);
+        for (; it != keys_.end() && *it == key && n < 128; ++it) {
+          const Vec3 d = points_.row(order_[size_t(it - keys_.begin())]).transpose() - origin;
+          const double a = d.dot(axis);
+          if ((d - a * axis).squaredNorm() <= radius_m * radius_m && std::abs(a - coarse_range_m) <= 1.5 * voxel_m_) {
+            along[n++] = a;
+          }
+        }
+      }
+    }
+  }
+  if (n == 0) return coarse_range_m;
+  std::nth_element(along, along + n / 2, along + n);
+  return along[n / 2];
 }
 
 namespace {
@@ -126,7 +190,8 @@ double map_range(const RayCaster& caster, const Vec3& origin, const Vec3& axis, 
 
 VerticalResult estimate_z(const RayCaster& caster, const Vec3& p_pred_map, const Vec3& offset_down,
                           const Vec3& axis_down, double range_down_m, const Vec3& offset_up,
-                          const Vec3& axis_up, double range_up_m, const VerticalParams& params) {
+                          const Vec3& axis_up, double range_up_m, const VerticalParams& params,
+                          const SurfacePoints* surface) {
   VerticalResult out;
   out.z_m = p_pred_map.z();
   const double bias = params.voxel_offset * caster.resolution_m();
@@ -140,7 +205,9 @@ VerticalResult estimate_z(const RayCaster& caster, const Vec3& p_pred_map, const
     if (std::isfinite(range_down_m) && axis_down.z() < -0.5) {
       const double m =
           map_range(caster, p + offset_down, axis_down, params.max_range_m, params.ray_spread_m);
-      out.map_down_m = m + bias;
+      out.map_down_m = surface && std::isfinite(m)
+                           ? surface->refine(p + offset_down, axis_down, m + bias, params.ray_spread_m)
+                           : m + bias;
       if (std::isfinite(m)) {
         const double r = range_down_m - out.map_down_m;
         if (r < -params.obstacle_gate_m) {
@@ -156,7 +223,9 @@ VerticalResult estimate_z(const RayCaster& caster, const Vec3& p_pred_map, const
     if (std::isfinite(range_up_m) && axis_up.z() > 0.5) {
       const double m =
           map_range(caster, p + offset_up, axis_up, params.max_range_m, params.ray_spread_m);
-      out.map_up_m = m + bias;
+      out.map_up_m = surface && std::isfinite(m)
+                         ? surface->refine(p + offset_up, axis_up, m + bias, params.ray_spread_m)
+                         : m + bias;
       if (std::isfinite(m)) {
         const double r = range_up_m - out.map_up_m;
         if (std::abs(r) <= params.gate_m) {

@@ -14,6 +14,7 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kLocalFresh_s = 0.5;     // a fused estimate is "local" this long after an ICP fix
 constexpr double kGlobalFresh_s = 1.0;    // ... and "global" this long after an MCL fix
+constexpr double kFeedInterval_s = 0.1;  // the fused state corrects the navigator this often
 constexpr double kVerticalFresh_s = 2.0;  // MCL's z is used when the vertical estimate is older
 
 }  // namespace
@@ -53,6 +54,7 @@ Localizer::Localizer(const OccupancyMap& map, const PointsRef& points_map,
     points_.row(Eigen::Index(k)) = points_map.row(order[k]);
     z_sorted_[k] = points_map(order[k], 2);
   }
+  surface_ = SurfacePoints(points_map, map.resolution_m());
 }
 
 void Localizer::set_initial_pose(const Pose4& pose, const Eigen::Vector4d& sigma, int particles) {
@@ -161,10 +163,10 @@ void Localizer::take_global_estimates() {
 
 void Localizer::feed_navigator() {
   // The fused state (its z held by the rangefinders) corrects the navigator instead of raw MCL
-  // fixes, at the local refinement's rate.
+  // fixes, at 10 Hz.
   if (!params_.supervisor.fused_feeds_navigator || !params_.global.feed_back) return;
   global_.set_feed_back(false);
-  if (last_imu_t_ - last_feed_t_ < params_.supervisor.icp_interval_s - 1e-9) return;
+  if (last_imu_t_ - last_feed_t_ < kFeedInterval_s - 1e-9) return;
   last_feed_t_ = last_imu_t_;
   const double k = params_.global.fix_inflation;
   global_.correct_navigator(filter_.pose(), k * filter_.covariance().topLeftCorner<3, 3>(),
@@ -204,16 +206,37 @@ void Localizer::process_scans() {
     const Mat3 tilt = tilt_of(global_.navigator().R_world_body());
     const Mat3 R_bl = g.lidar.R_body_sensor();
     const Odometry& odo = global_.odometry();
+    // The body moves little within a revolution: each beam's pose is interpolated between the
+    // scan's first and last beam.
+    const Pose4 first = odo.at(scan.t_s);
+    const Pose4 across = first.inverse().compose(odo.at(scan.t_end_s));
+    const double span = scan.t_end_s - scan.t_s;
+    const double c0 = std::cos(first.yaw), s0 = std::sin(first.yaw);
+    if (trig_n_ != scan.range_m.size() || trig_min_ != scan.angle_min_rad || trig_inc_ != scan.angle_increment_rad) {
+      trig_n_ = scan.range_m.size();
+      trig_min_ = scan.angle_min_rad;
+      trig_inc_ = scan.angle_increment_rad;
+      beam_dir_.resize(trig_n_);
+      for (size_t i = 0; i < trig_n_; ++i) {
+        const double a = trig_min_ + double(i) * trig_inc_;
+        beam_dir_[i] = Vec3(std::cos(a), std::sin(a), 0.0);
+      }
+    }
+    const Mat3 M = tilt * R_bl;
+    const Vec3 offset = tilt * g.lidar.p_body_m;
     std::vector<Vec3> points;
     std::vector<float> ranges;
     points.reserve(returns.size());
     ranges.reserve(returns.size());
     for (int i : returns) {
-      const double a = scan.angle_min_rad + double(i) * scan.angle_increment_rad;
       const double r = scan.range_m[size_t(i)];
-      const Vec3 levelled =
-          tilt * (g.lidar.p_body_m + R_bl * Vec3(r * std::cos(a), r * std::sin(a), 0.0));
-      points.push_back(odo.at(scan.t_s + double(i) * scan.time_increment_s).apply(levelled));
+      const Vec3 levelled = offset + M * (r * beam_dir_[size_t(i)]);
+      const double f = span > 0 ? (double(i) * scan.time_increment_s) / span : 0.0;
+      // The turn within a revolution is small (a few degrees at most): third-order sine, cosine.
+      const double th = f * across.yaw, c = 1.0 - 0.5 * th * th, sn = th - th * th * th / 6.0;
+      const Vec3 q = f * across.p + Vec3(c * levelled.x() - sn * levelled.y(), sn * levelled.x() + c * levelled.y(),
+                                         levelled.z());
+      points.push_back(first.p + Vec3(c0 * q.x() - s0 * q.y(), s0 * q.x() + c0 * q.y(), q.z()));
       ranges.push_back(float(r));
     }
     bundle_.add(std::move(points), std::move(ranges));
@@ -338,7 +361,7 @@ void Localizer::estimate_vertical(double t_s) {
   gated.gate_m = std::clamp(3.0 * std::sqrt(std::max(filter_.covariance()(2, 2), 0.0)), vp.gate_m,
                             1.5 * vp.gate_m);
   VerticalResult res =
-      estimate_z(caster_, filter_.pose().p, off_d, ax_d, r_down, off_u, ax_u, r_up, gated);
+      estimate_z(caster_, filter_.pose().p, off_d, ax_d, r_down, off_u, ax_u, r_up, gated, &surface_);
   if (res.status == VerticalStatus::kPropagated &&
       t_s - last_vertical_ok_t_ > vp.reacquire_after_s) {
     // Without a valid estimate for a while (a wrong start height, a long gap): re-acquire at the
@@ -346,7 +369,7 @@ void Localizer::estimate_vertical(double t_s) {
     for (int k = 1; k <= int(vp.reacquire_gate_m / 0.05); ++k) {
       for (int sign : {1, -1}) {
         const Vec3 p = filter_.pose().p + Vec3(0.0, 0.0, sign * 0.05 * k);
-        const VerticalResult r = estimate_z(caster_, p, off_d, ax_d, r_down, off_u, ax_u, r_up, vp);
+        const VerticalResult r = estimate_z(caster_, p, off_d, ax_d, r_down, off_u, ax_u, r_up, vp, &surface_);
         if (r.status == VerticalStatus::kBoth) {
           res = r;
           k = 1 << 20;
@@ -359,7 +382,9 @@ void Localizer::estimate_vertical(double t_s) {
   ve.status = res.status;
   ve.obstacle_below = res.obstacle_below;
   if (res.status != VerticalStatus::kPropagated) {
-    filter_.update_z(res.z_m, vp.sigma_m * vp.sigma_m);
+    // A lone up reading (a far, sparsely surveyed ceiling) counts for less.
+    const double sigma = res.status == VerticalStatus::kUp ? vp.sigma_up_only_m : vp.sigma_m;
+    filter_.update_z(res.z_m, sigma * sigma);
     last_vertical_ok_t_ = t_s;
   }
   if (res.status == VerticalStatus::kPropagated) ve.z_m = filter_.pose().p.z();

@@ -52,8 +52,9 @@ struct IcpResult {
   bool valid() const { return status == IcpStatus::kOk; }
 };
 
-/// The target: 2-D points with normals, and a raster of each cell's nearest point (grown from
-/// the points out to `reach_m`), so that a nearest-neighbour query is a few lookups.
+/// The target: 2-D points with normals, and a raster holding for each cell the point nearest
+/// to its centre (out to `reach_m` from the points), so that a nearest-neighbour query is one
+/// lookup, exact to within half a cell diagonal.
 class IcpTarget {
  public:
   IcpTarget() = default;
@@ -62,8 +63,8 @@ class IcpTarget {
   IcpTarget(std::vector<Vec2> points, double cell_m = 0.05, double normal_radius_m = 0.15,
             double reach_m = 0.5);
 
-  /// Index of the nearest point within min(max_distance_m, reach) of `p` (and its squared
-  /// distance), or -1. Candidates are the nearest points of p's cell and its four neighbours.
+  /// Index of the point nearest to the centre of p's cell if it lies within max_distance_m of
+  /// `p` (and its squared distance to p), or -1.
   int nearest(const Vec2& p, double max_distance_m, double& d2) const;
   const std::vector<Vec2>& points() const { return points_; }
   /// Unit normals; zero where too few neighbours define a line.

@@ -15,7 +15,7 @@ namespace dronument {
 
 struct BundleParams {
   int scans = 5;          ///< K: scans in the bundle
-  double voxel_m = 0.08;  ///< voxel sampling of the bundle (one point per square, their mean)
+  double voxel_m = 0.12;  ///< voxel sampling of the bundle (one point per square, their mean)
   double outlier_jump_m =
       0.3;  ///< a return this far (+2 % of range) from both neighbours is dropped
   double min_range_m = 0.15, max_range_m = 25.0;
@@ -63,6 +63,7 @@ struct VerticalParams {
       0.15;                   ///< down reading this much shorter than the map: an obstacle below
   double gate_m = 0.2;        ///< any larger discrepancy from the map: the reading is invalid
   double sigma_m = 0.03;      ///< standard deviation of the z measurement
+  double sigma_up_only_m = 0.1;   ///< ... when only the up reading is valid
   int stuck_readings = 20;    ///< this many identical readings in a row: a stuck sensor
   double max_range_m = 40.0;  ///< map ray casts go this far
   double voxel_offset = 0.5;  ///< map ranges end this fraction of a voxel inside the hit voxel
@@ -82,11 +83,31 @@ struct VerticalResult {
   double map_down_m = 0.0, map_up_m = 0.0;
 };
 
+/// The map's survey points bucketed by voxel: a ray's voxel hit is refined to the points
+/// around it (voxels quantize a surface's position to their size; the points do not).
+class SurfacePoints {
+ public:
+  SurfacePoints() = default;
+  SurfacePoints(const PointsRef& points_map, double voxel_m);
+  /// The distance along `axis` from `origin` to the surface near `coarse_range_m`: the median
+  /// of the along-ray distances of the points within `radius_m` of the ray in the voxels around
+  /// the coarse hit; `coarse_range_m` when there are none.
+  double refine(const Vec3& origin, const Vec3& axis, double coarse_range_m, double radius_m) const;
+  bool empty() const { return order_.empty(); }
+
+ private:
+  double voxel_m_ = 0.1;
+  Points points_;
+  std::vector<int64_t> keys_;   // sorted voxel keys, one per point
+  std::vector<int32_t> order_;  // point index per sorted key
+};
+
 /// z* of the paper's alpha-weighted least squares at (x, y) of `p_pred_map`, linearized around
 /// its z and iterated. `axis_*` are the sensors' unit directions and `offset_*` their positions
 /// relative to the body origin, both levelled (tilt applied); NaN readings are invalid.
 VerticalResult estimate_z(const RayCaster& caster, const Vec3& p_pred_map, const Vec3& offset_down,
                           const Vec3& axis_down, double range_down_m, const Vec3& offset_up,
-                          const Vec3& axis_up, double range_up_m, const VerticalParams& params);
+                          const Vec3& axis_up, double range_up_m, const VerticalParams& params,
+                          const SurfacePoints* surface = nullptr);
 
 }  // namespace dronument

@@ -16,7 +16,7 @@ namespace dronument {
 
 struct SupervisorParams {
   double icp_interval_s = 0.1;      ///< local refinement period
-  double global_interval_s = 0.2;   ///< MCL update period while the local refinement holds
+  double global_interval_s = 0.33;  ///< MCL update period while the local refinement holds
   double max_eps_m2 = 0.01;         ///< ICP mean square error gate (0.1 m rms)
   double max_disagreement_m = 0.5;  ///< MCL / ICP position disagreement gate
   double max_disagreement_yaw_rad = 0.2;
@@ -113,6 +113,7 @@ class Localizer {
   GlobalLocalizer global_;
   const RayCaster& caster_;
   Points points_;  // sorted by z
+  SurfacePoints surface_;
   std::vector<double> z_sorted_;
   ScanBundle bundle_;
   IcpTarget target_;
@@ -132,6 +133,9 @@ class Localizer {
   double last_feed_t_ = -1e300;
   float stuck_value_[2] = {-1.0f, -1.0f};
   int stuck_count_[2] = {0, 0};
+  size_t trig_n_ = 0;  // beam directions of the last scan geometry
+  double trig_min_ = 0.0, trig_inc_ = 0.0;
+  std::vector<Vec3> beam_dir_;
   std::vector<LocalEstimate> local_;
   std::vector<VerticalEstimate> vertical_;
   std::vector<FusedEstimate> fused_;
