@@ -271,7 +271,7 @@ def bench_icp() -> dict[str, dict]:
     # A bundle of 5 raw scans (no voxel sampling: about 4000 points) from the middle of trial 1.
     cut = flight.scan_stamp_s < 30.0
     part = replace(flight, scan_stamp_s=flight.scan_stamp_s[cut], scan_range_m=flight.scan_range_m[cut])
-    loc = Localizer(lmap, PipelineSettings(bundle=BundleSettings(voxel_m=0.0)), seed=0)
+    loc = Localizer(lmap, PipelineSettings(bundle=BundleSettings(scans=5, voxel_m=0.0)), seed=0)
     loc.set_initial_pose(pt[0], yt[0], (0.1, 0.1, 0.05, 0.03))
     res = loc.run(part, progress=False)
     ref, w = loc.last_reference()
@@ -316,17 +316,22 @@ def bench_pipeline() -> dict[str, dict]:
     from dronument.pipeline import Localizer
 
     _, lmap, flight, (tt, pt, yt) = _church_pipeline_setup()
-
-    def run() -> None:
-        loc = Localizer(lmap, seed=0)
+    runs, setups = [], []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        loc = Localizer(lmap, seed=0)  # per-map set-up: likelihood field, flight space, sorted points
         loc.set_initial_pose(pt[0], yt[0], (0.1, 0.1, 0.05, 0.03))
+        t1 = time.perf_counter()
         loc.run(flight, progress=False)
-
-    entry = timed(run, 3)
+        setups.append(t1 - t0)
+        runs.append(time.perf_counter() - t1)
+    entry = {"median_s": float(np.median(runs)), "min_s": float(np.min(runs)), "n": len(runs),
+             "setup_median_s": float(np.median(setups))}
     entry["realtime_factor"] = flight.duration_s / entry["median_s"]
     entry["flight_s"] = flight.duration_s
-    entry["what"] = ("paper trial 1 in the church (67 s) through MCL, scan-bundle ICP (10 Hz), vertical estimate and "
-                     "Kalman filter (100 Hz), one thread, from the takeoff pose")
+    entry["what"] = ("paper trial 1 in the church (67 s) through MCL (3 Hz while ICP holds, 10 Hz otherwise), "
+                     "scan-bundle ICP (10 Hz), vertical estimate (50 Hz) and Kalman filter (100 Hz), one thread, "
+                     "from the takeoff pose; the per-map set-up of the localizer is timed apart (setup_median_s)")
     return {"pipeline.realtime_factor": entry}
 
 

@@ -65,6 +65,7 @@ PipelineParams pipeline_params(py::dict d) {
   b.read("noise_fraction", p.bundle.noise_fraction);
   b.finish();
   Settings v(s.sub("vertical"), "vertical settings");
+  v.read("interval_s", p.vertical.interval_s);
   v.read("obstacle_gate_m", p.vertical.obstacle_gate_m);
   v.read("gate_m", p.vertical.gate_m);
   v.read("sigma_m", p.vertical.sigma_m);

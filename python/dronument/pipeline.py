@@ -31,7 +31,7 @@ class BundleSettings:
     """The scan bundle: the last `scans` scans stitched by dead reckoning, isolated returns
     dropped, voxel sampled; each point weighted by the lidar's range noise."""
 
-    scans: int = 5
+    scans: int = 3
     voxel_m: float = 0.12
     outlier_jump_m: float = 0.3
     min_range_m: float = 0.15
@@ -50,12 +50,12 @@ class IcpSettings:
     median_floor_m: float = 0.05
     one_to_one: bool = True
     ransac: bool = True
-    ransac_iterations: int = 40
-    ransac_sample: int = 200
+    ransac_iterations: int = 25
+    ransac_sample: int = 100
     ransac_threshold_m: float = 0.1
-    kernel_m: float = 0.1
-    translation_epsilon_m: float = 5e-4
-    rotation_epsilon_rad: float = 2e-4
+    kernel_m: float = 0.0
+    translation_epsilon_m: float = 1e-3
+    rotation_epsilon_rad: float = 5e-4
     min_correspondences: int = 30
     min_inlier_share: float = 0.3
     covariance_inflation: float = 2.0
@@ -68,6 +68,7 @@ class IcpSettings:
 class VerticalSettings:
     """z from the up and down rangefinders against the map (alpha-weighted least squares)."""
 
+    interval_s: float = 0.02
     obstacle_gate_m: float = 0.15
     gate_m: float = 0.2
     sigma_m: float = 0.03

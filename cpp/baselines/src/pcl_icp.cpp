@@ -20,6 +20,7 @@ namespace {
 class Icp : public pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> {
  public:
   size_t pairs() const { return correspondences_ ? correspondences_->size() : 0; }
+  int iterations() const { return nr_iterations_; }
 };
 
 }  // namespace
@@ -78,7 +79,7 @@ IcpResult icp2d_pcl(const std::vector<Vec2>& reference, const std::vector<Vec2>&
   const Eigen::Matrix4f T = icp.getFinalTransformation();
   res.pose = Pose2(double(T(0, 3)) + centre.x(), double(T(1, 3)) + centre.y(),
                    std::atan2(double(T(1, 0)), double(T(0, 0))));
-  res.iterations = params.max_iterations;
+  res.iterations = icp.iterations();
   res.eps_m2 = icp.getFitnessScore(params.max_correspondence_m);
   res.correspondences = int(icp.pairs());
   res.inlier_share = double(res.correspondences) / double(reference.size());

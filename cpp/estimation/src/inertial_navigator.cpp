@@ -13,24 +13,27 @@ constexpr double kGravity = 9.80665;
 // Error-state blocks: attitude, velocity, position, gyro bias, accelerometer bias.
 constexpr int kTheta = 0, kVel = 3, kPos = 6, kBg = 9, kBa = 12;
 
-bool finite(const Vec3& v) { return v.allFinite(); }
+bool finite(const Vec3& v) {
+  return v.allFinite();
+}
 
 }  // namespace
 
 InertialNavigator::InertialNavigator(const InertialParams& params) : params_(params) {
   require(params.imu_count >= 1, "inertial navigator: imu_count must be at least 1");
-  require(params.gyro_noise_density >= 0 && params.accel_noise_density >= 0 && params.gyro_bias_walk >= 0 &&
-              params.accel_bias_walk >= 0,
+  require(params.gyro_noise_density >= 0 && params.accel_noise_density >= 0 &&
+              params.gyro_bias_walk >= 0 && params.accel_bias_walk >= 0,
           "inertial navigator: noise densities and bias walks must be >= 0");
   require(params.gravity_noise_mps2 > 0 && params.gravity_gate_mps2 >= 0,
           "inertial navigator: gravity_noise_mps2 must be > 0 and gravity_gate_mps2 >= 0");
 }
 
-void InertialNavigator::initialize(double t_s, const Vec3& accel_mps2, double yaw_rad, const Vec3& p_world,
-                                   double sigma_p_m, double sigma_yaw_rad) {
+void InertialNavigator::initialize(double t_s, const Vec3& accel_mps2, double yaw_rad,
+                                   const Vec3& p_world, double sigma_p_m, double sigma_yaw_rad) {
   require(std::isfinite(t_s) && finite(accel_mps2) && std::isfinite(yaw_rad) && finite(p_world),
           "inertial navigator: initial time, specific force, heading and position must be finite");
-  require(accel_mps2.norm() > 1.0, "inertial navigator: the initial specific force must show gravity (|f| > 1 m/s^2)");
+  require(accel_mps2.norm() > 1.0,
+          "inertial navigator: the initial specific force must show gravity (|f| > 1 m/s^2)");
   // Roll and pitch that turn the measured specific force into world up.
   const Vec3 up_body = accel_mps2.normalized();
   const Mat3 tilt = Eigen::Quaterniond::FromTwoVectors(up_body, Vec3::UnitZ()).toRotationMatrix();
@@ -41,7 +44,8 @@ void InertialNavigator::initialize(double t_s, const Vec3& accel_mps2, double ya
   ba_.setZero();
   omega_body_.setZero();
   P_.setZero();
-  P_.block<3, 3>(kTheta, kTheta).diagonal() << 0.02 * 0.02, 0.02 * 0.02, sigma_yaw_rad * sigma_yaw_rad;
+  P_.block<3, 3>(kTheta, kTheta).diagonal() << 0.02 * 0.02, 0.02 * 0.02,
+      sigma_yaw_rad * sigma_yaw_rad;
   P_.block<3, 3>(kVel, kVel).diagonal().setConstant(0.05 * 0.05);
   P_.block<3, 3>(kPos, kPos).diagonal().setConstant(sigma_p_m * sigma_p_m);
   P_.block<3, 3>(kBg, kBg).diagonal().setConstant(std::pow(params_.initial_gyro_bias_rps, 2));
@@ -50,7 +54,8 @@ void InertialNavigator::initialize(double t_s, const Vec3& accel_mps2, double ya
   initialized_ = true;
 }
 
-void InertialNavigator::reanchor(const Vec3& p_world, double yaw_rad, double sigma_p_m, double sigma_yaw_rad) {
+void InertialNavigator::reanchor(const Vec3& p_world, double yaw_rad, double sigma_p_m,
+                                 double sigma_yaw_rad) {
   require(initialized_, "inertial navigator: initialize() before reanchor()");
   require(p_world.allFinite() && std::isfinite(yaw_rad) && sigma_p_m > 0 && sigma_yaw_rad > 0,
           "inertial navigator: reanchor needs a finite pose and positive sigmas");
@@ -62,10 +67,12 @@ void InertialNavigator::reanchor(const Vec3& p_world, double yaw_rad, double sig
   P_.block<3, 15>(kPos, 0).setZero();
   P_.block<15, 3>(0, kPos).setZero();
   P_.block<3, 3>(kPos, kPos).diagonal().setConstant(sigma_p_m * sigma_p_m);
-  const Vec3 z_body = R_.row(2).transpose();  // world z in the body frame: the heading direction of dtheta
+  const Vec3 z_body =
+      R_.row(2).transpose();  // world z in the body frame: the heading direction of dtheta
   const Mat3 heading = z_body * z_body.transpose();
-  P_.block<3, 3>(kTheta, kTheta) = (Mat3::Identity() - heading) * P_.block<3, 3>(kTheta, kTheta) *
-                                       (Mat3::Identity() - heading) + heading * sigma_yaw_rad * sigma_yaw_rad;
+  P_.block<3, 3>(kTheta, kTheta) =
+      (Mat3::Identity() - heading) * P_.block<3, 3>(kTheta, kTheta) * (Mat3::Identity() - heading) +
+      heading * sigma_yaw_rad * sigma_yaw_rad;
   P_.block<3, 12>(kTheta, 3) = (Mat3::Identity() - heading) * P_.block<3, 12>(kTheta, 3);
   P_.block<12, 3>(3, kTheta) = P_.block<3, 12>(kTheta, 3).transpose();
 }
@@ -74,8 +81,10 @@ void InertialNavigator::propagate(double t_s, const Vec3& gyro_rps, const Vec3& 
   require(initialized_, "inertial navigator: initialize() before propagate()");
   require(std::isfinite(t_s) && finite(gyro_rps) && finite(accel_mps2),
           "inertial navigator: IMU time and readings must be finite");
-  require(t_s >= t_s_, "inertial navigator: time went backwards (" + std::to_string(t_s) + " s after " +
-                           std::to_string(t_s_) + " s)");
+  require(t_s >= t_s_, [&] {
+    return "inertial navigator: time went backwards (" + std::to_string(t_s) + " s after " +
+           std::to_string(t_s_) + " s)";
+  });
   const double dt = t_s - t_s_;
   t_s_ = t_s;
   const Vec3 w = gyro_rps - bg_, f = accel_mps2 - ba_;
@@ -96,8 +105,10 @@ void InertialNavigator::propagate(double t_s, const Vec3& gyro_rps, const Vec3& 
   F.block<3, 3>(kPos, kVel) = Mat3::Identity() * dt;
   const double n = params_.imu_count;
   Eigen::Matrix<double, 15, 1> q = Eigen::Matrix<double, 15, 1>::Zero();
-  q.segment<3>(kTheta).setConstant(params_.gyro_noise_density * params_.gyro_noise_density / n * dt);
-  q.segment<3>(kVel).setConstant(params_.accel_noise_density * params_.accel_noise_density / n * dt);
+  q.segment<3>(kTheta).setConstant(params_.gyro_noise_density * params_.gyro_noise_density / n *
+                                   dt);
+  q.segment<3>(kVel).setConstant(params_.accel_noise_density * params_.accel_noise_density / n *
+                                 dt);
   q.segment<3>(kBg).setConstant(params_.gyro_bias_walk * params_.gyro_bias_walk / n * dt);
   q.segment<3>(kBa).setConstant(params_.accel_bias_walk * params_.accel_bias_walk / n * dt);
   P_ = F * P_ * F.transpose();
@@ -118,14 +129,16 @@ void InertialNavigator::propagate(double t_s, const Vec3& gyro_rps, const Vec3& 
     Eigen::Matrix<double, 3, 15> H = Eigen::Matrix<double, 3, 15>::Zero();
     H.block<3, 3>(0, kTheta) = skew(h0);
     H.block<3, 3>(0, kBa) = Mat3::Identity();
-    const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * params_.gravity_noise_mps2 * params_.gravity_noise_mps2;
+    const Eigen::Matrix2d R =
+        Eigen::Matrix2d::Identity() * params_.gravity_noise_mps2 * params_.gravity_noise_mps2;
     correct<2>(B * (accel_mps2 - (h0 + ba_)), B * H, R, 1e9);
   }
 }
 
 bool InertialNavigator::correct_position(const Vec3& p_world, const Mat3& covariance, double gate) {
   require(initialized_, "inertial navigator: initialize() before corrections");
-  require(finite(p_world) && covariance.allFinite(), "inertial navigator: position fix must be finite");
+  require(finite(p_world) && covariance.allFinite(),
+          "inertial navigator: position fix must be finite");
   Eigen::Matrix<double, 3, 15> H = Eigen::Matrix<double, 3, 15>::Zero();
   H.block<3, 3>(0, kPos) = Mat3::Identity();
   return correct<3>(p_world - p_, H, covariance, gate);
@@ -133,7 +146,8 @@ bool InertialNavigator::correct_position(const Vec3& p_world, const Mat3& covari
 
 bool InertialNavigator::correct_yaw(double yaw_rad, double variance, double gate) {
   require(initialized_, "inertial navigator: initialize() before corrections");
-  require(std::isfinite(yaw_rad) && variance > 0, "inertial navigator: heading fix must be finite, variance > 0");
+  require(std::isfinite(yaw_rad) && variance > 0,
+          "inertial navigator: heading fix must be finite, variance > 0");
   Eigen::Matrix<double, 1, 15> H = Eigen::Matrix<double, 1, 15>::Zero();
   H.block<1, 3>(0, kTheta) = R_.row(2);  // world-z component of the body-frame attitude error
   Eigen::Matrix<double, 1, 1> r, R;
@@ -144,7 +158,8 @@ bool InertialNavigator::correct_yaw(double yaw_rad, double variance, double gate
 
 bool InertialNavigator::correct_z(double z_world, double variance, double gate) {
   require(initialized_, "inertial navigator: initialize() before corrections");
-  require(std::isfinite(z_world) && variance > 0, "inertial navigator: height fix must be finite, variance > 0");
+  require(std::isfinite(z_world) && variance > 0,
+          "inertial navigator: height fix must be finite, variance > 0");
   Eigen::Matrix<double, 1, 15> H = Eigen::Matrix<double, 1, 15>::Zero();
   H(0, kPos + 2) = 1.0;
   Eigen::Matrix<double, 1, 1> r, R;
@@ -154,7 +169,8 @@ bool InertialNavigator::correct_z(double z_world, double variance, double gate) 
 }
 
 template <int M>
-bool InertialNavigator::correct(const Eigen::Matrix<double, M, 1>& residual, const Eigen::Matrix<double, M, 15>& H,
+bool InertialNavigator::correct(const Eigen::Matrix<double, M, 1>& residual,
+                                const Eigen::Matrix<double, M, 15>& H,
                                 const Eigen::Matrix<double, M, M>& R, double gate) {
   const Eigen::Matrix<double, M, M> S = H * P_ * H.transpose() + R;
   Eigen::Matrix<double, M, M> S_inv;

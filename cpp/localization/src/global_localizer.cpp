@@ -21,9 +21,12 @@ Mat3 rpy_matrix(const Vec3& rpy) {
 
 }  // namespace
 
-Mat3 SensorMount::R_body_sensor() const { return rpy_matrix(rpy_rad); }
+Mat3 SensorMount::R_body_sensor() const {
+  return rpy_matrix(rpy_rad);
+}
 
-GlobalLocalizer::GlobalLocalizer(const OccupancyMap& map, const GlobalLocalizerParams& params, uint64_t seed)
+GlobalLocalizer::GlobalLocalizer(const OccupancyMap& map, const GlobalLocalizerParams& params,
+                                 uint64_t seed)
     : map_(map), params_(params), mcl_(map, params.mcl, seed), navigator_(params.inertial) {
   require(params.global_particles >= 1, "global localizer: global_particles must be at least 1");
   require(params.scan_beams >= 1, "global localizer: scan_beams must be at least 1");
@@ -31,14 +34,16 @@ GlobalLocalizer::GlobalLocalizer(const OccupancyMap& map, const GlobalLocalizerP
           "global localizer: update_interval_s must be >= 0");
   require(params.range_weight >= 0 && params.range_median >= 1 && params.range_max_age_s > 0,
           "global localizer: need range_weight >= 0, range_median >= 1, range_max_age_s > 0");
-  require(params.lidar_max_range_m > params.lidar_min_range_m && params.range_max_m > params.range_min_m,
+  require(params.lidar_max_range_m > params.lidar_min_range_m &&
+              params.range_max_m > params.range_min_m,
           "global localizer: sensor max ranges must exceed their min ranges");
 }
 
-void GlobalLocalizer::set_initial_pose(const Pose4& pose, const Eigen::Vector4d& sigma, int particles) {
+void GlobalLocalizer::set_initial_pose(const Pose4& pose, const Eigen::Vector4d& sigma,
+                                       int particles) {
   require(!mcl_started_, "global localizer: set the initial pose before the first scan");
-  require(pose.p.allFinite() && std::isfinite(pose.yaw) && sigma.allFinite() && (sigma.array() > 0).all() &&
-              particles >= 1,
+  require(pose.p.allFinite() && std::isfinite(pose.yaw) && sigma.allFinite() &&
+              (sigma.array() > 0).all() && particles >= 1,
           "global localizer: the initial pose must be finite, its sigmas positive, particles >= 1");
   have_initial_pose_ = true;
   initial_pose_ = pose;
@@ -49,26 +54,32 @@ void GlobalLocalizer::set_initial_pose(const Pose4& pose, const Eigen::Vector4d&
 void GlobalLocalizer::add_imu(double t_s, const Vec3& gyro_rps, const Vec3& accel_mps2) {
   require(std::isfinite(t_s) && gyro_rps.allFinite() && accel_mps2.allFinite(),
           "imu message: time and readings must be finite");
-  require(t_s >= last_imu_t_, "imu message: time went backwards (" + std::to_string(t_s) + " s after " +
-                                  std::to_string(last_imu_t_) + " s)");
+  require(t_s >= last_imu_t_, [&] {
+    return "imu message: time went backwards (" + std::to_string(t_s) + " s after " +
+           std::to_string(last_imu_t_) + " s)";
+  });
   last_imu_t_ = t_s;
   if (!navigator_.initialized()) {
     const Pose4 start = have_initial_pose_ ? initial_pose_ : Pose4{};
-    navigator_.initialize(t_s, accel_mps2, start.yaw, start.p, 1.0, have_initial_pose_ ? initial_sigma_[3] : M_PI);
+    navigator_.initialize(t_s, accel_mps2, start.yaw, start.p, 1.0,
+                          have_initial_pose_ ? initial_sigma_[3] : M_PI);
   } else {
     navigator_.propagate(t_s, gyro_rps, accel_mps2);
   }
   const Mat3& R = navigator_.R_world_body();
-  odometry_.advance(t_s, navigator_.v_world(), navigator_.yaw_rad(), (R * navigator_.omega_body()).z());
+  odometry_.advance(t_s, navigator_.v_world(), navigator_.yaw_rad(),
+                    (R * navigator_.omega_body()).z());
   process_ready_scans();
 }
 
 void GlobalLocalizer::add_range(double t_s, bool up, double range_m) {
   require(std::isfinite(t_s), "range message: time must be finite");
   double& last = range_t_[up ? 1 : 0];
-  require(t_s >= last, std::string(up ? "up" : "down") + " range message: time went backwards");
+  require(t_s >= last,
+          [&] { return std::string(up ? "up" : "down") + " range message: time went backwards"; });
   last = t_s;
-  if (!std::isfinite(range_m) || range_m < params_.range_min_m || range_m > params_.range_max_m) return;
+  if (!std::isfinite(range_m) || range_m < params_.range_min_m || range_m > params_.range_max_m)
+    return;
   auto& q = ranges_[up ? 1 : 0];
   q.emplace_back(t_s, range_m);
   while (int(q.size()) > params_.range_median) q.pop_front();
@@ -86,16 +97,19 @@ double GlobalLocalizer::filtered_range(bool up, double t_s) const {
 
 int GlobalLocalizer::add_scan(double t_s, const std::vector<float>& range_m, double angle_min_rad,
                               double angle_increment_rad, double time_increment_s) {
-  require(std::isfinite(t_s) && std::isfinite(angle_min_rad) && std::isfinite(angle_increment_rad) &&
-              std::isfinite(time_increment_s) && time_increment_s >= 0,
+  require(std::isfinite(t_s) && std::isfinite(angle_min_rad) &&
+              std::isfinite(angle_increment_rad) && std::isfinite(time_increment_s) &&
+              time_increment_s >= 0,
           "scan message: time, angles and time_increment_s must be finite (time_increment_s >= 0)");
   require(!range_m.empty(), "scan message: the scan has no beams");
-  require(t_s >= last_scan_t_, "scan message: time went backwards (" + std::to_string(t_s) + " s after " +
-                                   std::to_string(last_scan_t_) + " s)");
+  require(t_s >= last_scan_t_, [&] {
+    return "scan message: time went backwards (" + std::to_string(t_s) + " s after " +
+           std::to_string(last_scan_t_) + " s)";
+  });
   for (float r : range_m) require(!(r < 0), "scan message: negative range");
   last_scan_t_ = t_s;
-  pending_.push_back({t_s, t_s + double(range_m.size() - 1) * time_increment_s, range_m, angle_min_rad,
-                      angle_increment_rad, time_increment_s});
+  pending_.push_back({t_s, t_s + double(range_m.size() - 1) * time_increment_s, range_m,
+                      angle_min_rad, angle_increment_rad, time_increment_s});
   return process_ready_scans();
 }
 
@@ -106,7 +120,8 @@ void GlobalLocalizer::build_beams(const Scan& scan) {
   std::vector<size_t> returns;
   for (size_t i = 0; i < scan.range_m.size(); ++i) {
     const double r = scan.range_m[i];
-    if (std::isfinite(r) && r >= params_.lidar_min_range_m && r <= params_.lidar_max_range_m) returns.push_back(i);
+    if (std::isfinite(r) && r >= params_.lidar_min_range_m && r <= params_.lidar_max_range_m)
+      returns.push_back(i);
   }
   const Mat3 R_bl = params_.lidar.R_body_sensor();
   const size_t want = std::min(returns.size(), size_t(params_.scan_beams));
@@ -183,7 +198,8 @@ int GlobalLocalizer::process_ready_scans() {
 }
 
 void GlobalLocalizer::correct_navigator(const Pose4& now, const Mat3& cov, double var_yaw) {
-  if (!now.p.allFinite() || !std::isfinite(now.yaw) || !cov.allFinite() || !std::isfinite(var_yaw)) return;
+  if (!now.p.allFinite() || !std::isfinite(now.yaw) || !cov.allFinite() || !std::isfinite(var_yaw))
+    return;
   if (!anchored_ || !navigator_.correct_position(now.p, cov, 25.0)) {
     navigator_.reanchor(now.p, now.yaw, std::sqrt(cov.trace() / 3.0), std::sqrt(var_yaw));
     anchored_ = true;

@@ -15,6 +15,7 @@ namespace {
 struct Pair {
   int ref, tgt;
   double d2;
+  Vec2 src;  // the reference point at the pose of the association
 };
 
 Eigen::Matrix2d rot2(double yaw) {
@@ -22,30 +23,6 @@ Eigen::Matrix2d rot2(double yaw) {
   Eigen::Matrix2d R;
   R << c, -s, s, c;
   return R;
-}
-
-// The rigid transform (dyaw, dt) that best maps a onto b in weighted least squares.
-bool procrustes(const std::vector<Vec2>& a, const std::vector<Vec2>& b,
-                const std::vector<double>& w, double& dyaw, Vec2& dt) {
-  double sw = 0.0;
-  Vec2 ca = Vec2::Zero(), cb = Vec2::Zero();
-  for (size_t i = 0; i < a.size(); ++i) {
-    sw += w[i];
-    ca += w[i] * a[i];
-    cb += w[i] * b[i];
-  }
-  if (!(sw > 0.0)) return false;
-  ca /= sw;
-  cb /= sw;
-  double sxx = 0.0, sxy = 0.0;  // sum w (a x b) and sum w (a . b), centred
-  for (size_t i = 0; i < a.size(); ++i) {
-    const Vec2 u = a[i] - ca, v = b[i] - cb;
-    sxx += w[i] * (u.x() * v.y() - u.y() * v.x());
-    sxy += w[i] * u.dot(v);
-  }
-  dyaw = std::atan2(sxx, sxy);
-  dt = cb - rot2(dyaw) * ca;
-  return true;
 }
 
 }  // namespace
@@ -72,14 +49,16 @@ void IcpTarget::grow_raster(double reach_m) {
   origin_ = lo - Vec2::Constant(margin * cell_m_);
   nx_ = int(std::floor((hi.x() - origin_.x()) * inv_cell_)) + margin + 1;
   ny_ = int(std::floor((hi.y() - origin_.y()) * inv_cell_)) + margin + 1;
-  require(double(nx_) * double(ny_) < 1e8, "ICP target: the points span too large an area for the raster cell");
+  require(double(nx_) * double(ny_) < 1e8,
+          "ICP target: the points span too large an area for the raster cell");
   nearest_.assign(size_t(nx_) * size_t(ny_), -1);
   std::vector<float> best(nearest_.size(), float(reach_m * reach_m));
   // Each point stamps the cells whose centres lie within reach, keeping per cell the point
   // nearest to its centre.
   const int r = margin - 1;
   for (size_t i = 0; i < points_.size(); ++i) {
-    const Vec2 q = (points_[i] - origin_) * inv_cell_ - Vec2::Constant(0.5);  // in cell-centre units
+    const Vec2 q =
+        (points_[i] - origin_) * inv_cell_ - Vec2::Constant(0.5);  // in cell-centre units
     const int cx = int(std::lround(q.x())), cy = int(std::lround(q.y()));
     for (int y = cy - r; y <= cy + r; ++y) {
       const double dy = (double(y) - q.y()) * cell_m_;
@@ -237,19 +216,17 @@ IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, con
   std::vector<Pair> pairs, kept;
   std::vector<int32_t> owner(target.size(),
                              -1);  // one-to-one: index into `pairs` of a target point's pair
-  std::vector<Vec2> a, b;
-  std::vector<double> w;
   std::vector<double> dists;
   const double max_d = params.max_correspondence_m;
 
-  auto associate = [&](const Pose2& pose, bool with_ransac) {
-    Rng rng(params.seed);
+  auto associate = [&](const Pose2& pose, bool with_ransac, bool with_one_to_one) {
     const Eigen::Matrix2d R = rot2(pose.z());
     pairs.clear();
     for (size_t i = 0; i < reference.size(); ++i) {
       double d2 = 0.0;
-      const int j = target.nearest(R * reference[i] + pose.head<2>(), max_d, d2);
-      if (j >= 0) pairs.push_back({int(i), j, d2});
+      const Vec2 src = R * reference[i] + pose.head<2>();
+      const int j = target.nearest(src, max_d, d2);
+      if (j >= 0) pairs.push_back({int(i), j, d2, src});
     }
     // Median distance rejector.
     if (!pairs.empty()) {
@@ -263,7 +240,7 @@ IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, con
                   pairs.end());
     }
     // Duplicate rejector: each target point keeps its closest reference point.
-    if (params.one_to_one) {
+    if (with_one_to_one) {
       kept.clear();
       for (const Pair& p : pairs) {
         int32_t& o = owner[size_t(p.tgt)];
@@ -279,6 +256,7 @@ IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, con
     }
     // RANSAC rejector: the rigid correction that most pairs agree with, from two pairs at a time.
     if (with_ransac && int(pairs.size()) >= params.min_correspondences) {
+      Rng rng(params.seed);  // the same hypotheses at each call
       const Eigen::Matrix2d Rp = rot2(pose.z());
       auto src = [&](const Pair& p) {
         return Vec2(Rp * reference[size_t(p.ref)] + pose.head<2>());
@@ -329,30 +307,39 @@ IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, con
   res.status = IcpStatus::kNotConverged;
   for (int it = 0; it < params.max_iterations; ++it) {
     // RANSAC removes gross outliers where the guess is least certain (the first association)
-    // and in the final pairs; the distance rejectors act at every iteration.
-    associate(pose, params.ransac && it == 0);
+    // and in the final pairs; the duplicate rejector thins the final pairs (applied at every
+    // iteration it slows convergence: the pairs it keeps are those already aligned); the
+    // median rejector acts at every iteration.
+    associate(pose, params.ransac && it == 0, false);
     res.iterations = it + 1;
     if (int(pairs.size()) < params.min_correspondences) {
       res.status = IcpStatus::kTooFewCorrespondences;
       break;
     }
-    const Eigen::Matrix2d R = rot2(pose.z());
-    a.resize(pairs.size());
-    b.resize(pairs.size());
-    w.resize(pairs.size());
+    // Weighted Procrustes in one pass over the pairs (centred sums from raw ones).
     const double k2 = params.kernel_m * params.kernel_m;
-    for (size_t k = 0; k < pairs.size(); ++k) {
-      a[k] = R * reference[size_t(pairs[k].ref)] + pose.head<2>();
-      b[k] = target.points()[size_t(pairs[k].tgt)];
-      w[k] = (params.kernel_m > 0 ? 1.0 / (1.0 + pairs[k].d2 / k2) : 1.0) *
-             (weights ? (*weights)[size_t(pairs[k].ref)] : 1.0);
+    double sw = 0.0, sx = 0.0, sd = 0.0;
+    Vec2 sa = Vec2::Zero(), sb = Vec2::Zero();
+    for (const Pair& pr : pairs) {
+      const double wk = (params.kernel_m > 0 ? 1.0 / (1.0 + pr.d2 / k2) : 1.0) *
+                        (weights ? (*weights)[size_t(pr.ref)] : 1.0);
+      const Vec2& av = pr.src;
+      const Vec2& bv = target.points()[size_t(pr.tgt)];
+      sw += wk;
+      sa += wk * av;
+      sb += wk * bv;
+      sx += wk * (av.x() * bv.y() - av.y() * bv.x());
+      sd += wk * av.dot(bv);
     }
-    double dyaw = 0.0;
-    Vec2 dt = Vec2::Zero();
-    if (!procrustes(a, b, w, dyaw, dt)) {
+    if (!(sw > 0.0)) {
       res.status = IcpStatus::kTooFewCorrespondences;
       break;
     }
+    const Vec2 ca = sa / sw, cb = sb / sw;
+    const double cross = sx - sw * (ca.x() * cb.y() - ca.y() * cb.x());
+    const double dot = sd - sw * ca.dot(cb);
+    const double dyaw = std::atan2(cross, dot);
+    const Vec2 dt = cb - rot2(dyaw) * ca;
     // pose <- (dyaw, dt) o pose
     pose.head<2>() = rot2(dyaw) * pose.head<2>() + dt;
     pose.z() = std::remainder(pose.z() + dyaw, 2.0 * M_PI);
@@ -363,7 +350,7 @@ IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, con
   }
   if (res.status == IcpStatus::kTooFewCorrespondences) return res;
   // Final pairs at the solution: the error and the covariance.
-  associate(pose, params.ransac);
+  associate(pose, params.ransac, params.one_to_one);
   res.pose = pose;
   res.correspondences = int(pairs.size());
   res.inlier_share = double(pairs.size()) / double(reference.size());

@@ -8,7 +8,8 @@
 
 namespace dronument {
 
-LikelihoodField::LikelihoodField(const OccupancyMap& map, const FieldParams& params) : params_(params) {
+LikelihoodField::LikelihoodField(const OccupancyMap& map, const FieldParams& params)
+    : params_(params) {
   require_positive(params.sigma_hit_m, "likelihood field: sigma_hit_m");
   require_positive(params.max_distance_m, "likelihood field: max_distance_m");
   require(params.z_hit >= 0 && params.z_rand > 0 && params.p_unknown > 0,
@@ -29,11 +30,13 @@ LikelihoodField::LikelihoodField(const OccupancyMap& map, const FieldParams& par
     const double d = std::min(double(field.at(i)), params.max_distance_m);
     const auto state = static_cast<CellState>(states_[i]);
     free_cells += state == CellState::kFree;
-    codes_[i] = state == CellState::kUnknown && d > params.unknown_after_m ? kUnknownCode
-                                                                           : uint8_t(std::lround(d / step));
+    codes_[i] = state == CellState::kUnknown && d > params.unknown_after_m
+                    ? kUnknownCode
+                    : uint8_t(std::lround(d / step));
   }
-  require(free_cells > 0, "the map has no free space: prepare it from a survey with scanner stations "
-                          "(free space is carved along the beams) before localizing in it");
+  require(free_cells > 0,
+          "the map has no free space: prepare it from a survey with scanner stations "
+          "(free space is carved along the beams) before localizing in it");
   set_sigma(params.sigma_hit_m);
 }
 
@@ -43,15 +46,18 @@ void LikelihoodField::set_sigma(double sigma_m) {
   const double step = params_.max_distance_m / 254.0;
   for (int c = 0; c < 255; ++c) {
     const double d = c * step;
-    table_[size_t(c)] = float(std::log(params_.z_hit * std::exp(-0.5 * d * d / (sigma_m * sigma_m)) + params_.z_rand));
+    table_[size_t(c)] = float(
+        std::log(params_.z_hit * std::exp(-0.5 * d * d / (sigma_m * sigma_m)) + params_.z_rand));
   }
   table_[kUnknownCode] = float(std::log(params_.p_unknown));
 }
 
 float LikelihoodField::position_penalty(const Vec3& p_map) const {
   const Vec3i c = ((p_map - origin_m_) * inv_res_).array().floor().cast<int>();
-  if ((c.array() < 0).any() || (c.array() >= dims_.array()).any()) return float(params_.log_penalty_occupied);
-  switch (static_cast<CellState>(states_[(size_t(c.z()) * dims_.y() + c.y()) * dims_.x() + c.x()])) {
+  if ((c.array() < 0).any() || (c.array() >= dims_.array()).any())
+    return float(params_.log_penalty_occupied);
+  switch (
+      static_cast<CellState>(states_[(size_t(c.z()) * dims_.y() + c.y()) * dims_.x() + c.x()])) {
     case CellState::kFree:
       return 0.0f;
     case CellState::kOccupied:
@@ -67,7 +73,8 @@ std::vector<uint32_t> LikelihoodField::flight_space(double clearance_m, double m
           "flight space: need clearance_m >= 0 and 0 <= min_height_m < max_height_m");
   const double step = params_.max_distance_m / 254.0;
   const int need = int(std::ceil(std::min(clearance_m, params_.max_distance_m) / step));
-  const int below_min = int(std::ceil(min_height_m * inv_res_)), below_max = int(std::floor(max_height_m * inv_res_));
+  const int below_min = int(std::ceil(min_height_m * inv_res_)),
+            below_max = int(std::floor(max_height_m * inv_res_));
   std::vector<uint32_t> out;
   const size_t layer = size_t(dims_.x()) * dims_.y();
   for (int y = 0; y < dims_.y(); ++y)
@@ -85,18 +92,20 @@ std::vector<uint32_t> LikelihoodField::flight_space(double clearance_m, double m
         if (height >= below_min && height <= below_max) out.push_back(uint32_t(i));
       }
     }
-  require(!out.empty(), "the map has no free space at flying heights (clearance " + std::to_string(clearance_m) +
-                            " m, " + std::to_string(min_height_m) + "-" + std::to_string(max_height_m) +
-                            " m above a floor)");
+  require(!out.empty(), "the map has no free space at flying heights (clearance " +
+                            std::to_string(clearance_m) + " m, " + std::to_string(min_height_m) +
+                            "-" + std::to_string(max_height_m) + " m above a floor)");
   return out;
 }
 
 double LikelihoodField::floor_below(const Vec3& p_map, double max_depth_m) const {
   const Vec3i c = ((p_map - origin_m_) * inv_res_).array().floor().cast<int>();
-  if (c.x() < 0 || c.y() < 0 || c.x() >= dims_.x() || c.y() >= dims_.y()) return std::numeric_limits<double>::quiet_NaN();
+  if (c.x() < 0 || c.y() < 0 || c.x() >= dims_.x() || c.y() >= dims_.y())
+    return std::numeric_limits<double>::quiet_NaN();
   const int steps = int(std::ceil(max_depth_m * inv_res_));
   for (int z = std::min(c.z(), dims_.z() - 1), k = 0; z >= 0 && k <= steps; --z, ++k) {
-    if (static_cast<CellState>(states_[(size_t(z) * dims_.y() + c.y()) * dims_.x() + c.x()]) == CellState::kOccupied) {
+    if (static_cast<CellState>(states_[(size_t(z) * dims_.y() + c.y()) * dims_.x() + c.x()]) ==
+        CellState::kOccupied) {
       return origin_m_.z() + (z + 1) * res_;
     }
   }
@@ -105,7 +114,8 @@ double LikelihoodField::floor_below(const Vec3& p_map, double max_depth_m) const
 
 Vec3 LikelihoodField::center_of(uint32_t index) const {
   const size_t layer = size_t(dims_.x()) * dims_.y();
-  const int z = int(index / layer), y = int((index % layer) / dims_.x()), x = int(index % dims_.x());
+  const int z = int(index / layer), y = int((index % layer) / dims_.x()),
+            x = int(index % dims_.x());
   return origin_m_ + (Vec3(x, y, z).array() + 0.5).matrix() * res_;
 }
 

@@ -54,7 +54,8 @@ size_t ScanBundle::raw_points() const {
   return n;
 }
 
-std::vector<Vec2> voxel_sample(const std::vector<Vec2>& points, double voxel_m, std::vector<double>* values) {
+std::vector<Vec2> voxel_sample(const std::vector<Vec2>& points, double voxel_m,
+                               std::vector<double>* values) {
   if (voxel_m <= 0) return points;
   const bool with_values = values && !values->empty();
   // Open addressing over the squares' keys; output in order of first appearance.
@@ -71,7 +72,8 @@ std::vector<Vec2> voxel_sample(const std::vector<Vec2>& points, double voxel_m, 
   std::vector<int32_t> count;
   const double inv = 1.0 / voxel_m;
   for (size_t i = 0; i < points.size(); ++i) {
-    const int64_t ix = int64_t(std::floor(points[i].x() * inv)), iy = int64_t(std::floor(points[i].y() * inv));
+    const int64_t ix = int64_t(std::floor(points[i].x() * inv)),
+                  iy = int64_t(std::floor(points[i].y() * inv));
     const int64_t key = (ix << 32) ^ (iy & 0xffffffff);
     size_t h = size_t((uint64_t(key) * 0x9E3779B97F4A7C15ull) >> (64 - bits));  // Fibonacci hashing
     while (slot[h] >= 0 && keys[h] != key) h = (h + 1) & (capacity - 1);
@@ -121,18 +123,21 @@ void ScanBundle::reference(const Pose4& odom_ref, std::vector<Vec2>& points,
 namespace {
 
 int64_t voxel_key(const Vec3& p, double inv) {
-  const int64_t x = int64_t(std::floor(p.x() * inv)) & 0x1fffff, y = int64_t(std::floor(p.y() * inv)) & 0x1fffff;
+  const int64_t x = int64_t(std::floor(p.x() * inv)) & 0x1fffff,
+                y = int64_t(std::floor(p.y() * inv)) & 0x1fffff;
   const int64_t z = int64_t(std::floor(p.z() * inv)) & 0x1fffff;
   return (x << 42) | (y << 21) | z;
 }
 
 }  // namespace
 
-SurfacePoints::SurfacePoints(const PointsRef& points_map, double voxel_m) : voxel_m_(voxel_m), points_(points_map) {
+SurfacePoints::SurfacePoints(const PointsRef& points_map, double voxel_m)
+    : voxel_m_(voxel_m), points_(points_map) {
   require(voxel_m > 0, "surface points: voxel_m must be positive");
   const double inv = 1.0 / voxel_m;
   std::vector<std::pair<int64_t, int32_t>> keyed(size_t(points_.rows()));
-  for (Eigen::Index i = 0; i < points_.rows(); ++i) keyed[size_t(i)] = {voxel_key(points_.row(i).transpose(), inv), int32_t(i)};
+  for (Eigen::Index i = 0; i < points_.rows(); ++i)
+    keyed[size_t(i)] = {voxel_key(points_.row(i).transpose(), inv), int32_t(i)};
   std::sort(keyed.begin(), keyed.end());
   keys_.resize(keyed.size());
   order_.resize(keyed.size());
@@ -142,7 +147,8 @@ SurfacePoints::SurfacePoints(const PointsRef& points_map, double voxel_m) : voxe
   }
 }
 
-double SurfacePoints::refine(const Vec3& origin, const Vec3& axis, double coarse_range_m, double radius_m) const {
+double SurfacePoints::refine(const Vec3& origin, const Vec3& axis, double coarse_range_m,
+                             double radius_m) const {
   if (order_.empty() || !std::isfinite(coarse_range_m)) return coarse_range_m;
   const double inv = 1.0 / voxel_m_;
   const Vec3 hit = origin + coarse_range_m * axis;
@@ -156,7 +162,8 @@ double SurfacePoints::refine(const Vec3& origin, const Vec3& axis, double coarse
         for (; it != keys_.end() && *it == key && n < 128; ++it) {
           const Vec3 d = points_.row(order_[size_t(it - keys_.begin())]).transpose() - origin;
           const double a = d.dot(axis);
-          if ((d - a * axis).squaredNorm() <= radius_m * radius_m && std::abs(a - coarse_range_m) <= 1.5 * voxel_m_) {
+          if ((d - a * axis).squaredNorm() <= radius_m * radius_m &&
+              std::abs(a - coarse_range_m) <= 1.5 * voxel_m_) {
             along[n++] = a;
           }
         }
@@ -205,9 +212,9 @@ VerticalResult estimate_z(const RayCaster& caster, const Vec3& p_pred_map, const
     if (std::isfinite(range_down_m) && axis_down.z() < -0.5) {
       const double m =
           map_range(caster, p + offset_down, axis_down, params.max_range_m, params.ray_spread_m);
-      out.map_down_m = surface && std::isfinite(m)
-                           ? surface->refine(p + offset_down, axis_down, m + bias, params.ray_spread_m)
-                           : m + bias;
+      out.map_down_m = surface && std::isfinite(m) ? surface->refine(p + offset_down, axis_down,
+                                                                     m + bias, params.ray_spread_m)
+                                                   : m + bias;
       if (std::isfinite(m)) {
         const double r = range_down_m - out.map_down_m;
         if (r < -params.obstacle_gate_m) {

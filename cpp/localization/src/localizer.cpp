@@ -14,7 +14,7 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kLocalFresh_s = 0.5;     // a fused estimate is "local" this long after an ICP fix
 constexpr double kGlobalFresh_s = 1.0;    // ... and "global" this long after an MCL fix
-constexpr double kFeedInterval_s = 0.1;  // the fused state corrects the navigator this often
+constexpr double kFeedInterval_s = 0.1;   // the fused state corrects the navigator this often
 constexpr double kVerticalFresh_s = 2.0;  // MCL's z is used when the vertical estimate is older
 
 }  // namespace
@@ -75,7 +75,11 @@ void Localizer::add_imu(double t_s, const Vec3& gyro_rps, const Vec3& accel_mps2
     filter_.predict(t_s, before.inverse().compose(global_.odometry().pose()));
   take_global_estimates();
   process_scans();
-  if (last_range_t_ > (vertical_.empty() ? -1e300 : vertical_.back().t_s)) estimate_vertical(t_s);
+  const double last_vertical_t = vertical_.empty() ? -1e300 : vertical_.back().t_s;
+  if (last_range_t_ > last_vertical_t &&
+      t_s - last_vertical_t >= params_.vertical.interval_s - 1e-9) {
+    estimate_vertical(t_s);
+  }
   if (filter_.initialized() &&
       (!filter_.pose().p.allFinite() || !std::isfinite(filter_.pose().yaw) ||
        !filter_.covariance().allFinite())) {
@@ -212,7 +216,8 @@ void Localizer::process_scans() {
     const Pose4 across = first.inverse().compose(odo.at(scan.t_end_s));
     const double span = scan.t_end_s - scan.t_s;
     const double c0 = std::cos(first.yaw), s0 = std::sin(first.yaw);
-    if (trig_n_ != scan.range_m.size() || trig_min_ != scan.angle_min_rad || trig_inc_ != scan.angle_increment_rad) {
+    if (trig_n_ != scan.range_m.size() || trig_min_ != scan.angle_min_rad ||
+        trig_inc_ != scan.angle_increment_rad) {
       trig_n_ = scan.range_m.size();
       trig_min_ = scan.angle_min_rad;
       trig_inc_ = scan.angle_increment_rad;
@@ -234,8 +239,8 @@ void Localizer::process_scans() {
       const double f = span > 0 ? (double(i) * scan.time_increment_s) / span : 0.0;
       // The turn within a revolution is small (a few degrees at most): third-order sine, cosine.
       const double th = f * across.yaw, c = 1.0 - 0.5 * th * th, sn = th - th * th * th / 6.0;
-      const Vec3 q = f * across.p + Vec3(c * levelled.x() - sn * levelled.y(), sn * levelled.x() + c * levelled.y(),
-                                         levelled.z());
+      const Vec3 q = f * across.p + Vec3(c * levelled.x() - sn * levelled.y(),
+                                         sn * levelled.x() + c * levelled.y(), levelled.z());
       points.push_back(first.p + Vec3(c0 * q.x() - s0 * q.y(), s0 * q.x() + c0 * q.y(), q.z()));
       ranges.push_back(float(r));
     }
@@ -360,8 +365,8 @@ void Localizer::estimate_vertical(double t_s) {
   VerticalParams gated = vp;
   gated.gate_m = std::clamp(3.0 * std::sqrt(std::max(filter_.covariance()(2, 2), 0.0)), vp.gate_m,
                             1.5 * vp.gate_m);
-  VerticalResult res =
-      estimate_z(caster_, filter_.pose().p, off_d, ax_d, r_down, off_u, ax_u, r_up, gated, &surface_);
+  VerticalResult res = estimate_z(caster_, filter_.pose().p, off_d, ax_d, r_down, off_u, ax_u, r_up,
+                                  gated, &surface_);
   if (res.status == VerticalStatus::kPropagated &&
       t_s - last_vertical_ok_t_ > vp.reacquire_after_s) {
     // Without a valid estimate for a while (a wrong start height, a long gap): re-acquire at the
@@ -369,7 +374,8 @@ void Localizer::estimate_vertical(double t_s) {
     for (int k = 1; k <= int(vp.reacquire_gate_m / 0.05); ++k) {
       for (int sign : {1, -1}) {
         const Vec3 p = filter_.pose().p + Vec3(0.0, 0.0, sign * 0.05 * k);
-        const VerticalResult r = estimate_z(caster_, p, off_d, ax_d, r_down, off_u, ax_u, r_up, vp, &surface_);
+        const VerticalResult r =
+            estimate_z(caster_, p, off_d, ax_d, r_down, off_u, ax_u, r_up, vp, &surface_);
         if (r.status == VerticalStatus::kBoth) {
           res = r;
           k = 1 << 20;

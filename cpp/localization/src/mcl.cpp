@@ -28,24 +28,33 @@ std::vector<uint32_t> low_variance(const std::vector<double>& w, size_t count, R
 }
 
 uint64_t bin_key(double x, double y, double z, double yaw, const MclParams& p) {
-  const auto q = [](double v, double size) { return uint64_t(int64_t(std::floor(v / size)) & 0xFFFF); };
-  return q(x, p.bin_xy_m) | q(y, p.bin_xy_m) << 16 | q(z, p.bin_z_m) << 32 | q(wrap_angle(yaw) + M_PI, p.bin_yaw_rad) << 48;
+  const auto q = [](double v, double size) {
+    return uint64_t(int64_t(std::floor(v / size)) & 0xFFFF);
+  };
+  return q(x, p.bin_xy_m) | q(y, p.bin_xy_m) << 16 | q(z, p.bin_z_m) << 32 |
+         q(wrap_angle(yaw) + M_PI, p.bin_yaw_rad) << 48;
 }
 
 }  // namespace
 
-MonteCarloLocalizer::MonteCarloLocalizer(const OccupancyMap& map, const MclParams& params, uint64_t seed)
+MonteCarloLocalizer::MonteCarloLocalizer(const OccupancyMap& map, const MclParams& params,
+                                         uint64_t seed)
     : map_(map), params_(params), field_(map, params.field), rng_(seed) {
   require(params.min_particles >= 1 && params.max_particles >= params.min_particles,
           "mcl: need 1 <= min_particles <= max_particles");
-  require(params.kld_epsilon > 0 && params.kld_z > 0, "mcl: kld_epsilon and kld_z must be positive");
-  require(params.bin_xy_m > 0 && params.bin_z_m > 0 && params.bin_yaw_rad > 0, "mcl: bin sizes must be positive");
+  require(params.kld_epsilon > 0 && params.kld_z > 0,
+          "mcl: kld_epsilon and kld_z must be positive");
+  require(params.bin_xy_m > 0 && params.bin_z_m > 0 && params.bin_yaw_rad > 0,
+          "mcl: bin sizes must be positive");
   require(params.alpha_slow >= 0 && params.alpha_fast > params.alpha_slow && params.alpha_fast <= 1,
           "mcl: need 0 <= alpha_slow < alpha_fast <= 1");
   require(params.likelihood_exponent > 0, "mcl: likelihood_exponent must be positive");
-  require(params.sigma_search_m >= params.field.sigma_hit_m, "mcl: sigma_search_m must be >= field sigma_hit_m");
-  require(params.resample_threshold > 0 && params.resample_threshold <= 1, "mcl: resample_threshold must lie in (0, 1]");
-  require(params.injection_cap >= 0 && params.injection_cap <= 1, "mcl: injection_cap must lie in [0, 1]");
+  require(params.sigma_search_m >= params.field.sigma_hit_m,
+          "mcl: sigma_search_m must be >= field sigma_hit_m");
+  require(params.resample_threshold > 0 && params.resample_threshold <= 1,
+          "mcl: resample_threshold must lie in (0, 1]");
+  require(params.injection_cap >= 0 && params.injection_cap <= 1,
+          "mcl: injection_cap must lie in [0, 1]");
   flight_space_ = field_.flight_space(params.clearance_m, params.min_height_m, params.max_height_m);
 }
 
@@ -58,9 +67,11 @@ int MonteCarloLocalizer::kld_bound(int bins, double epsilon, double z) {
 
 void MonteCarloLocalizer::sample_free(size_t i, double z_down_m) {
   for (int attempt = 0; attempt < 20; ++attempt) {
-    const uint32_t cell = flight_space_[size_t(rng_.uniform() * double(flight_space_.size())) % flight_space_.size()];
+    const uint32_t cell =
+        flight_space_[size_t(rng_.uniform() * double(flight_space_.size())) % flight_space_.size()];
     const double r = field_.resolution_m();
-    Vec3 p = field_.center_of(cell) + Vec3(rng_.uniform(-0.5, 0.5), rng_.uniform(-0.5, 0.5), rng_.uniform(-0.5, 0.5)) * r;
+    Vec3 p = field_.center_of(cell) +
+             Vec3(rng_.uniform(-0.5, 0.5), rng_.uniform(-0.5, 0.5), rng_.uniform(-0.5, 0.5)) * r;
     if (std::isfinite(z_down_m)) {  // height from the down rangefinder above the floor below
       const double floor = field_.floor_below(p, params_.max_height_m);
       if (!std::isfinite(floor)) continue;
@@ -73,7 +84,8 @@ void MonteCarloLocalizer::sample_free(size_t i, double z_down_m) {
     yaw_[i] = rng_.uniform(-M_PI, M_PI);
     return;
   }
-  const Vec3 p = field_.center_of(flight_space_[size_t(rng_.uniform() * double(flight_space_.size())) % flight_space_.size()]);
+  const Vec3 p = field_.center_of(
+      flight_space_[size_t(rng_.uniform() * double(flight_space_.size())) % flight_space_.size()]);
   x_[i] = p.x();
   y_[i] = p.y();
   z_[i] = p.z();
@@ -99,9 +111,11 @@ void MonteCarloLocalizer::init_global(int particles, double z_down_m) {
   low_fit_updates_ = 0;
 }
 
-void MonteCarloLocalizer::init_pose(const Pose4& pose, const Eigen::Vector4d& sigma, int particles) {
+void MonteCarloLocalizer::init_pose(const Pose4& pose, const Eigen::Vector4d& sigma,
+                                    int particles) {
   require(particles >= 1, "mcl: init_pose needs at least one particle");
-  require(pose.p.allFinite() && std::isfinite(pose.yaw) && sigma.allFinite() && (sigma.array() >= 0).all(),
+  require(pose.p.allFinite() && std::isfinite(pose.yaw) && sigma.allFinite() &&
+              (sigma.array() >= 0).all(),
           "mcl: init_pose needs a finite pose and finite sigmas >= 0");
   const size_t n = size_t(particles);
   x_.resize(n);
@@ -129,11 +143,15 @@ void MonteCarloLocalizer::predict(const Pose4& delta, double dt_s) {
   require(delta.p.allFinite() && std::isfinite(delta.yaw) && std::isfinite(dt_s) && dt_s >= 0,
           "mcl: predict needs a finite odometry increment and dt_s >= 0");
   const MotionNoise& m = params_.motion;
-  const double dxy = delta.p.head<2>().norm(), dyaw = std::abs(delta.yaw), dz = std::abs(delta.p.z());
-  const double s_xy = std::sqrt(std::pow(m.xy_per_m * dxy, 2) + m.xy_per_sqrt_s * m.xy_per_sqrt_s * dt_s);
-  const double s_z = std::sqrt(std::pow(m.z_per_m * (dz + dxy), 2) + m.z_per_sqrt_s * m.z_per_sqrt_s * dt_s);
-  const double s_yaw = std::sqrt(std::pow(m.yaw_per_rad * dyaw, 2) + std::pow(m.yaw_per_m * dxy, 2) +
-                                 m.yaw_per_sqrt_s * m.yaw_per_sqrt_s * dt_s);
+  const double dxy = delta.p.head<2>().norm(), dyaw = std::abs(delta.yaw),
+               dz = std::abs(delta.p.z());
+  const double s_xy =
+      std::sqrt(std::pow(m.xy_per_m * dxy, 2) + m.xy_per_sqrt_s * m.xy_per_sqrt_s * dt_s);
+  const double s_z =
+      std::sqrt(std::pow(m.z_per_m * (dz + dxy), 2) + m.z_per_sqrt_s * m.z_per_sqrt_s * dt_s);
+  const double s_yaw =
+      std::sqrt(std::pow(m.yaw_per_rad * dyaw, 2) + std::pow(m.yaw_per_m * dxy, 2) +
+                m.yaw_per_sqrt_s * m.yaw_per_sqrt_s * dt_s);
   for (size_t i = 0; i < x_.size(); ++i) {
     const double ex = delta.p.x() + s_xy * rng_.normal(), ey = delta.p.y() + s_xy * rng_.normal();
     const double c = std::cos(yaw_[i]), s = std::sin(yaw_[i]);
@@ -149,7 +167,9 @@ double MonteCarloLocalizer::beam_log_likelihood(const BeamSet& beams, size_t i) 
   const double max_r = params_.beam_max_range_m;
   const double c = std::cos(yaw_[i]), s = std::sin(yaw_[i]);
   const Vec3 base(x_[i], y_[i], z_[i]);
-  const auto rotate = [&](const Vec3& v) { return Vec3(c * v.x() - s * v.y(), s * v.x() + c * v.y(), v.z()); };
+  const auto rotate = [&](const Vec3& v) {
+    return Vec3(c * v.x() - s * v.y(), s * v.x() + c * v.y(), v.z());
+  };
   const double norm = 1.0 / (std::sqrt(2.0 * M_PI) * b.sigma_hit_m);
   double ll = field_.position_penalty(base);
   for (size_t j = 0; j < beams.size(); ++j) {
@@ -157,8 +177,9 @@ double MonteCarloLocalizer::beam_log_likelihood(const BeamSet& beams, size_t i) 
     double expected;
     if (params_.model == ObservationModel::kBeamOctomap) {
       octomap::point3d end;
-      const bool hit = map_.tree().castRay(octomap::point3d(float(o.x()), float(o.y()), float(o.z())),
-                                           octomap::point3d(float(d.x()), float(d.y()), float(d.z())), end, true, max_r);
+      const bool hit = map_.tree().castRay(
+          octomap::point3d(float(o.x()), float(o.y()), float(o.z())),
+          octomap::point3d(float(d.x()), float(d.y()), float(d.z())), end, true, max_r);
       expected = hit ? (Vec3(end.x(), end.y(), end.z()) - o).norm() : max_r;
     } else {
       expected = std::min(map_.ray_caster().cast(o, d, max_r), max_r);
@@ -166,7 +187,9 @@ double MonteCarloLocalizer::beam_log_likelihood(const BeamSet& beams, size_t i) 
     const double z = std::min(beams.range_m[j], max_r);
     const double e = (z - expected) / b.sigma_hit_m;
     double p = b.z_hit * norm * std::exp(-0.5 * e * e) + b.z_rand / max_r;
-    if (z < expected) p += b.z_short * b.lambda_short * std::exp(-b.lambda_short * z) / (1.0 - std::exp(-b.lambda_short * expected));
+    if (z < expected)
+      p += b.z_short * b.lambda_short * std::exp(-b.lambda_short * z) /
+           (1.0 - std::exp(-b.lambda_short * expected));
     if (z >= max_r) p += b.z_max;
     ll += beams.weight[j] * std::log(p);
   }
@@ -202,11 +225,13 @@ void MonteCarloLocalizer::weigh(const BeamSet& beams, std::vector<double>& log_w
   for (size_t i = 0; i < n; ++i) {
     const float c = float(std::cos(yaw_[i])), s = float(std::sin(yaw_[i]));
     // Grid coordinates of the particle; each endpoint adds its rotated offset in voxels.
-    const float gx = float((x_[i] - o.x())) * inv, gy = float((y_[i] - o.y())) * inv, gz = float((z_[i] - o.z())) * inv;
+    const float gx = float((x_[i] - o.x())) * inv, gy = float((y_[i] - o.y())) * inv,
+                gz = float((z_[i] - o.z())) * inv;
     const float cs = c * inv, ss = s * inv;
     float ll = 0.0f;
     for (size_t j = 0; j < m; ++j) {
-      const float fx = gx + cs * ex[j] - ss * ey[j], fy = gy + ss * ex[j] + cs * ey[j], fz = gz + inv * ez[j];
+      const float fx = gx + cs * ex[j] - ss * ey[j], fy = gy + ss * ex[j] + cs * ey[j],
+                  fz = gz + inv * ez[j];
       uint8_t code = LikelihoodField::kUnknownCode;
       if (fx >= 0 && fy >= 0 && fz >= 0 && fx < nx && fy < ny && fz < nz) {
         code = codes[size_t(fz) * sxy + size_t(fy) * sx + size_t(fx)];
@@ -242,8 +267,9 @@ double MonteCarloLocalizer::tempering(const std::vector<double>& log_w, double t
     }
     return s2 > 0 ? double(s) * double(s) / double(s2) / double(gap.size()) : 0.0;
   };
-  const double beta_max =
-      estimate_.status == MclStatus::kConverged ? params_.likelihood_exponent : std::min(params_.search_exponent, params_.likelihood_exponent);
+  const double beta_max = estimate_.status == MclStatus::kConverged
+                              ? params_.likelihood_exponent
+                              : std::min(params_.search_exponent, params_.likelihood_exponent);
   if (params_.min_ess_share <= 0 || ess_share(beta_max) >= params_.min_ess_share) return beta_max;
   double lo = 0.0, hi = beta_max;
   for (int k = 0; k < 8; ++k) {  // beta to 1/256 of its maximum
@@ -270,9 +296,11 @@ const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_do
   require(!x_.empty(), "mcl: initialize (init_global or init_pose) before update");
   require(beams.size() > 0, "mcl: the observation has no beams");
   for (size_t j = 0; j < beams.size(); ++j) {
-    require(beams.offset_h[j].allFinite() && beams.dir_h[j].allFinite() && !std::isnan(beams.range_m[j]) &&
-                beams.range_m[j] >= 0 && std::isfinite(beams.weight[j]),
-            "mcl: beam " + std::to_string(j) + " has a NaN or negative value (drop invalid readings before the update)");
+    require(beams.offset_h[j].allFinite() && beams.dir_h[j].allFinite() &&
+                !std::isnan(beams.range_m[j]) && beams.range_m[j] >= 0 &&
+                std::isfinite(beams.weight[j]),
+            "mcl: beam " + std::to_string(j) +
+                " has a NaN or negative value (drop invalid readings before the update)");
   }
   // Likelihood width from the current spread (see MclParams::sigma_search_m).
   const double spread = std::sqrt(0.5 * (estimate_.covariance(0, 0) + estimate_.covariance(1, 1)));
@@ -284,7 +312,8 @@ const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_do
   // Weights: tempered likelihood times prior weight, normalized with the maximum taken out.
   double total_weight = 0.0;
   for (size_t j = 0; j < beams.size(); ++j) {
-    if (std::isfinite(beams.range_m[j]) || params_.model != ObservationModel::kLikelihoodField) total_weight += beams.weight[j];
+    if (std::isfinite(beams.range_m[j]) || params_.model != ObservationModel::kLikelihoodField)
+      total_weight += beams.weight[j];
   }
   total_weight = std::max(total_weight, 1.0);
   const double top = *std::max_element(log_w.begin(), log_w.end());
@@ -320,13 +349,20 @@ const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_do
 }
 
 void MonteCarloLocalizer::resample(const std::vector<double>& w, double z_down_m) {
-  // Eq. (KLD): particles for the bins the resampled set would occupy.
-  const auto support = low_variance(w, size_t(params_.max_particles), rng_);
-  const int bins = count_bins(support);
-  const int floor = estimate_.status == MclStatus::kConverged ? params_.min_particles
-                                                               : std::max(params_.min_particles, params_.search_min_particles);
-  const int m = std::clamp(kld_bound(bins, params_.kld_epsilon, params_.kld_z), std::min(floor, params_.max_particles),
-                           params_.max_particles);
+  // Eq. (KLD): particles for the bins the resampled set would occupy, counted on a support
+  // drawn by the same resampling, grown until it is at least twice the bound it implies.
+  const int floor = estimate_.status == MclStatus::kConverged
+                        ? params_.min_particles
+                        : std::max(params_.min_particles, params_.search_min_particles);
+  size_t draws = std::min(size_t(params_.max_particles), std::max<size_t>(4 * w.size(), 2000));
+  int bound = 0;
+  for (;;) {
+    const auto support = low_variance(w, draws, rng_);
+    bound = kld_bound(count_bins(support), params_.kld_epsilon, params_.kld_z);
+    if (2 * size_t(bound) <= draws || draws >= size_t(params_.max_particles)) break;
+    draws = std::min(size_t(params_.max_particles), 4 * size_t(bound));
+  }
+  const int m = std::clamp(bound, std::min(floor, params_.max_particles), params_.max_particles);
   const double ratio = estimate_.w_slow > 0 ? estimate_.w_fast / estimate_.w_slow : 1.0;
   const int cap = int(params_.injection_cap * m);
   const int random = std::min(cap, int(m * std::max(0.0, 1.0 - ratio)));  // Eq. (M_new)
@@ -398,7 +434,9 @@ void MonteCarloLocalizer::compute_estimate() {
     double wsum = 0.0, c = 0.0, s = 0.0;
     for (size_t i = 0; i < x_.size(); ++i) {
       const Vec3 p(x_[i], y_[i], z_[i]);
-      if ((p - mean).squaredNorm() > r * r || std::abs(wrap_angle(yaw_[i] - yaw_mean)) > params_.cluster_yaw_rad) continue;
+      if ((p - mean).squaredNorm() > r * r ||
+          std::abs(wrap_angle(yaw_[i] - yaw_mean)) > params_.cluster_yaw_rad)
+        continue;
       m += w_[i] * p;
       c += w_[i] * std::cos(yaw_[i]);
       s += w_[i] * std::sin(yaw_[i]);
@@ -411,12 +449,16 @@ void MonteCarloLocalizer::compute_estimate() {
   }
   for (size_t i = 0; i < x_.size() && cluster_w > 0; ++i) {
     const Vec3 p(x_[i], y_[i], z_[i]);
-    if ((p - mean).squaredNorm() > r * r || std::abs(wrap_angle(yaw_[i] - yaw_mean)) > params_.cluster_yaw_rad) continue;
-    const Eigen::Vector4d d(p.x() - mean.x(), p.y() - mean.y(), p.z() - mean.z(), wrap_angle(yaw_[i] - yaw_mean));
+    if ((p - mean).squaredNorm() > r * r ||
+        std::abs(wrap_angle(yaw_[i] - yaw_mean)) > params_.cluster_yaw_rad)
+      continue;
+    const Eigen::Vector4d d(p.x() - mean.x(), p.y() - mean.y(), p.z() - mean.z(),
+                            wrap_angle(yaw_[i] - yaw_mean));
     cov += w_[i] / cluster_w * d * d.transpose();
   }
-  cov.diagonal() += Eigen::Vector4d(std::pow(params_.covariance_floor_xy_m, 2), std::pow(params_.covariance_floor_xy_m, 2),
-                                    std::pow(params_.covariance_floor_z_m, 2), std::pow(params_.covariance_floor_yaw_rad, 2));
+  cov.diagonal() += Eigen::Vector4d(
+      std::pow(params_.covariance_floor_xy_m, 2), std::pow(params_.covariance_floor_xy_m, 2),
+      std::pow(params_.covariance_floor_z_m, 2), std::pow(params_.covariance_floor_yaw_rad, 2));
   MclEstimate& e = estimate_;
   e.pose = {mean, yaw_mean};
   e.covariance = cov;
@@ -427,12 +469,14 @@ void MonteCarloLocalizer::compute_estimate() {
   // Largest standard deviation in the horizontal plane (eigenvalue of the 2 x 2 block).
   const double a = cov(0, 0), b = cov(0, 1), d = cov(1, 1);
   const double sigma_xy = std::sqrt(0.5 * (a + d) + std::sqrt(0.25 * (a - d) * (a - d) + b * b));
-  const bool tight = cluster_w >= params_.converged_weight && sigma_xy <= params_.converged_sigma_xy_m &&
+  const bool tight = cluster_w >= params_.converged_weight &&
+                     sigma_xy <= params_.converged_sigma_xy_m &&
                      std::sqrt(cov(3, 3)) <= params_.converged_sigma_yaw_rad;
   const double ratio = e.w_slow > 0 ? e.w_fast / e.w_slow : 1.0;
   low_ratio_updates_ = ratio < params_.lost_ratio ? low_ratio_updates_ + 1 : 0;
   low_fit_updates_ = e.fit < params_.min_fit ? low_fit_updates_ + 1 : 0;
-  const bool collapsed = low_ratio_updates_ >= params_.lost_updates || low_fit_updates_ >= params_.lost_updates;
+  const bool collapsed =
+      low_ratio_updates_ >= params_.lost_updates || low_fit_updates_ >= params_.lost_updates;
   tight_updates_ = tight ? tight_updates_ + 1 : 0;
   if (tight && !collapsed && (was_converged_ || tight_updates_ >= params_.converged_updates)) {
     e.status = MclStatus::kConverged;
@@ -445,14 +489,17 @@ void MonteCarloLocalizer::compute_estimate() {
 
 Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> MonteCarloLocalizer::particles() const {
   Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> out(Eigen::Index(x_.size()), 5);
-  for (size_t i = 0; i < x_.size(); ++i) out.row(Eigen::Index(i)) << x_[i], y_[i], z_[i], yaw_[i], w_[i];
+  for (size_t i = 0; i < x_.size(); ++i)
+    out.row(Eigen::Index(i)) << x_[i], y_[i], z_[i], yaw_[i], w_[i];
   return out;
 }
 
-void MonteCarloLocalizer::set_particles(const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor>>& rows) {
+void MonteCarloLocalizer::set_particles(
+    const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor>>& rows) {
   require(rows.rows() > 0, "mcl: set_particles needs at least one row");
   require_finite(rows, "particles");
-  require((rows.col(4).array() >= 0).all() && rows.col(4).sum() > 0, "mcl: particle weights must be >= 0, not all 0");
+  require((rows.col(4).array() >= 0).all() && rows.col(4).sum() > 0,
+          "mcl: particle weights must be >= 0, not all 0");
   const size_t n = size_t(rows.rows());
   x_.resize(n);
   y_.resize(n);

@@ -6,8 +6,8 @@
 #include <limits>
 #include <vector>
 
-#include <Eigen/Geometry>
 #include <octomap/OcTree.h>
+#include <Eigen/Geometry>
 
 #include "dronument/core/check.hpp"
 
@@ -16,10 +16,12 @@ namespace {
 
 void check(const PointsRef& points, const Vec3& origin, const Vec3& normal, const TargetParams& p) {
   require(points.rows() > 0, "target: the map has no points");
-  require(origin.allFinite() && normal.allFinite() && normal.norm() > 1e-9, "target: sensor origin and plane normal must be finite, the normal non-zero");
-  require(p.d_pla_m > 0 && p.max_range_m > 0 && p.azimuth_step_rad > 0 && p.elevation_step_rad > 0 &&
-              p.point_radius_m >= 0 && p.tolerance_m >= 0,
-          "target: d_pla_m, max_range_m and the pixel steps must be positive, radius and tolerance >= 0");
+  require(origin.allFinite() && normal.allFinite() && normal.norm() > 1e-9,
+          "target: sensor origin and plane normal must be finite, the normal non-zero");
+  require(p.d_pla_m > 0 && p.max_range_m > 0 && p.azimuth_step_rad > 0 &&
+              p.elevation_step_rad > 0 && p.point_radius_m >= 0 && p.tolerance_m >= 0,
+          "target: d_pla_m, max_range_m and the pixel steps must be positive, radius and tolerance "
+          ">= 0");
 }
 
 }  // namespace
@@ -37,7 +39,8 @@ IndexVector slab_points(const PointsRef& points_map, const Vec3& origin_map, con
   return Eigen::Map<const IndexVector>(keep.data(), Eigen::Index(keep.size()));
 }
 
-MaskVector visible_mask(const PointsRef& q_pla, const Vec3& origin_map, const Vec3& normal_map, const TargetParams& params) {
+MaskVector visible_mask(const PointsRef& q_pla, const Vec3& origin_map, const Vec3& normal_map,
+                        const TargetParams& params) {
   MaskVector seen = MaskVector::Constant(q_pla.rows(), false);
   if (q_pla.rows() == 0) return seen;
   check(q_pla, origin_map, normal_map, params);
@@ -60,7 +63,8 @@ MaskVector visible_mask(const PointsRef& q_pla, const Vec3& origin_map, const Ve
     const double range = std::max(std::sqrt(h2 + pz * pz), 1e-3);
     // Rows are uniform in tan(elevation) (one division instead of an arc tangent); the disc of
     // the point spans about point_radius / range radians, 1 / cos(elevation) times more in azimuth.
-    const double tan_elevation = std::clamp(pz / horizontal, -3.0, 3.0), angular = params.point_radius_m / range;
+    const double tan_elevation = std::clamp(pz / horizontal, -3.0, 3.0),
+                 angular = params.point_radius_m / range;
     Polar& p = polar[size_t(k)];
     p.range = float(range);
     p.u = int((std::atan2(py, px) + M_PI) * inv_az) % width;
@@ -84,13 +88,14 @@ MaskVector visible_mask(const PointsRef& q_pla, const Vec3& origin_map, const Ve
   }
   for (size_t k = 0; k < polar.size(); ++k) {
     const Polar& p = polar[k];
-    seen[Eigen::Index(k)] = p.range <= zbuf[size_t(p.v - v_lo) * size_t(width) + size_t(p.u)] + float(params.tolerance_m);
+    seen[Eigen::Index(k)] = p.range <= zbuf[size_t(p.v - v_lo) * size_t(width) + size_t(p.u)] +
+                                           float(params.tolerance_m);
   }
   return seen;
 }
 
-MaskVector visible_mask_octomap(const OccupancyMap& map, const PointsRef& q_pla, const Vec3& origin_map,
-                                const TargetParams& params) {
+MaskVector visible_mask_octomap(const OccupancyMap& map, const PointsRef& q_pla,
+                                const Vec3& origin_map, const TargetParams& params) {
   require(origin_map.allFinite(), "target: the sensor origin must be finite");
   const octomap::OcTree& tree = map.tree();
   const octomap::point3d o(float(origin_map.x()), float(origin_map.y()), float(origin_map.z()));
@@ -101,9 +106,10 @@ MaskVector visible_mask_octomap(const OccupancyMap& map, const PointsRef& q_pla,
     if (range < 1e-6) continue;
     const Vec3 u = d / range;
     octomap::point3d end;
-    const bool hit = tree.castRay(o, octomap::point3d(float(u.x()), float(u.y()), float(u.z())), end, true,
-                                  range + params.tolerance_m);
-    seen[k] = !hit || (Vec3(end.x(), end.y(), end.z()) - origin_map).norm() >= range - params.tolerance_m;
+    const bool hit = tree.castRay(o, octomap::point3d(float(u.x()), float(u.y()), float(u.z())),
+                                  end, true, range + params.tolerance_m);
+    seen[k] =
+        !hit || (Vec3(end.x(), end.y(), end.z()) - origin_map).norm() >= range - params.tolerance_m;
   }
   return seen;
 }
@@ -126,14 +132,15 @@ Points gather(const PointsRef& points, const IndexVector& index) {
 
 }  // namespace
 
-IndexVector visible_target(const PointsRef& points_map, const Vec3& origin_map, const Vec3& normal_map,
-                           const TargetParams& params) {
+IndexVector visible_target(const PointsRef& points_map, const Vec3& origin_map,
+                           const Vec3& normal_map, const TargetParams& params) {
   const IndexVector slab = slab_points(points_map, origin_map, normal_map, params);
   return select(slab, visible_mask(gather(points_map, slab), origin_map, normal_map, params));
 }
 
-IndexVector visible_target_octomap(const OccupancyMap& map, const PointsRef& points_map, const Vec3& origin_map,
-                                   const Vec3& normal_map, const TargetParams& params) {
+IndexVector visible_target_octomap(const OccupancyMap& map, const PointsRef& points_map,
+                                   const Vec3& origin_map, const Vec3& normal_map,
+                                   const TargetParams& params) {
   const IndexVector slab = slab_points(points_map, origin_map, normal_map, params);
   return select(slab, visible_mask_octomap(map, gather(points_map, slab), origin_map, params));
 }

@@ -3,8 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <vector>
 #include <string>
+#include <vector>
 
 #include "dronument/core/check.hpp"
 
@@ -31,9 +31,11 @@ void carve(VoxelGrid& grid, const Vec3& origin_m, const Vec3& end_m) {
   for (int n = 0; n < max_steps && cell != last; ++n) {
     if (grid.contains(cell)) {
       uint8_t& s = states[grid.index(cell.x(), cell.y(), cell.z())];
-      if (s != static_cast<uint8_t>(CellState::kOccupied)) s = static_cast<uint8_t>(CellState::kFree);
+      if (s != static_cast<uint8_t>(CellState::kOccupied))
+        s = static_cast<uint8_t>(CellState::kFree);
     }
-    const int a = t_next.x() < t_next.y() ? (t_next.x() < t_next.z() ? 0 : 2) : (t_next.y() < t_next.z() ? 1 : 2);
+    const int a = t_next.x() < t_next.y() ? (t_next.x() < t_next.z() ? 0 : 2)
+                                          : (t_next.y() < t_next.z() ? 1 : 2);
     if (t_next[a] > 1.0) break;
     cell[a] += step[a];
     t_next[a] += t_delta[a];
@@ -43,7 +45,8 @@ void carve(VoxelGrid& grid, const Vec3& origin_m, const Vec3& end_m) {
 }  // namespace
 
 OccupancyMap integrate_survey(const PointsRef& p_map, const Eigen::Ref<const IndexVector>& station,
-                              const PointsRef& station_origins_m, double resolution_m, double max_range_m) {
+                              const PointsRef& station_origins_m, double resolution_m,
+                              double max_range_m) {
   require(p_map.rows() > 0, "the survey has no points");
   require(station_origins_m.rows() < (1 << 15), "too many stations (at most 32767)");
   require(station.size() == p_map.rows(), "station must hold one index per point (" +
@@ -57,8 +60,10 @@ OccupancyMap integrate_survey(const PointsRef& p_map, const Eigen::Ref<const Ind
   Aabb box = Aabb::inverted();
   for (Eigen::Index i = 0; i < p_map.rows(); ++i) {
     const int s = station[i];
-    require(s >= -1 && s < n_stations, "station index " + std::to_string(s) + " of point " + std::to_string(i) +
-                                           " is not -1 or a row of station_origins_m");
+    require(s >= -1 && s < n_stations, [&] {
+      return "station index " + std::to_string(s) + " of point " + std::to_string(i) +
+             " is not -1 or a row of station_origins_m";
+    });
     box.extend(p_map.row(i).transpose());
   }
   for (Eigen::Index s = 0; s < n_stations; ++s) box.extend(station_origins_m.row(s).transpose());
@@ -72,7 +77,8 @@ OccupancyMap integrate_survey(const PointsRef& p_map, const Eigen::Ref<const Ind
   for (Eigen::Index i = 0; i < p_map.rows(); ++i) {
     const Vec3i c = grid.cell_of(p_map.row(i).transpose());
     grid.set(c, CellState::kOccupied);
-    if (station[i] >= 0) beams.push_back((uint64_t(station[i]) << 48) | grid.index(c.x(), c.y(), c.z()));
+    if (station[i] >= 0)
+      beams.push_back((uint64_t(station[i]) << 48) | grid.index(c.x(), c.y(), c.z()));
   }
   std::sort(beams.begin(), beams.end());
   beams.erase(std::unique(beams.begin(), beams.end()), beams.end());

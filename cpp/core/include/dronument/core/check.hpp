@@ -5,6 +5,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "dronument/core/types.hpp"
 
@@ -12,6 +13,15 @@ namespace dronument {
 
 inline void require(bool condition, const std::string& message) {
   if (!condition) throw std::invalid_argument(message);
+}
+/// The same for a literal message: nothing is allocated unless it throws (for checks in loops).
+inline void require(bool condition, const char* message) {
+  if (!condition) throw std::invalid_argument(message);
+}
+/// The same with a message built only when the check fails (for checks on hot paths).
+template <typename MakeMessage, typename = decltype(std::string(std::declval<MakeMessage&>()()))>
+inline void require(bool condition, MakeMessage&& make_message) {
+  if (!condition) throw std::invalid_argument(make_message());
 }
 
 /// Throws if any entry of `m` is NaN or infinite; `name` goes into the message.
@@ -47,7 +57,8 @@ inline Eigen::Index check_rays(const PointsRef& origins, const PointsRef& direct
   require_positive(max_range_m, "max_range_m");
   for (Eigen::Index i = 0; i < directions.rows(); ++i) {
     if (!(directions.row(i).squaredNorm() > 1e-24)) {
-      throw std::invalid_argument("directions row " + std::to_string(i) + " is zero: a ray needs a direction");
+      throw std::invalid_argument("directions row " + std::to_string(i) +
+                                  " is zero: a ray needs a direction");
     }
   }
   return directions.rows();

@@ -23,19 +23,19 @@ struct SensorMount {
 struct GlobalLocalizerParams {
   MclParams mcl;
   InertialParams inertial;
-  int global_particles = 100000;     ///< particles of the global initialization
-  int scan_beams = 60;               ///< lidar beams per MCL update, evenly spread over the returns
-  double update_interval_s = 0.1;    ///< MCL update period (a scan at most this often)
-  double range_weight = 3.0;         ///< a rangefinder reading counts as this many lidar beams
+  int global_particles = 100000;   ///< particles of the global initialization
+  int scan_beams = 60;             ///< lidar beams per MCL update, evenly spread over the returns
+  double update_interval_s = 0.1;  ///< MCL update period (a scan at most this often)
+  double range_weight = 3.0;       ///< a rangefinder reading counts as this many lidar beams
   double lidar_min_range_m = 0.15, lidar_max_range_m = 25.0;
   double range_min_m = 0.05, range_max_m = 40.0;
-  int range_median = 5;              ///< median filter length of the rangefinders
-  double range_max_age_s = 0.1;      ///< older rangefinder readings are not used
+  int range_median = 5;          ///< median filter length of the rangefinders
+  double range_max_age_s = 0.1;  ///< older rangefinder readings are not used
   SensorMount lidar{Vec3(0.0, 0.0, 0.12), Vec3::Zero()};
   SensorMount range_up{Vec3(0.0, 0.0, 0.10), Vec3::Zero()};
   SensorMount range_down{Vec3(0.0, 0.0, -0.08), Vec3::Zero()};
-  bool feed_back = true;             ///< converged MCL estimates correct the navigator
-  double fix_inflation = 4.0;        ///< variance factor of those corrections
+  bool feed_back = true;       ///< converged MCL estimates correct the navigator
+  double fix_inflation = 4.0;  ///< variance factor of those corrections
 };
 
 /// One MCL update's output, map frame.
@@ -60,8 +60,8 @@ class GlobalLocalizer {
   /// A lidar scan whose first beam is at `t_s`, beam i at t_s + i time_increment_s and angle
   /// angle_min_rad + i angle_increment_rad. Ranges: +inf no return, NaN invalid. It is used
   /// once the IMUs have reached its last beam. Returns the number of MCL updates it caused.
-  int add_scan(double t_s, const std::vector<float>& range_m, double angle_min_rad, double angle_increment_rad,
-               double time_increment_s);
+  int add_scan(double t_s, const std::vector<float>& range_m, double angle_min_rad,
+               double angle_increment_rad, double time_increment_s);
 
   /// Median of the recent valid readings of a rangefinder at `t_s` (NaN when there are none).
   double filtered_range(bool up, double t_s) const;

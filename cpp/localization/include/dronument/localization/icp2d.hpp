@@ -23,12 +23,12 @@ struct IcpParams {
   double median_floor_m = 0.05;       ///< ... but never reject below this distance
   bool one_to_one = true;  ///< duplicate rejector: a target point pairs with one reference point
   bool ransac = true;      ///< RANSAC rejector over rigid 2-point hypotheses
-  int ransac_iterations = 40;
-  int ransac_sample = 200;  ///< hypotheses are scored on this many random pairs
+  int ransac_iterations = 25;
+  int ransac_sample = 100;  ///< hypotheses are scored on this many random pairs
   double ransac_threshold_m = 0.1;
-  double kernel_m = 0.1;  ///< Cauchy weights w = 1 / (1 + (d / kernel)^2); <= 0: all 1
-  double translation_epsilon_m = 5e-4;
-  double rotation_epsilon_rad = 2e-4;
+  double kernel_m = 0.0;  ///< Cauchy weights w = 1 / (1 + (d / kernel)^2); <= 0: all 1
+  double translation_epsilon_m = 1e-3;
+  double rotation_epsilon_rad = 5e-4;
   int min_correspondences = 30;
   double min_inlier_share = 0.3;  ///< of the reference points, after rejection
   double covariance_inflation =

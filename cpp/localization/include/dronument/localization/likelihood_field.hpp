@@ -45,9 +45,11 @@ class LikelihoodField {
 
   /// Code of the voxel holding p (the outside of the grid reads as far from everything).
   uint8_t code_at(const Vec3& p_map) const {
-    const double fx = (p_map.x() - origin_m_.x()) * inv_res_, fy = (p_map.y() - origin_m_.y()) * inv_res_,
+    const double fx = (p_map.x() - origin_m_.x()) * inv_res_,
+                 fy = (p_map.y() - origin_m_.y()) * inv_res_,
                  fz = (p_map.z() - origin_m_.z()) * inv_res_;
-    if (!(fx >= 0 && fy >= 0 && fz >= 0 && fx < dims_.x() && fy < dims_.y() && fz < dims_.z())) return kFarCode;
+    if (!(fx >= 0 && fy >= 0 && fz >= 0 && fx < dims_.x() && fy < dims_.y() && fz < dims_.z()))
+      return kFarCode;
     return codes_[(size_t(int(fz)) * dims_.y() + size_t(int(fy))) * dims_.x() + size_t(int(fx))];
   }
   const std::array<float, 256>& table() const { return table_; }
@@ -59,7 +61,8 @@ class LikelihoodField {
   /// Free voxels with at least `clearance_m` to the nearest occupied voxel and a floor (an
   /// occupied voxel) at most `max_height_m` below, at least `min_height_m` above it: where a
   /// vehicle may fly. Voxel indices into the grid.
-  std::vector<uint32_t> flight_space(double clearance_m, double min_height_m, double max_height_m) const;
+  std::vector<uint32_t> flight_space(double clearance_m, double min_height_m,
+                                     double max_height_m) const;
   /// Height of the first occupied voxel's top face below `p_map`, searching at most `max_depth_m`;
   /// NaN if none.
   double floor_below(const Vec3& p_map, double max_depth_m) const;

@@ -14,7 +14,7 @@
 namespace dronument {
 
 struct BundleParams {
-  int scans = 5;          ///< K: scans in the bundle
+  int scans = 3;          ///< K: scans in the bundle
   double voxel_m = 0.12;  ///< voxel sampling of the bundle (one point per square, their mean)
   double outlier_jump_m =
       0.3;  ///< a return this far (+2 % of range) from both neighbours is dropped
@@ -59,14 +59,15 @@ std::vector<Vec2> voxel_sample(const std::vector<Vec2>& points, double voxel_m,
                                std::vector<double>* values = nullptr);
 
 struct VerticalParams {
+  double interval_s = 0.02;  ///< estimate period (the median filter spans 5 readings anyway)
   double obstacle_gate_m =
-      0.15;                   ///< down reading this much shorter than the map: an obstacle below
-  double gate_m = 0.2;        ///< any larger discrepancy from the map: the reading is invalid
-  double sigma_m = 0.03;      ///< standard deviation of the z measurement
-  double sigma_up_only_m = 0.1;   ///< ... when only the up reading is valid
-  int stuck_readings = 20;    ///< this many identical readings in a row: a stuck sensor
-  double max_range_m = 40.0;  ///< map ray casts go this far
-  double voxel_offset = 0.5;  ///< map ranges end this fraction of a voxel inside the hit voxel
+      0.15;                      ///< down reading this much shorter than the map: an obstacle below
+  double gate_m = 0.2;           ///< any larger discrepancy from the map: the reading is invalid
+  double sigma_m = 0.03;         ///< standard deviation of the z measurement
+  double sigma_up_only_m = 0.1;  ///< ... when only the up reading is valid
+  int stuck_readings = 20;       ///< this many identical readings in a row: a stuck sensor
+  double max_range_m = 40.0;     ///< map ray casts go this far
+  double voxel_offset = 0.5;     ///< map ranges end this fraction of a voxel inside the hit voxel
   double reacquire_after_s = 0.3;  ///< no valid estimate this long: search for a height where ...
   double reacquire_gate_m = 1.0;   ///< ... both readings fit, this far from the prediction
   double agree_m = 0.1;            ///< both readings rejected but agreeing this well: a new height

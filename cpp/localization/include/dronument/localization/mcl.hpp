@@ -19,10 +19,10 @@ namespace dronument {
 
 /// Odometry motion model noise (1-sigma): proportional to the motion plus a random walk in time.
 struct MotionNoise {
-  double xy_per_m = 0.10;     ///< m per m travelled
-  double yaw_per_rad = 0.10;  ///< rad per rad turned
-  double yaw_per_m = 0.03;    ///< rad per m travelled
-  double z_per_m = 0.05;      ///< m per m travelled
+  double xy_per_m = 0.10;        ///< m per m travelled
+  double yaw_per_rad = 0.10;     ///< rad per rad turned
+  double yaw_per_m = 0.03;       ///< rad per m travelled
+  double z_per_m = 0.05;         ///< m per m travelled
   double xy_per_sqrt_s = 0.20;   ///< m/sqrt(s): dead-reckoning drift while hovering
   double z_per_sqrt_s = 0.30;    ///< m/sqrt(s): the rangefinders, not the IMUs, hold the height
   double yaw_per_sqrt_s = 0.02;  ///< rad/sqrt(s)
@@ -50,7 +50,7 @@ struct MclParams {
   double bin_xy_m = 0.5, bin_z_m = 0.5, bin_yaw_rad = 0.1745;
   // Augmented MCL.
   double alpha_slow = 0.002, alpha_fast = 0.1;
-  int static_injection = 40;  ///< particles at the estimate with random heading, per resampling
+  int static_injection = 40;   ///< particles at the estimate with random heading, per resampling
   double injection_cap = 0.5;  ///< at most this fraction of the particles is injected at once
   // Observation.
   ObservationModel model = ObservationModel::kLikelihoodField;
@@ -69,7 +69,8 @@ struct MclParams {
   /// FieldParams::sigma_hit_m (tracking) and this (a global search), so that a sparse cloud
   /// of particles is not emptied by a likelihood narrower than its spacing.
   double sigma_search_m = 0.6;
-  double resample_threshold = 0.5;  ///< resample when the effective sample size falls below this share
+  double resample_threshold =
+      0.5;  ///< resample when the effective sample size falls below this share
   MotionNoise motion;
   // Free-space sampling (global initialization and injection).
   double clearance_m = 0.25;
@@ -82,9 +83,10 @@ struct MclParams {
   /// Posterior mean per-beam likelihood below this: the scan does not fit the map where the
   /// particles are (a wrong pose, or a map that lacks what the sensors see); not converged.
   double min_fit = 0.2;
-  double lost_ratio = 0.2;   ///< w_fast / w_slow below this ...
-  int lost_updates = 5;      ///< ... for this many updates in a row: lost
-  double covariance_floor_xy_m = 0.02, covariance_floor_z_m = 0.02, covariance_floor_yaw_rad = 0.005;
+  double lost_ratio = 0.2;  ///< w_fast / w_slow below this ...
+  int lost_updates = 5;     ///< ... for this many updates in a row: lost
+  double covariance_floor_xy_m = 0.02, covariance_floor_z_m = 0.02,
+         covariance_floor_yaw_rad = 0.005;
 };
 
 /// The estimate after an update: weighted mean of the dominant cluster, its covariance over
@@ -116,7 +118,8 @@ class MonteCarloLocalizer {
   void predict(const Pose4& delta, double dt_s);
   /// Measurement update with `beams`; then resampling (KLD, injection). `z_down_m` is used
   /// for the injected particles' heights. Throws std::invalid_argument for an empty beam set.
-  const MclEstimate& update(const BeamSet& beams, double z_down_m = std::numeric_limits<double>::quiet_NaN());
+  const MclEstimate& update(const BeamSet& beams,
+                            double z_down_m = std::numeric_limits<double>::quiet_NaN());
 
   /// Per-particle log-likelihood of `beams` (no state change): the observation model alone.
   std::vector<double> log_likelihoods(const BeamSet& beams) const;
@@ -125,7 +128,8 @@ class MonteCarloLocalizer {
   int size() const { return int(x_.size()); }
   /// Particles as rows (x, y, z, yaw, weight).
   Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> particles() const;
-  void set_particles(const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor>>& rows);
+  void set_particles(
+      const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor>>& rows);
   const LikelihoodField& field() const { return field_; }
   LikelihoodField& field() { return field_; }
   const MclParams& params() const { return params_; }
