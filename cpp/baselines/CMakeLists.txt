@@ -7,3 +7,4 @@ dronument_block(baselines
   PUBLIC dronument::localization
   PRIVATE ${PCL_LIBRARIES})
 target_include_directories(dronument_baselines SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_options(dronument_baselines PRIVATE -Wno-array-bounds)  # from Eigen inside PCL templates
