@@ -209,38 +209,69 @@ def localize(
     initial: str = typer.Option("", help="Track from 'x,y,z,yaw' (map frame) instead of a global start."),
     seed: int = typer.Option(0, help="Seed of the particle filter."),
     config_file: Optional[Path] = typer.Option(None, "--config", help="Settings file (see `dronument config`)."),
+    stage: str = typer.Option("full", help="'full': MCL, local refinement and Kalman filter; 'global': MCL alone."),
 ) -> None:
-    """Localize a flight in a map with Monte Carlo localization; compare with its ground truth
+    """Localize a flight in a map (the full pipeline, or MCL alone); compare with its ground truth
     (in the log) when there is one."""
     import numpy as np
 
     from dronument.flightlog import read_flight
     from dronument.localization import GlobalLocalizer, truth_in_map
     from dronument.localization_map import LocalizationMap
-    from dronument.plotting import localization_figure
+    from dronument.pipeline import FUSED_STATUS, Localizer, pose_errors
+    from dronument.plotting import localization_figure, pipeline_figure
 
     try:
+        if stage not in ("full", "global"):
+            raise ValueError(f"--stage must be 'full' or 'global', got {stage!r}")
         lmap = LocalizationMap.load(map_path)
         flight = read_flight(log, require=("scan", "imu"))
-        loc = GlobalLocalizer(lmap, _load_config(config_file)["localizer"], seed=seed)
+        config = _load_config(config_file)
+        if stage == "full":
+            loc = Localizer(lmap, config["pipeline"], config["localizer"], config["target"], seed=seed)
+        else:
+            loc = GlobalLocalizer(lmap, config["localizer"], seed=seed)
         if initial:
             values = [float(v) for v in initial.split(",")]
             if len(values) != 4:
                 raise ValueError(f"--initial needs x,y,z,yaw, got {initial!r}")
             loc.set_initial_pose(values[:3], values[3])
-        track = loc.run(flight)
+        out = loc.run(flight)
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
+    truth = truth_in_map(flight, lmap.origin_shift_m) if len(flight.truth_stamp_s) else None
+    output.parent.mkdir(parents=True, exist_ok=True)
+    if stage == "full":
+        fused = out.fused
+        if len(fused) == 0:
+            _fail(ValueError("MCL never converged: no fused estimate (try --initial or a longer log)"))
+        cov = fused.covariance
+        table = np.column_stack([fused.t_s, fused.p_map, fused.yaw_rad, fused.status,
+                                 np.sqrt(cov[:, [0, 1, 2, 3], [0, 1, 2, 3]])])
+        np.savetxt(output, table, delimiter=",", fmt="%.6f",
+                   header="t_s,x_m,y_m,z_m,yaw_rad,status,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad", comments="")
+        pipeline_figure(lmap.octree, out, truth, title=f"{log.name} in {map_path.name}").savefig(
+            output.with_suffix(".png"), dpi=100)
+        typer.echo(f"{len(fused)} fused estimates written to {output.resolve()} "
+                   f"(figure {output.with_suffix('.png').name}); status: "
+                   + ", ".join(f"{name} {np.mean(fused.status == k):.0%}" for k, name in enumerate(FUSED_STATUS)
+                               if (fused.status == k).any()))
+        typer.echo(f"  local refinement accepted {np.mean(out.local.status == 1):.0%} of {len(out.local)} runs")
+        if truth is not None:
+            dp, dyaw = pose_errors(fused.t_s, fused.p_map, fused.yaw_rad, *truth)
+            err = np.linalg.norm(dp, axis=1)
+            typer.echo(f"  fused: position RMSE {np.sqrt(np.mean(err ** 2)):.3f} m (max {err.max():.3f} m), "
+                       f"heading RMSE {np.degrees(np.sqrt(np.mean(dyaw ** 2))):.2f} deg")
+        return
+    track = out
     if len(track) == 0:
         _fail(ValueError("no MCL update happened: the log has no usable scans after its first IMU reading"))
     cov = track.covariance
     table = np.column_stack([track.t_s, track.p_map, track.yaw_rad, track.status, track.particles,
                              np.sqrt(cov[:, [0, 1, 2, 3], [0, 1, 2, 3]])])
-    output.parent.mkdir(parents=True, exist_ok=True)
     np.savetxt(output, table, delimiter=",", fmt="%.6f",
                header="t_s,x_m,y_m,z_m,yaw_rad,status,particles,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad",
                comments="")
-    truth = truth_in_map(flight, lmap.origin_shift_m) if len(flight.truth_stamp_s) else None
     figure = localization_figure(lmap.octree, track, truth, title=f"{log.name} in {map_path.name}")
     figure.savefig(output.with_suffix(".png"), dpi=110)
     converged = np.flatnonzero(track.status == 2)

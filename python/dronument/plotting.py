@@ -179,3 +179,72 @@ def localization_figure(occupancy_map: OccupancyMap, track, truth: Optional[tupl
     if title:
         fig.suptitle(title)
     return fig
+
+
+def pipeline_figure(occupancy_map: OccupancyMap, result, truth: Optional[tuple] = None, title: str = ""):
+    """The full localizer's output at a glance: the fused path over the map's top view; x, y, z
+    and heading over time for the reference, global (MCL), local (ICP) and fused estimates (the
+    paper's figure); and, with a reference, the fused position error inside its 3-sigma band."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from dronument.pipeline import pose_errors
+
+    fused, glob, local = result.fused, result.global_track, result.local
+    ok = local.status == 1
+    states, origin = occupancy_map.grid_states()
+    res = occupancy_map.resolution_m
+    nz, ny, nx = states.shape
+    height = float(np.median(fused.p_map[:, 2])) if len(fused) else origin[2] + 0.5 * nz * res
+    z_slab = _slab(height, origin[2], res, nz, half_width_m=0.5)
+    fig = plt.figure(figsize=(12, 14), constrained_layout=True)
+    grid = fig.add_gridspec(4, 2, height_ratios=[2.2, 1, 1, 1.1])
+    ax = fig.add_subplot(grid[0, :])
+    ax.imshow((states == 2)[z_slab].any(axis=0), origin="lower", cmap="Greys",
+              extent=(origin[0], origin[0] + nx * res, origin[1], origin[1] + ny * res), interpolation="nearest")
+    if truth is not None:
+        ax.plot(truth[1][:, 0], truth[1][:, 1], c="k", lw=2.5, alpha=0.35, label="reference")
+    ax.plot(fused.p_map[:, 0], fused.p_map[:, 1], c="tab:red", lw=1.0, label="fused")
+    ax.set_title(f"Fused path over the map (occupied voxels within ±0.5 m of z = {height:.1f} m)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    t0 = fused.t_s[0] if len(fused) else 0.0
+    series = [("x [m]", 0), ("y [m]", 1), ("z [m]", 2), ("heading [deg]", 3)]
+    for k, (label, i) in enumerate(series):
+        a = fig.add_subplot(grid[1 + k // 2, k % 2])
+        if truth is not None:
+            ref = np.degrees(np.unwrap(truth[2])) if i == 3 else truth[1][:, i]
+            a.plot(truth[0] - t0, ref, c="k", lw=2.5, alpha=0.35, label="reference")
+        g = np.degrees(np.unwrap(glob.yaw_rad)) if i == 3 else glob.p_map[:, i]
+        a.plot(glob.t_s - t0, g, ".", c="tab:green", ms=3, label="global (MCL)")
+        if i != 2 and ok.any():
+            loc = np.degrees(np.unwrap(local.pose[ok, 2])) if i == 3 else local.pose[ok, i]
+            a.plot(local.t_s[ok] - t0, loc, ".", c="tab:olive", ms=2, label="local (ICP)")
+        f = np.degrees(np.unwrap(fused.yaw_rad)) if i == 3 else fused.p_map[:, i]
+        a.plot(fused.t_s - t0, f, c="tab:red", lw=1.0, label="fused")
+        a.set_ylabel(label)
+        a.grid(True, alpha=0.3)
+        if k == 0:
+            a.legend(fontsize=8)
+        if k >= 2:
+            a.set_xlabel("time [s]")
+    a = fig.add_subplot(grid[3, :])
+    if truth is not None and len(fused):
+        dp, dyaw = pose_errors(fused.t_s, fused.p_map, fused.yaw_rad, *truth)
+        for i, (name, colour) in enumerate([("x", "tab:blue"), ("y", "tab:orange"), ("z", "tab:purple")]):
+            sigma = np.sqrt(fused.covariance[:, i, i])
+            a.plot(fused.t_s - t0, dp[:, i], c=colour, lw=0.8, label=f"{name} error")
+            a.fill_between(fused.t_s - t0, -3 * sigma, 3 * sigma, color=colour, alpha=0.12)
+        a.set_ylabel("fused error [m] (band: 3 sigma)")
+        a.set_xlabel("time [s]")
+        a.legend(fontsize=8, ncol=3)
+        a.grid(True, alpha=0.3)
+    else:
+        a.set_axis_off()
+    if title:
+        fig.suptitle(title)
+    return fig

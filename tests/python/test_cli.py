@@ -93,14 +93,23 @@ def test_survey_prepare_simulate_localize(tmp_path):
     for step in steps:
         result = runner.invoke(app, step)
         assert result.exit_code == 0, (step, result.output)
-    assert "while converged: position RMSE" in result.output
+    # The full pipeline (the default): fused estimates at IMU rate.
+    assert "fused: position RMSE" in result.output
     rmse = float(result.output.split("position RMSE")[1].split("m")[0])
-    assert rmse < 0.1
+    assert rmse < 0.05
     import numpy as np
 
     table = np.loadtxt(tmp_path / "track.csv", delimiter=",", skiprows=1)
-    assert table.shape[1] == 11 and np.isfinite(table).all() and (table[:, 5] == 2).mean() > 0.9
+    assert table.shape[1] == 10 and np.isfinite(table).all() and (table[:, 5] == 2).mean() > 0.8
+    assert len(table) > 3000  # 100 Hz over the 41 s flight
     assert (tmp_path / "track.png").read_bytes()[:4] == b"\x89PNG"
+    # MCL alone.
+    result = runner.invoke(app, steps[-1][:-2] + ["--initial", "10.0,0.0,0.15,0.0", "--stage", "global",
+                                                  "-o", str(tmp_path / "mcl.csv")])
+    assert result.exit_code == 0, result.output
+    assert "while converged: position RMSE" in result.output
+    table = np.loadtxt(tmp_path / "mcl.csv", delimiter=",", skiprows=1)
+    assert table.shape[1] == 11 and np.isfinite(table).all() and (table[:, 5] == 2).mean() > 0.9
     bad = runner.invoke(app, ["localize", str(tmp_path / "church.dmap"), str(tmp_path / "missing"), "-o",
                               str(tmp_path / "x.csv")])
     assert bad.exit_code == 2 and "error" in bad.output
