@@ -48,7 +48,11 @@ IcpResult icp2d_pcl(const std::vector<Vec2>& reference, const std::vector<Vec2>&
           new pcl::registration::TransformationEstimation2D<pcl::PointXYZ, pcl::PointXYZ>));
   icp.setMaxCorrespondenceDistance(params.max_correspondence_m);
   icp.setMaximumIterations(params.max_iterations);
+  // The same stopping rule as ours: a step below translation_epsilon_m and rotation_epsilon_rad
+  // (PCL compares the squared translation and the cosine of the rotation angle).
   icp.setTransformationEpsilon(params.translation_epsilon_m * params.translation_epsilon_m);
+  icp.setTransformationRotationEpsilon(std::cos(params.rotation_epsilon_rad));
+  icp.getConvergeCriteria()->setRelativeMSE(1e-12);  // not PCL's default 1e-5 MSE-change rule
   icp.setEuclideanFitnessEpsilon(1e-12);
   auto median = pcl::registration::CorrespondenceRejectorMedianDistance::Ptr(
       new pcl::registration::CorrespondenceRejectorMedianDistance);

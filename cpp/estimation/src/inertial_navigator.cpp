@@ -96,13 +96,21 @@ void InertialNavigator::propagate(double t_s, const Vec3& gyro_rps, const Vec3& 
   p_ += v_ * dt + 0.5 * a_world * dt * dt;
   v_ += a_world * dt;
   R_ = R0 * so3_exp(w * dt);
-  // Error state: F = I + A dt, discrete process noise from the densities (averaged IMUs).
-  Mat15 F = Mat15::Identity();
-  F.block<3, 3>(kTheta, kTheta) -= skew(w) * dt;
-  F.block<3, 3>(kTheta, kBg) = -Mat3::Identity() * dt;
-  F.block<3, 3>(kVel, kTheta) = -R0 * skew(f) * dt;
-  F.block<3, 3>(kVel, kBa) = -R0 * dt;
-  F.block<3, 3>(kPos, kVel) = Mat3::Identity() * dt;
+  // Error state: F = I + G with G = A dt, whose only non-zero rows are those of attitude,
+  // velocity and position (the first nine): F P F^T = P + G P + (G P)^T + G P G^T in blocks.
+  const Mat3 G_tt = -skew(w) * dt, G_vt = -R0 * skew(f) * dt, G_va = -R0 * dt;
+  auto apply_G = [&](const auto& M) {  // G M for a 15-row M, as its nine non-zero rows
+    Eigen::Matrix<double, 9, Eigen::Dynamic> out(9, M.cols());
+    out.template middleRows<3>(kTheta) =
+        G_tt * M.template middleRows<3>(kTheta) - dt * M.template middleRows<3>(kBg);
+    out.template middleRows<3>(kVel) =
+        G_vt * M.template middleRows<3>(kTheta) + G_va * M.template middleRows<3>(kBa);
+    out.template middleRows<3>(kPos) = dt * M.template middleRows<3>(kVel);
+    return out;
+  };
+  const Eigen::Matrix<double, 9, 15> GP = apply_G(P_);
+  const Eigen::Matrix<double, 15, 9> PGt = GP.transpose();
+  const Eigen::Matrix<double, 9, 9> GPGt = apply_G(PGt);
   const double n = params_.imu_count;
   Eigen::Matrix<double, 15, 1> q = Eigen::Matrix<double, 15, 1>::Zero();
   q.segment<3>(kTheta).setConstant(params_.gyro_noise_density * params_.gyro_noise_density / n *
@@ -111,7 +119,9 @@ void InertialNavigator::propagate(double t_s, const Vec3& gyro_rps, const Vec3& 
                                  dt);
   q.segment<3>(kBg).setConstant(params_.gyro_bias_walk * params_.gyro_bias_walk / n * dt);
   q.segment<3>(kBa).setConstant(params_.accel_bias_walk * params_.accel_bias_walk / n * dt);
-  P_ = F * P_ * F.transpose();
+  P_.topRows<9>() += GP;
+  P_.leftCols<9>() += PGt;
+  P_.topLeftCorner<9, 9>() += GPGt;
   P_.diagonal() += q;
   // Gravity as the tilt reference while the vehicle is not accelerating: judged by the
   // acceleration the filter itself sees (a multirotor's specific force stays along its thrust,

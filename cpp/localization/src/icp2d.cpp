@@ -56,17 +56,20 @@ void IcpTarget::grow_raster(double reach_m) {
   // Each point stamps the cells whose centres lie within reach, keeping per cell the point
   // nearest to its centre.
   const int r = margin - 1;
+  const float cell2 = float(cell_m_ * cell_m_);
   for (size_t i = 0; i < points_.size(); ++i) {
     const Vec2 q =
         (points_[i] - origin_) * inv_cell_ - Vec2::Constant(0.5);  // in cell-centre units
-    const int cx = int(std::lround(q.x())), cy = int(std::lround(q.y()));
+    const int cx = int(q.x() + 0.5),
+              cy = int(q.y() + 0.5);  // q >= margin - 0.5 > 0: truncation rounds
+    const float fx = float(q.x()), fy = float(q.y());
     for (int y = cy - r; y <= cy + r; ++y) {
-      const double dy = (double(y) - q.y()) * cell_m_;
+      const float dy = float(y) - fy, dy2 = dy * dy * cell2;
       float* row_best = &best[size_t(y) * size_t(nx_)];
       int32_t* row_near = &nearest_[size_t(y) * size_t(nx_)];
       for (int x = cx - r; x <= cx + r; ++x) {
-        const double dx = (double(x) - q.x()) * cell_m_;
-        const float d = float(dx * dx + dy * dy);
+        const float dx = float(x) - fx;
+        const float d = dx * dx * cell2 + dy2;
         if (d < row_best[x]) {
           row_best[x] = d;
           row_near[x] = int32_t(i);
@@ -119,18 +122,6 @@ void IcpTarget::estimate_normals(double radius_m) {
     if (ev[1] <= 0.0 || ev[0] > 0.25 * ev[1]) continue;  // a blob, not a line
     normals_[i] = eig.eigenvectors().col(0).normalized();
   }
-}
-
-int IcpTarget::nearest(const Vec2& p, double max_distance_m, double& d2) const {
-  const double fx = (p.x() - origin_.x()) * inv_cell_, fy = (p.y() - origin_.y()) * inv_cell_;
-  if (!(fx >= 0.0 && fy >= 0.0 && fx < double(nx_) && fy < double(ny_))) return -1;  // also NaN
-  // The point nearest to the cell's centre: within half a cell diagonal of the exact answer.
-  const int32_t j = nearest_[size_t(int(fy)) * size_t(nx_) + size_t(int(fx))];
-  if (j < 0) return -1;
-  const double d = (points_[size_t(j)] - p).squaredNorm();
-  if (d > max_distance_m * max_distance_m) return -1;
-  d2 = d;
-  return j;
 }
 
 std::vector<Vec2> project_dedup(const std::vector<Eigen::Vector3d>& points, double cell_m) {
@@ -257,10 +248,7 @@ IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, con
     // RANSAC rejector: the rigid correction that most pairs agree with, from two pairs at a time.
     if (with_ransac && int(pairs.size()) >= params.min_correspondences) {
       Rng rng(params.seed);  // the same hypotheses at each call
-      const Eigen::Matrix2d Rp = rot2(pose.z());
-      auto src = [&](const Pair& p) {
-        return Vec2(Rp * reference[size_t(p.ref)] + pose.head<2>());
-      };
+      auto src = [](const Pair& p) -> const Vec2& { return p.src; };
       const int m = int(pairs.size());
       const int sample = std::min(m, params.ransac_sample);
       std::vector<int> probe(static_cast<size_t>(sample));

@@ -82,6 +82,18 @@ class IcpTarget {
   std::vector<int32_t> nearest_;  // per raster cell: index of the nearest point, -1 beyond reach
 };
 
+inline int IcpTarget::nearest(const Vec2& p, double max_distance_m, double& d2) const {
+  const double fx = (p.x() - origin_.x()) * inv_cell_, fy = (p.y() - origin_.y()) * inv_cell_;
+  if (!(fx >= 0.0 && fy >= 0.0 && fx < double(nx_) && fy < double(ny_))) return -1;  // also NaN
+  // The point nearest to the cell's centre: within half a cell diagonal of the exact answer.
+  const int32_t j = nearest_[size_t(int(fy)) * size_t(nx_) + size_t(int(fx))];
+  if (j < 0) return -1;
+  const double d = (points_[size_t(j)] - p).squaredNorm();
+  if (d > max_distance_m * max_distance_m) return -1;
+  d2 = d;
+  return j;
+}
+
 /// 3-D target points projected on the horizontal plane, one per `cell_m` square (their mean).
 std::vector<Vec2> project_dedup(const std::vector<Eigen::Vector3d>& points, double cell_m);
 
