@@ -123,9 +123,11 @@ void ScanBundle::reference(const Pose4& odom_ref, std::vector<Vec2>& points,
 namespace {
 
 int64_t voxel_key(const Vec3& p, double inv) {
-  const int64_t x = int64_t(std::floor(p.x() * inv)) & 0x1fffff,
-                y = int64_t(std::floor(p.y() * inv)) & 0x1fffff;
-  const int64_t z = int64_t(std::floor(p.z() * inv)) & 0x1fffff;
+  // Offset so that keys grow with z inside a column (no wrap at zero) for |coordinate| < 2^20 voxels.
+  constexpr int64_t kOffset = int64_t(1) << 20, kMask = 0x1fffff;
+  const int64_t x = (int64_t(std::floor(p.x() * inv)) + kOffset) & kMask;
+  const int64_t y = (int64_t(std::floor(p.y() * inv)) + kOffset) & kMask;
+  const int64_t z = (int64_t(std::floor(p.z() * inv)) + kOffset) & kMask;
   return (x << 42) | (y << 21) | z;
 }
 
@@ -154,18 +156,19 @@ double SurfacePoints::refine(const Vec3& origin, const Vec3& axis, double coarse
   const Vec3 hit = origin + coarse_range_m * axis;
   double along[128];
   int n = 0;
-  for (int dz = -1; dz <= 1; ++dz) {
-    for (int dy = -1; dy <= 1; ++dy) {
-      for (int dx = -1; dx <= 1; ++dx) {
-        const int64_t key = voxel_key(hit + voxel_m_ * Vec3(dx, dy, dz), inv);
-        auto it = std::lower_bound(keys_.begin(), keys_.end(), key);
-        for (; it != keys_.end() && *it == key && n < 128; ++it) {
-          const Vec3 d = points_.row(order_[size_t(it - keys_.begin())]).transpose() - origin;
-          const double a = d.dot(axis);
-          if ((d - a * axis).squaredNorm() <= radius_m * radius_m &&
-              std::abs(a - coarse_range_m) <= 1.5 * voxel_m_) {
-            along[n++] = a;
-          }
+  // Keys order voxels by column (x, y) then z: the three heights of a column are one run.
+  for (int dy = -1; dy <= 1; ++dy) {
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int64_t lo = voxel_key(hit + voxel_m_ * Vec3(dx, dy, -1), inv);
+      const int64_t hi = voxel_key(hit + voxel_m_ * Vec3(dx, dy, 1), inv);
+      if (hi < lo) continue;  // the column wraps the key range: skip it
+      for (auto it = std::lower_bound(keys_.begin(), keys_.end(), lo);
+           it != keys_.end() && *it <= hi && n < 128; ++it) {
+        const Vec3 d = points_.row(order_[size_t(it - keys_.begin())]).transpose() - origin;
+        const double a = d.dot(axis);
+        if ((d - a * axis).squaredNorm() <= radius_m * radius_m &&
+            std::abs(a - coarse_range_m) <= 1.5 * voxel_m_) {
+          along[n++] = a;
         }
       }
     }
