@@ -268,46 +268,63 @@ def bench_icp() -> dict[str, dict]:
     from dronument.pipeline import BundleSettings, Localizer, PipelineSettings
 
     _, lmap, flight, (tt, pt, yt) = _church_pipeline_setup()
-    # A bundle of 5 raw scans (no voxel sampling: about 4000 points) from the middle of trial 1.
-    cut = flight.scan_stamp_s < 30.0
-    part = replace(flight, scan_stamp_s=flight.scan_stamp_s[cut], scan_range_m=flight.scan_range_m[cut])
-    loc = Localizer(lmap, PipelineSettings(bundle=BundleSettings(scans=5, voxel_m=0.0)), seed=0)
-    loc.set_initial_pose(pt[0], yt[0], (0.1, 0.1, 0.05, 0.03))
-    res = loc.run(part, progress=False)
-    ref, w = loc.last_reference()
-    target = loc.target_points()
-    t_ref = res.local.t_s[-1]
-    truth = np.array([np.interp(t_ref, tt, pt[:, 0]), np.interp(t_ref, tt, pt[:, 1]),
-                      np.interp(t_ref, tt, np.unwrap(yt))])
-    # The guess errs as dead reckoning over a few ICP periods would: 3 cm and 0.5 degrees.
-    guess = truth + np.array([0.03, -0.02, np.radians(0.5)])
-    grid = _core.IcpTarget(target, 0.05, 0.15, 0.3)
-    fast = _core.icp2d(ref, grid, guess, {}, w)
-    pcl = _core.icp2d_pcl(ref, target, guess, {})
+    # Bundles of 5 raw scans (no voxel sampling: about 4000 points) at five moments of trial 1,
+    # each with its visible target, from a guess off as dead reckoning over a few ICP periods
+    # would be: 3 cm and 0.5 degrees.
+    cases = []
+    for cut_s in (12.0, 22.0, 32.0, 42.0, 52.0):
+        keep = flight.scan_stamp_s < cut_s
+        part = replace(flight, scan_stamp_s=flight.scan_stamp_s[keep], scan_range_m=flight.scan_range_m[keep])
+        loc = Localizer(lmap, PipelineSettings(bundle=BundleSettings(scans=5, voxel_m=0.0)), seed=0)
+        loc.set_initial_pose(pt[0], yt[0], (0.1, 0.1, 0.05, 0.03))
+        res = loc.run(part, progress=False)
+        ref, w = loc.last_reference()
+        target = loc.target_points()
+        t_ref = res.local.t_s[-1]
+        truth = np.array([np.interp(t_ref, tt, pt[:, 0]), np.interp(t_ref, tt, pt[:, 1]),
+                          np.interp(t_ref, tt, np.unwrap(yt))])
+        cases.append((ref, w, target, truth, truth + np.array([0.03, -0.02, np.radians(0.5)])))
 
-    def err(r):
+    def err(r, truth):
         return float(np.hypot(*(r["pose"][:2] - truth[:2]))), float(abs(np.degrees(r["pose"][2] - truth[2])))
 
-    what = (f"point-to-point ICP of a {len(ref)}-point bundle of 5 lidar scans against the {len(target)}-point "
-            f"visible target (church, trial 1 at {t_ref:.1f} s), guess off by 3.6 cm and 0.5 deg, median, "
-            f"one-to-one and RANSAC rejectors")
+    fast_t, pcl_t, build_t, fast_e, pcl_e, fast_it, pcl_it, points = [], [], [], [], [], [], [], []
+    for ref, w, target, truth, guess in cases:
+        grid = _core.IcpTarget(target, 0.05, 0.15, 0.3)
+        fast_t.append(timed(lambda: _core.icp2d(ref, grid, guess, {}, w), 21)["median_s"])
+        pcl_t.append(timed(lambda: _core.icp2d_pcl(ref, target, guess, {}), 5)["median_s"])
+        build_t.append(timed(lambda: _core.IcpTarget(target, 0.05, 0.15, 0.3), 11)["median_s"])
+        f, p = _core.icp2d(ref, grid, guess, {}, w), _core.icp2d_pcl(ref, target, guess, {})
+        fast_e.append(err(f, truth))
+        pcl_e.append(err(p, truth))
+        fast_it.append(int(f["iterations"]))
+        pcl_it.append(int(p["iterations"]))
+        points.append(len(ref))
+    what = (f"point-to-point ICP of bundles of 5 lidar scans ({min(points)}-{max(points)} points) against their "
+            f"visible targets at 5 moments of trial 1 in the church, guess off by 3.6 cm and 0.5 deg, median, "
+            f"one-to-one and RANSAC rejectors, the same stopping rule; per-bundle medians, then the median "
+            f"over bundles")
     results = {
-        "icp.bundle_4000.pcl": {**timed(lambda: _core.icp2d_pcl(ref, target, guess, {}), 5),
-                                "points": len(ref), "what": what + "; PCL IterativeClosestPoint (kd-tree built per call)",
-                                "error_m": err(pcl)[0], "error_yaw_deg": err(pcl)[1], "iterations": pcl["iterations"]},
-        "icp.bundle_4000.fast": {**timed(lambda: _core.icp2d(ref, grid, guess, {}, w), 21),
-                                 "points": len(ref), "what": what + "; ours, nearest-point raster built beforehand "
-                                 "(once per 0.5 m of motion in the pipeline)",
-                                 "error_m": err(fast)[0], "error_yaw_deg": err(fast)[1],
-                                 "iterations": fast["iterations"]},
-        "icp.target_raster_build": {**timed(lambda: _core.IcpTarget(target, 0.05, 0.15, 0.3), 21),
-                                    "points": len(target), "what": "building the nearest-point raster and normals of "
-                                    "that target"},
+        "icp.bundle_4000.pcl": {"median_s": float(np.median(pcl_t)), "min_s": float(np.min(pcl_t)), "n": len(cases),
+                                "points": int(np.median(points)),
+                                "what": what + "; PCL IterativeClosestPoint (its k-d tree built per call)",
+                                "error_m": float(np.median([e[0] for e in pcl_e])),
+                                "error_yaw_deg": float(np.median([e[1] for e in pcl_e])), "iterations": pcl_it},
+        "icp.bundle_4000.fast": {"median_s": float(np.median(fast_t)), "min_s": float(np.min(fast_t)),
+                                 "n": len(cases), "points": int(np.median(points)),
+                                 "what": what + "; ours, nearest-point raster built beforehand (once per 0.5 m "
+                                 "of motion in the pipeline)",
+                                 "error_m": float(np.median([e[0] for e in fast_e])),
+                                 "error_yaw_deg": float(np.median([e[1] for e in fast_e])), "iterations": fast_it,
+                                 "speedup_per_bundle": [float(p / f) for p, f in zip(pcl_t, fast_t)]},
+        "icp.target_raster_build": {"median_s": float(np.median(build_t)), "min_s": float(np.min(build_t)),
+                                    "n": len(cases), "what": "building the nearest-point raster and normals of "
+                                    "those targets"},
     }
-    results["icp.bundle_4000.fast"]["speedup_vs_pcl"] = (
-        results["icp.bundle_4000.pcl"]["median_s"] / results["icp.bundle_4000.fast"]["median_s"])
-    results["icp.bundle_4000.fast"]["speedup_vs_pcl_with_build"] = results["icp.bundle_4000.pcl"]["median_s"] / (
-        results["icp.bundle_4000.fast"]["median_s"] + results["icp.target_raster_build"]["median_s"])
+    results["icp.bundle_4000.fast"]["speedup_vs_pcl"] = float(np.median(results["icp.bundle_4000.fast"]
+                                                                        ["speedup_per_bundle"]))
+    results["icp.bundle_4000.fast"]["speedup_vs_pcl_with_build"] = float(np.median(
+        [p / (f + b) for p, f, b in zip(pcl_t, fast_t, build_t)]))
     return results
 
 

@@ -100,8 +100,13 @@ TEST(Icp2d, CovarianceIsConsistentOverSeededTrials) {
   // Mean NEES of a consistent 3-DoF estimate is 3. The point-to-line covariance alone is the
   // bound of an estimator that uses the normals; point-to-point pairs (from the raster, exact to
   // half a cell) scatter about twice as much, which the default inflation of 2 accounts for.
-  // The floors (for map errors the residuals cannot show) are off here: the map is exact.
+  // The floors (for map errors the residuals cannot show) are off here: the map is exact. The
+  // starts are 7 cm and 1 degree off, farther than the pipeline's dead-reckoning guesses: the
+  // steps must shrink further before the estimate has converged.
   IcpParams params;
+  params.translation_epsilon_m = 1e-4;
+  params.rotation_epsilon_rad = 2e-5;
+  params.max_iterations = 100;
   params.covariance_floor_xy_m = 1e-9;
   params.covariance_floor_yaw_rad = 1e-9;
   const double nees = mean_nees(params, 7);

@@ -328,10 +328,13 @@ IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, con
     const double dot = sd - sw * ca.dot(cb);
     const double dyaw = std::atan2(cross, dot);
     const Vec2 dt = cb - rot2(dyaw) * ca;
-    // pose <- (dyaw, dt) o pose
+    // pose <- (dyaw, dt) o pose. The step is judged by how far the pose itself moved (dt alone
+    // also holds the turn's lever about the map origin).
+    const Vec2 before = pose.head<2>();
     pose.head<2>() = rot2(dyaw) * pose.head<2>() + dt;
     pose.z() = std::remainder(pose.z() + dyaw, 2.0 * M_PI);
-    if (dt.norm() < params.translation_epsilon_m && std::abs(dyaw) < params.rotation_epsilon_rad) {
+    if ((pose.head<2>() - before).norm() < params.translation_epsilon_m &&
+        std::abs(dyaw) < params.rotation_epsilon_rad) {
       res.status = IcpStatus::kOk;
       break;
     }
