@@ -223,7 +223,56 @@ def _octree(map_: Union[LocalizationMap, OccupancyMap]) -> OccupancyMap:
     raise TypeError(f"map must be a LocalizationMap or an OccupancyMap, got {type(map_).__name__}")
 
 
-class GlobalLocalizer:
+class MessageFed:
+    """What both localizers share: messages one by one, or a whole flight fed in time order."""
+
+    _native: Any
+
+    def set_initial_pose(self, p_map: ArrayLike, yaw_rad: float, sigma: ArrayLike = (0.2, 0.2, 0.1, 0.05),
+                         particles: int = 1000) -> None:
+        """Track from a known pose (1-sigma of x, y, z, yaw) instead of searching globally."""
+        self._native.set_initial_pose(np.asarray(p_map, np.float64), float(yaw_rad), np.asarray(sigma, np.float64),
+                                      int(particles))
+
+    def add_imu(self, t_s: float, gyro_rps: ArrayLike, accel_mps2: ArrayLike) -> None:
+        """The mean reading of the IMUs (rad/s, m/s^2, body frame) at `t_s`."""
+        self._native.add_imu(float(t_s), np.asarray(gyro_rps, np.float64), np.asarray(accel_mps2, np.float64))
+
+    def add_range(self, t_s: float, up: bool, range_m: float) -> None:
+        """A rangefinder reading; NaN or out-of-range readings are invalid."""
+        self._native.add_range(float(t_s), bool(up), float(range_m))
+
+    def add_scan(self, t_s: float, range_m: ArrayLike, angle_min_rad: float, angle_increment_rad: float,
+                 time_increment_s: float) -> Any:
+        """A lidar scan whose first beam is at `t_s`."""
+        r = np.asarray(range_m, np.float32).reshape(-1)
+        return self._native.add_scan(float(t_s), r.tolist(), float(angle_min_rad), float(angle_increment_rad),
+                                     float(time_increment_s))
+
+    def _feed(self, flight: Flight, progress: bool, chunk_s: float) -> None:
+        """Every stream of `flight` to the native localizer, in time order, a chunk at a time."""
+        if len(flight.scan_stamp_s) == 0:
+            raise ValueError("the flight has no lidar scans: nothing to localize with")
+        t_imu, gyro, accel = imu_mean(flight)
+        t0 = min(t_imu[0], flight.scan_stamp_s[0])
+        t1 = max(t_imu[-1], flight.scan_stamp_s[-1])
+        edges = np.arange(t0, t1 + chunk_s, chunk_s)
+        edges[-1] = np.inf
+        bar = tqdm(total=float(t1 - t0), desc="localize", unit="s", disable=not progress,
+                   bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}]")
+        streams = [t_imu, flight.range_down_stamp_s, flight.range_up_stamp_s, flight.scan_stamp_s]
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            cut = [(s >= lo) & (s < hi) for s in streams]
+            self._native.run(t_imu[cut[0]], gyro[cut[0]], accel[cut[0]],
+                             flight.range_down_stamp_s[cut[1]], flight.range_down_m[cut[1]].astype(np.float64),
+                             flight.range_up_stamp_s[cut[2]], flight.range_up_m[cut[2]].astype(np.float64),
+                             flight.scan_stamp_s[cut[3]], np.ascontiguousarray(flight.scan_range_m[cut[3]], np.float32),
+                             flight.scan_angle_min_rad, flight.scan_angle_increment_rad, flight.scan_time_increment_s)
+            bar.update(float(min(hi, t1) - lo))
+        bar.close()
+
+
+class GlobalLocalizer(MessageFed):
     """Monte Carlo localization driven by IMU dead reckoning, against a prepared map.
 
     Feed messages in time order (``add_imu``, ``add_range``, ``add_scan``) or a whole flight
@@ -240,48 +289,14 @@ class GlobalLocalizer:
         self.octree = _octree(map_)
         self._native = _core.GlobalLocalizer(self.octree._map, settings.native(), int(seed))
 
-    def set_initial_pose(self, p_map: ArrayLike, yaw_rad: float, sigma: ArrayLike = (0.2, 0.2, 0.1, 0.05),
-                         particles: int = 1000) -> None:
-        """Track from a known pose (1-sigma of x, y, z, yaw) instead of searching globally."""
-        self._native.set_initial_pose(np.asarray(p_map, np.float64), float(yaw_rad), np.asarray(sigma, np.float64),
-                                      int(particles))
-
-    def add_imu(self, t_s: float, gyro_rps: ArrayLike, accel_mps2: ArrayLike) -> None:
-        """The mean reading of the IMUs (rad/s, m/s^2, body frame) at `t_s`."""
-        self._native.add_imu(float(t_s), np.asarray(gyro_rps, np.float64), np.asarray(accel_mps2, np.float64))
-
-    def add_range(self, t_s: float, up: bool, range_m: float) -> None:
-        """A rangefinder reading; NaN or out-of-range readings are skipped."""
-        self._native.add_range(float(t_s), bool(up), float(range_m))
-
     def add_scan(self, t_s: float, range_m: ArrayLike, angle_min_rad: float, angle_increment_rad: float,
                  time_increment_s: float) -> int:
         """A lidar scan (first beam at `t_s`); returns how many MCL updates it caused."""
-        r = np.asarray(range_m, np.float32).reshape(-1)
-        return int(self._native.add_scan(float(t_s), r.tolist(), float(angle_min_rad), float(angle_increment_rad),
-                                         float(time_increment_s)))
+        return int(super().add_scan(t_s, range_m, angle_min_rad, angle_increment_rad, time_increment_s))
 
     def run(self, flight: Flight, progress: bool = True, chunk_s: float = 5.0) -> GlobalTrack:
         """Localize a whole flight (its streams merged in time order) and return the track."""
-        if len(flight.scan_stamp_s) == 0:
-            raise ValueError("the flight has no lidar scans: nothing to localize with")
-        t_imu, gyro, accel = imu_mean(flight)
-        t0 = min(t_imu[0], flight.scan_stamp_s[0])
-        t1 = max(t_imu[-1], flight.scan_stamp_s[-1])
-        edges = np.arange(t0, t1 + chunk_s, chunk_s)
-        edges[-1] = np.inf
-        bar = tqdm(total=float(t1 - t0), desc="localize", unit="s", disable=not progress,
-                   bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}]")
-        streams = [(t_imu,), (flight.range_down_stamp_s,), (flight.range_up_stamp_s,), (flight.scan_stamp_s,)]
-        for lo, hi in zip(edges[:-1], edges[1:]):
-            cut = [(s[0] >= lo) & (s[0] < hi) for s in streams]
-            self._native.run(t_imu[cut[0]], gyro[cut[0]], accel[cut[0]],
-                             flight.range_down_stamp_s[cut[1]], flight.range_down_m[cut[1]].astype(np.float64),
-                             flight.range_up_stamp_s[cut[2]], flight.range_up_m[cut[2]].astype(np.float64),
-                             flight.scan_stamp_s[cut[3]], np.ascontiguousarray(flight.scan_range_m[cut[3]], np.float32),
-                             flight.scan_angle_min_rad, flight.scan_angle_increment_rad, flight.scan_time_increment_s)
-            bar.update(float(min(hi, t1) - lo))
-        bar.close()
+        self._feed(flight, progress, chunk_s)
         return self.track()
 
     def track(self) -> GlobalTrack:

@@ -10,12 +10,11 @@ from typing import Any, Optional, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from tqdm.auto import tqdm
 
 from dronument import _core
 from dronument.config import build_settings
 from dronument.flight import Flight
-from dronument.localization import GlobalTrack, LocalizerSettings, _octree, _track, imu_mean
+from dronument.localization import GlobalTrack, LocalizerSettings, MessageFed, _octree, _track
 from dronument.localization_map import LocalizationMap
 from dronument.refinement import TargetSettings
 
@@ -220,7 +219,7 @@ def _fused(d: dict[str, Any]) -> FusedTrack:
                       status=np.asarray(d["status"], np.int32))
 
 
-class Localizer:
+class Localizer(MessageFed):
     """The full pipeline against a prepared map: MCL, local refinement and the Kalman filter.
 
     Feed messages in time order (``add_imu``, ``add_range``, ``add_scan``) or a whole flight
@@ -248,48 +247,9 @@ class Localizer:
         self._native = _core.Localizer(self.octree._map, points, settings.native(global_settings, self.target),
                                        int(seed))
 
-    def set_initial_pose(self, p_map: ArrayLike, yaw_rad: float, sigma: ArrayLike = (0.2, 0.2, 0.1, 0.05),
-                         particles: int = 1000) -> None:
-        """Track from a known pose (1-sigma of x, y, z, yaw) instead of searching globally."""
-        self._native.set_initial_pose(np.asarray(p_map, np.float64), float(yaw_rad), np.asarray(sigma, np.float64),
-                                      int(particles))
-
-    def add_imu(self, t_s: float, gyro_rps: ArrayLike, accel_mps2: ArrayLike) -> None:
-        """The mean reading of the IMUs (rad/s, m/s^2, body frame) at `t_s`."""
-        self._native.add_imu(float(t_s), np.asarray(gyro_rps, np.float64), np.asarray(accel_mps2, np.float64))
-
-    def add_range(self, t_s: float, up: bool, range_m: float) -> None:
-        """A rangefinder reading; NaN or out-of-range readings are invalid."""
-        self._native.add_range(float(t_s), bool(up), float(range_m))
-
-    def add_scan(self, t_s: float, range_m: ArrayLike, angle_min_rad: float, angle_increment_rad: float,
-                 time_increment_s: float) -> None:
-        """A lidar scan whose first beam is at `t_s`."""
-        r = np.asarray(range_m, np.float32).reshape(-1)
-        self._native.add_scan(float(t_s), r.tolist(), float(angle_min_rad), float(angle_increment_rad),
-                              float(time_increment_s))
-
     def run(self, flight: Flight, progress: bool = True, chunk_s: float = 5.0) -> PipelineResult:
         """Localize a whole flight (its streams merged in time order)."""
-        if len(flight.scan_stamp_s) == 0:
-            raise ValueError("the flight has no lidar scans: nothing to localize with")
-        t_imu, gyro, accel = imu_mean(flight)
-        t0 = min(t_imu[0], flight.scan_stamp_s[0])
-        t1 = max(t_imu[-1], flight.scan_stamp_s[-1])
-        edges = np.arange(t0, t1 + chunk_s, chunk_s)
-        edges[-1] = np.inf
-        bar = tqdm(total=float(t1 - t0), desc="localize", unit="s", disable=not progress,
-                   bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}]")
-        streams = [t_imu, flight.range_down_stamp_s, flight.range_up_stamp_s, flight.scan_stamp_s]
-        for lo, hi in zip(edges[:-1], edges[1:]):
-            cut = [(s >= lo) & (s < hi) for s in streams]
-            self._native.run(t_imu[cut[0]], gyro[cut[0]], accel[cut[0]],
-                             flight.range_down_stamp_s[cut[1]], flight.range_down_m[cut[1]].astype(np.float64),
-                             flight.range_up_stamp_s[cut[2]], flight.range_up_m[cut[2]].astype(np.float64),
-                             flight.scan_stamp_s[cut[3]], np.ascontiguousarray(flight.scan_range_m[cut[3]], np.float32),
-                             flight.scan_angle_min_rad, flight.scan_angle_increment_rad, flight.scan_time_increment_s)
-            bar.update(float(min(hi, t1) - lo))
-        bar.close()
+        self._feed(flight, progress, chunk_s)
         return self.result()
 
     def result(self) -> PipelineResult:
