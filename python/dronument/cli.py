@@ -15,25 +15,24 @@ app.add_typer(map_app, name="map")
 
 @app.command()
 def demo(
-    output: Path = typer.Option(Path("out/demo"), "-o", "--output", help="Folder for the figure and summary."),
+    output: Path = typer.Option(Path("out/demo"), "-o", "--output", help="Folder for report.md, metrics.json and figures."),
     seed: int = typer.Option(0, help="Seed of the procedural church."),
 ) -> None:
-    """Build the default church, survey and map it, cast a lidar scan, and localize two flights
-    (a global start and the paper's trial 1) in the map; figures and a summary."""
-    import json
-
+    """The paper's three trials in the default church, end to end: map from a simulated survey,
+    simulated flights, full localization and evaluation; writes DIR/report.md, DIR/metrics.json
+    and the figures."""
     from dronument.demo import run
 
     result = run(output, seed=seed)
-    typer.echo(f"demo output in {result.output_dir.resolve()}")
-    typer.echo(f"  figure:  {result.figure.resolve()}")
-    for path in result.localization_figures:
-        typer.echo(f"  figure:  {path.resolve()}")
-    typer.echo(f"  summary: {result.summary.resolve()}")
-    for name, stats in json.loads(result.summary.read_text())["localization"].items():
-        if isinstance(stats, dict) and stats.get("rmse_translation_m") is not None:
-            typer.echo(f"  {name}: converged after {stats['converged_after_s']} s, RMSE {stats['rmse_translation_m']:.3f} m "
-                       f"/ {stats['rmse_yaw_deg']:.2f} deg, {stats['realtime_factor']}x real time")
+    for trial in result.trials:
+        fused = trial.stages.get("fused")
+        if fused is not None:
+            typer.echo(f"  {trial.name}: {trial.length_m:.2f} m, fused RMSE {fused.rmse_translation_m:.3f} m / "
+                       f"{fused.rmse_yaw_deg:.2f} deg, max {fused.max_translation_error_m:.3f} m / "
+                       f"{fused.max_yaw_error_deg:.2f} deg")
+    typer.echo(f"  localization {result.realtime_factor:.0f}x real time")
+    typer.echo(f"report: {result.report.resolve()}")
+    typer.echo(f"metrics: {result.metrics.resolve()}")
 
 
 def _fail(error: Exception) -> None:
@@ -205,7 +204,9 @@ def simulate(
 def localize(
     map_path: Path = typer.Argument(..., help="The prepared map (.dmap) to localize in."),
     log: Path = typer.Argument(..., help="Flight log: a ROS 2 bag folder (MCAP or SQLite) or a ROS 1 .bag."),
-    output: Path = typer.Option(..., "-o", "--output", help="CSV of the estimates to write (a PNG figure beside it)."),
+    output: Path = typer.Option(..., "-o", "--output",
+                                help="CSV of the estimates to write (a PNG figure and, for the full pipeline, "
+                                     "one TUM file per stage beside it)."),
     initial: str = typer.Option("", help="Track from 'x,y,z,yaw' (map frame) instead of a global start."),
     seed: int = typer.Option(0, help="Seed of the particle filter."),
     config_file: Optional[Path] = typer.Option(None, "--config", help="Settings file (see `dronument config`)."),
@@ -252,8 +253,13 @@ def localize(
                    header="t_s,x_m,y_m,z_m,yaw_rad,status,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad", comments="")
         pipeline_figure(lmap.octree, out, truth, title=f"{log.name} in {map_path.name}").savefig(
             output.with_suffix(".png"), dpi=100)
+        from dronument.evaluation import write_tum
+        from dronument.metrics import stage_tracks
+
+        for name, (t, p, yaw) in stage_tracks(out).items():
+            write_tum(output.with_name(f"{output.stem}_{name}.tum"), t, p, yaw)
         typer.echo(f"{len(fused)} fused estimates written to {output.resolve()} "
-                   f"(figure {output.with_suffix('.png').name}); status: "
+                   f"(figure {output.with_suffix('.png').name}; TUM files {output.stem}_global/local/fused.tum); status: "
                    + ", ".join(f"{name} {np.mean(fused.status == k):.0%}" for k, name in enumerate(FUSED_STATUS)
                                if (fused.status == k).any()))
         typer.echo(f"  local refinement accepted {np.mean(out.local.status == 1):.0%} of {len(out.local)} runs")
@@ -284,6 +290,115 @@ def localize(
         if done.any():
             typer.echo(f"  while converged: position RMSE {np.sqrt(np.mean(err[done] ** 2)):.3f} m, "
                        f"heading RMSE {np.degrees(np.sqrt(np.mean(yaw_err[done] ** 2))):.2f} deg")
+
+
+@app.command()
+def evaluate(
+    reference: Path = typer.Argument(..., help="Ground truth: a flight log (ROS 2 bag folder or ROS 1 .bag) or a TUM file."),
+    estimates: list[Path] = typer.Argument(..., help="Estimates: TUM files or CSVs of `dronument localize`; a name "
+                                                    "ending in _global, _local or _fused gives the stage."),
+    map_path: Optional[Path] = typer.Option(None, "--map", help="The map (.dmap) the estimates are in: its origin "
+                                                                "shift moves a log's ground truth into the map frame."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Folder for metrics.json and errors.png."),
+    name: str = typer.Option("", help="Trial name in the table (default: the reference's stem)."),
+    max_gap: float = typer.Option(0.5, help="Reference samples farther apart (s) bound an outage."),
+    max_diff: float = typer.Option(0.01, help="APE/RPE: stamps match within this many seconds (evo's default)."),
+    delta: float = typer.Option(1.0, help="RPE: path-length delta in metres."),
+) -> None:
+    """The paper's table for estimates against a reference, plus APE (SE(3)-aligned) and RPE with
+    the conventions of the evo package."""
+    import numpy as np
+
+    from dronument.evaluation import (ErrorStats, _quat_to_matrix, ape_translation, associate, read_tum,
+                                      rpe_translation, yaw_of)
+    from dronument.metrics import (PAPER_TABLE, Reference, evaluate_tracks, read_estimates, stage_errors,
+                                   stage_name, table_markdown, write_metrics)
+
+    try:
+        shift = np.zeros(3)
+        if map_path is not None:
+            from dronument.localization_map import LocalizationMap
+
+            shift = LocalizationMap.load(map_path).origin_shift_m
+        if reference.is_file() and reference.suffix.lower() in (".txt", ".tum"):
+            t_ref, poses_ref = read_tum(reference)
+            poses_ref[:, :3, 3] -= shift
+            ref = Reference(t_ref, poses_ref[:, :3, 3], yaw_of(poses_ref), max_gap_s=max_gap)
+        else:
+            from dronument.flightlog import read_flight
+
+            flight = read_flight(reference, require=("truth",))
+            ref = Reference.from_flight(flight, shift, max_gap_s=max_gap)
+            t_ref = flight.truth_stamp_s
+            poses_ref = np.tile(np.eye(4), (len(t_ref), 1, 1))
+            poses_ref[:, :3, :3] = _quat_to_matrix(flight.truth_q_world_body)
+            poses_ref[:, :3, 3] = ref.p_map
+        tracks = {}
+        for path in estimates:
+            key = stage_name(path)
+            if key in tracks:
+                raise ValueError(f"two estimates for the stage '{key}': name the files apart")
+            tracks[key] = read_estimates(path)
+        trial = evaluate_tracks(name or reference.stem, tracks, ref)
+        if not trial.stages:
+            raise ValueError("no estimate falls within the reference's time span: are both on the same clock?")
+    except (FileNotFoundError, ValueError) as error:
+        _fail(error)
+    paper = PAPER_TABLE if trial.name in PAPER_TABLE else None
+    typer.echo(table_markdown([trial], paper))
+    evo = {}
+    for key, (t, p, yaw) in tracks.items():
+        try:
+            i_ref, i_est = associate(t_ref, t, max_diff)
+        except ValueError as error:
+            typer.echo(f"  {key}: no APE/RPE ({error})")
+            continue
+        est = np.tile(np.eye(4), (len(i_est), 1, 1))
+        c, s_ = np.cos(yaw[i_est]), np.sin(yaw[i_est])
+        est[:, 0, 0], est[:, 0, 1], est[:, 1, 0], est[:, 1, 1] = c, -s_, s_, c
+        est[:, :3, 3] = p[i_est]
+        stats = {"pairs": int(len(i_est)), "ape_m": ErrorStats.of(ape_translation(poses_ref[i_ref], est)).as_dict()}
+        try:
+            stats["rpe_m"] = ErrorStats.of(rpe_translation(poses_ref[i_ref], est, delta)).as_dict()
+        except ValueError:
+            stats["rpe_m"] = None
+        evo[key] = stats
+        rpe = f", RPE ({delta} m) rmse {stats['rpe_m']['rmse']:.4f} m" if stats["rpe_m"] else ""
+        typer.echo(f"  {key}: APE (SE(3)-aligned, {len(i_est)} pairs) rmse {stats['ape_m']['rmse']:.4f} m{rpe}")
+    if output is not None:
+        from dronument.plotting import errors_figure
+
+        output.mkdir(parents=True, exist_ok=True)
+        write_metrics(output / "metrics.json", [trial], None, evo=evo, reference=str(reference),
+                      estimates=[str(p) for p in estimates])
+        errors = {k: stage_errors(*v, ref) for k, v in tracks.items()}
+        fig = errors_figure(errors, ref.outages(), title=f"{trial.name}: errors against the reference")
+        fig.savefig(output / "errors.png", dpi=100)
+        typer.echo(f"metrics and figure written to {output.resolve()}")
+
+
+@app.command()
+def campaign(
+    spec_file: Path = typer.Argument(..., help="Campaign spec (YAML): name, kind, worlds, trials, seeds, grid."),
+    output: Path = typer.Option(..., "-o", "--output", help="Folder for campaign.json, results.csv, summary.csv "
+                                                            "and campaign.png."),
+    scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address (tcp://host:8786); default: a local "
+                                                       "cluster."),
+    workers: int = typer.Option(2, help="Worker processes of the local cluster."),
+) -> None:
+    """Many seeded flights over worlds, trials and settings, in parallel through Dask; one table."""
+    from dronument.campaign import CampaignSpec, run_campaign
+
+    try:
+        spec = CampaignSpec.load(spec_file)
+        result = run_campaign(spec, scheduler=scheduler, workers=workers, output=output)
+    except (FileNotFoundError, ValueError, ImportError) as error:
+        _fail(error)
+    for entry in result.summary():
+        typer.echo("  " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in entry.items()))
+    if result.failed:
+        typer.echo(f"  {len(result.failed)} run(s) failed, first: {result.failed[0]['error']}")
+    typer.echo(f"{len(result.rows)} runs written to {output.resolve()}")
 
 
 if __name__ == "__main__":

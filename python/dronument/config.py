@@ -88,3 +88,24 @@ def load(path: PathLike) -> dict[str, Any]:
     if unknown:
         raise ValueError(f"unknown section(s) {unknown} in '{path}'; sections: {sorted(sections)}")
     return {name: build_settings(cls, data.get(name, {}), name) for name, cls in sections.items()}
+
+
+def with_overrides(overrides: dict[str, Any], base: Union[dict[str, Any], None] = None) -> dict[str, Any]:
+    """Section objects from dotted overrides ("localizer.mcl.min_particles": 500, ...) on top of
+    `base` (a mapping of section name -> settings object or dict; defaults when None)."""
+    sections = _sections()
+    merged: dict[str, dict[str, Any]] = {}
+    for name, cls in sections.items():
+        value = (base or {}).get(name)
+        merged[name] = _plain(asdict(value)) if is_dataclass(value) else dict(value or {})
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        if len(parts) < 2 or parts[0] not in sections:
+            raise ValueError(f"setting '{dotted}' must be 'section.key[.key]' with a section of {sorted(sections)}")
+        node = merged[parts[0]]
+        for part in parts[1:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"setting '{dotted}': '{part}' is a value, not a section")
+        node[parts[-1]] = _plain(value)
+    return {name: build_settings(cls, merged[name], name) for name, cls in sections.items()}

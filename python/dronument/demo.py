@@ -1,136 +1,185 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""The main job on the embedded default world: build the church, survey it and prepare the map,
-cast a scan, then localize two flights in the map (a global start and the paper's trial 1)."""
+"""The main job on the embedded default world: the paper's three trials end to end.
+
+A procedural church is surveyed by a simulated terrestrial laser scanner and prepared into a
+localization map; the paper's trials are flown through the church (sensors ray-cast into the
+world, never into the map) and localized by the full pipeline; each is evaluated per stage. The
+output folder gets report.md (the paper's table with the paper's numbers beside ours, and the
+figures), metrics.json and the PNG figures."""
 
 from __future__ import annotations
 
-import json
+import platform
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
 
+from dronument.experiments import (FLIGHT_SEED, SURVEY_SEED, TAKEOFF_SIGMA, TrialRun, church_survey_map,
+                                   first_global_fix, tracking_trial)
+from dronument.metrics import PAPER_TABLE, TrialMetrics, fused_nees, local_nees, table_markdown, write_metrics
 from dronument.world import ChurchParams, church
 
 
 @dataclass(frozen=True)
 class DemoResult:
     output_dir: Path
-    figure: Path
-    summary: Path
-    localization_figures: tuple[Path, ...] = ()
+    report: Path
+    metrics: Path
+    figures: tuple[Path, ...]
+    trials: tuple[TrialMetrics, ...]
+    realtime_factor: float
 
 
-def horizontal_scan_directions(n_beams: int = 800, yaw_rad: float = 0.0, roll_rad: float = 0.0) -> np.ndarray:
-    """Unit directions (map frame) of a 360-degree planar scan: R_z(yaw) R_x(roll) (cos a, sin a, 0)."""
-    angles = np.linspace(-np.pi, np.pi, n_beams, endpoint=False)
-    d_body = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)
-    cr, sr, cy, sy = np.cos(roll_rad), np.sin(roll_rad), np.cos(yaw_rad), np.sin(yaw_rad)
-    R_x = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    R_z = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    return d_body @ (R_z @ R_x).T
-
-
-def run(output_dir: Path, seed: int = 0, resolution_m: float = 0.1) -> DemoResult:
-    """Run the demo and write a figure and a JSON summary into `output_dir`."""
+def _save(fig, path: Path, dpi: int = 100) -> Path:
     import matplotlib.pyplot as plt
 
-    from dronument.plotting import map_views
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
 
+
+def run(output_dir: Path, seed: int = 0, trials: tuple[int, ...] = (1, 2, 3), global_start: bool = True,
+        progress: bool = True) -> DemoResult:
+    """Run the demo into `output_dir` (created); `seed` is the procedural church's."""
+    from dronument.plotting import nees_figure, pipeline_figure, trials_overview
+
+    output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
-    steps = tqdm(total=6, desc="demo", unit="step")
+    steps = tqdm(total=2 + len(trials) + int(global_start), desc="demo", unit="step", disable=not progress)
+    steps.set_postfix_str("church, survey and map")
+    t0 = time.perf_counter()
     params = ChurchParams(seed=seed)
     world = church(params)
+    lmap = church_survey_map(world)
+    map_s = time.perf_counter() - t0
     steps.update()
-    t0 = time.perf_counter()
-    occupancy_map = world.voxelize(resolution_m)
-    occupancy_map.prepare_fast_queries()
-    map_seconds = time.perf_counter() - t0
-    steps.update()
-    sensor_m = np.array([12.3, -1.7, 2.5])
-    dirs = horizontal_scan_directions(800, yaw_rad=0.3, roll_rad=np.deg2rad(3.0))
-    exact = world.cast_rays(sensor_m, dirs, 25.0)
-    voxel = occupancy_map.cast_rays(sensor_m, dirs, 25.0)
-    both = exact.hit & voxel.hit
-    steps.update()
-    fig = map_views(occupancy_map, sensor_m, exact.hit_map[exact.hit], title="Dronument demo: default church")
-    figure = output_dir / "church_scan.png"
-    fig.savefig(figure, dpi=110)
-    plt.close(fig)
-    summary = output_dir / "summary.json"
-    summary.write_text(
-        json.dumps(
-            {
-                "world": asdict(params),
-                "primitives": len(world.primitives),
-                "map_resolution_m": resolution_m,
-                "map_occupied_leaves": occupancy_map.num_occupied_leaves,
-                "map_build_s": round(map_seconds, 3),
-                "sensor_m": sensor_m.tolist(),
-                "beams": int(len(dirs)),
-                "returns": int(exact.hit.sum()),
-                "median_abs_range_difference_world_vs_map_m": float(
-                    np.median(np.abs(exact.range_m[both] - voxel.range_m[both]))
-                ),
-                "localization": _localize(world, output_dir, steps),
-            },
-            indent=2,
-        )
-    )
-    steps.close()
-    figures = tuple(output_dir / f"localization_{name}.png" for name in ("global", "trial1"))
-    return DemoResult(output_dir, figure, summary, figures)
 
-
-def _localize(world, output_dir: Path, steps) -> dict:
-    """Survey the church, prepare the localization map, and localize two simulated flights in it:
-    one from an unknown start (global), and the paper's trial 1 tracked from its takeoff pose."""
-    import matplotlib.pyplot as plt
-
-    from dronument.flight import simulate_flight
-    from dronument.localization import GlobalLocalizer, truth_in_map
-    from dronument.plotting import localization_figure
-    from dronument.prepare import prepare_map
-    from dronument.survey import TlsScanner, church_stations, simulate_survey
-    from dronument.trajectory import paper_trial, plan
-
-    scanner = TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4)
-    survey = simulate_survey(world, church_stations(count=4, loft=True), scanner, seed=1, progress=False)
-    lmap = prepare_map([survey], progress=False)
-    steps.update()
-    out: dict = {"survey_points": int(len(survey)), "map_points": int(len(lmap.points_m))}
-    flights = {
-        "global": (plan(np.array([[12.0, -6.5, 2.0], [14.0, -5.5, 2.4]]), 0.5, hover_s=[1.0, 4.0], yaw_rad=[2.5, 2.0]), False),
-        "trial1": (paper_trial(1, world), True),
-    }
-    for name, (trajectory, from_start) in flights.items():
-        flight = simulate_flight(world, trajectory, seed=3)
-        truth = truth_in_map(flight, lmap.origin_shift_m)
-        localizer = GlobalLocalizer(lmap, seed=0)
-        if from_start:
-            localizer.set_initial_pose(truth[1][0], truth[2][0], (0.1, 0.1, 0.05, 0.03))
-        t0 = time.perf_counter()
-        track = localizer.run(flight, progress=False)
-        seconds = time.perf_counter() - t0
-        err, yaw_err = track.errors(*truth)
-        converged = track.status == 2
-        first = int(np.argmax(converged)) if converged.any() else -1
-        out[name] = {
-            "start": "known takeoff pose" if from_start else "unknown (global)",
-            "duration_s": round(flight.duration_s, 2),
-            "converged_after_s": round(float(track.t_s[first] - track.t_s[0]), 2) if first >= 0 else None,
-            "rmse_translation_m": float(np.sqrt(np.mean(err[converged] ** 2))) if first >= 0 else None,
-            "rmse_yaw_deg": float(np.degrees(np.sqrt(np.mean(yaw_err[converged] ** 2)))) if first >= 0 else None,
-            "max_translation_error_m": float(err[converged].max()) if first >= 0 else None,
-            "max_yaw_error_deg": float(np.degrees(yaw_err[converged].max())) if first >= 0 else None,
-            "realtime_factor": round(flight.duration_s / seconds, 1),
-        }
-        title = ("Global localization from an unknown start" if name == "global"
-                 else "Paper trial 1, MCL tracking from the takeoff pose")
-        fig = localization_figure(lmap.octree, track, truth, title=title)
-        fig.savefig(output_dir / f"localization_{name}.png", dpi=110)
-        plt.close(fig)
+    runs: dict[str, TrialRun] = {}
+    figures: list[Path] = []
+    for n in trials:
+        steps.set_postfix_str(f"trial {n}")
+        run_ = tracking_trial(world, lmap, n)
+        runs[f"trial{n}"] = run_
+        figures.append(_save(pipeline_figure(lmap.octree, run_.result, run_.reference,
+                                             title=f"Trial {n}: every stage against the ground truth (world != map)"),
+                             output_dir / f"trial{n}.png"))
         steps.update()
-    return out
+
+    global_info: dict[str, Any] = {}
+    if global_start:
+        steps.set_postfix_str("trial 1 from an unknown start")
+        g = tracking_trial(world, lmap, trials[0], start="global")
+        fix_s = first_global_fix(g)
+        after = {}
+        if fix_s is not None:
+            from dronument.metrics import evaluate_tracks, stage_tracks
+
+            t_fix = g.flight.scan_stamp_s[0] + fix_s
+            tracks = {k: tuple(a[v[0] >= t_fix] for a in v) for k, v in stage_tracks(g.result).items()}
+            after = {k: asdict(v) for k, v in evaluate_tracks(g.metrics.name, tracks, g.reference).stages.items()}
+        global_info = {"trial": g.metrics.name, "held_within_0.3_m_after_s": fix_s, "stages_after_fix": after,
+                       "stages_whole_flight": {k: asdict(v) for k, v in g.metrics.stages.items()},
+                       "realtime_factor": g.realtime_factor}
+        figures.append(_save(pipeline_figure(lmap.octree, g.result, g.reference,
+                                             title=f"Trial {trials[0]} from an unknown start (global MCL first)"),
+                             output_dir / "global_start.png"))
+        steps.update()
+
+    steps.set_postfix_str("figures and report")
+    paths = {name.replace("trial", "trial "): r.reference.p_map for name, r in runs.items()}
+    figures.insert(0, _save(trials_overview(lmap.octree, paths), output_dir / "paths.png"))
+    figures.append(_save(nees_figure({n: fused_nees(r.result, r.reference) for n, r in runs.items()}, dof=4,
+                                     title="Fused state (x, y, z, yaw): NEES against the ground truth"),
+                         output_dir / "nees_fused.png"))
+    figures.append(_save(nees_figure({n: local_nees(r.result, r.reference) for n, r in runs.items()}, dof=3,
+                                     title="Local refinement (ICP x, y, yaw): NEES of the accepted results"),
+                         output_dir / "nees_local.png"))
+    flight_s = sum(r.flight.duration_s for r in runs.values())
+    localize_s = sum(r.localize_s for r in runs.values())
+    realtime_factor = flight_s / localize_s
+    metrics = [r.metrics for r in runs.values()]
+    setup = {"world": asdict(params), "map_points": int(len(lmap.points_m)), "map_granularity_m": lmap.granularity_m,
+             "map_build_s": round(map_s, 2), "survey_seed": SURVEY_SEED, "flight_seed": FLIGHT_SEED,
+             "localizer_seed": 0, "takeoff_sigma": list(TAKEOFF_SIGMA), "machine": platform.machine(),
+             "localize_s": localize_s, "flight_s": flight_s}
+    metrics_path = write_metrics(output_dir / "metrics.json", metrics, realtime_factor, setup=setup,
+                                 global_start=global_info, paper=PAPER_TABLE)
+    report = output_dir / "report.md"
+    report.write_text(_report(metrics, runs, realtime_factor, setup, global_info, figures, output_dir))
+    steps.update()
+    steps.close()
+    return DemoResult(output_dir, report, metrics_path, tuple(figures), tuple(metrics), realtime_factor)
+
+
+def _report(metrics: list[TrialMetrics], runs: dict[str, TrialRun], realtime_factor: float, setup: dict,
+            global_info: dict, figures: list[Path], output_dir: Path) -> str:
+    fused = [m.stages["fused"] for m in metrics if "fused" in m.stages]
+    lines = [
+        "# Dronument: the paper's three trials in the default church",
+        "",
+        "Simulated flights: the sensors are ray-cast into the procedural church, and the localizer flies with a "
+        "map prepared from a simulated terrestrial laser survey of it (4 nave stations and the loft, 0.4-degree "
+        f"steps; {setup['map_points']:,} map points, {setup['map_granularity_m']} m voxels). The world is not the "
+        "map. The ground truth is the simulator's exact pose at 100 Hz. The paper's numbers come from real "
+        "flights in the church of St. Mary Magdalene in Chlumin, against a Leica multi-station reference at 5 Hz.",
+        "",
+        f"Each trial starts from its takeoff pose, known within {TAKEOFF_SIGMA[0]} m horizontally, "
+        f"{TAKEOFF_SIGMA[2]} m vertically and {np.degrees(TAKEOFF_SIGMA[3]):.1f} deg of heading. Errors count over "
+        "the whole flight, takeoff included: 3-D translation, and absolute yaw.",
+        "",
+        "## The paper's table",
+        "",
+        "Ours, with the paper's own numbers in parentheses (the paper reports the fused state). Global: converged "
+        "MCL estimates; local: accepted scan-bundle ICP results with the vertical estimate's z; fused: the Kalman "
+        "filter's state at 100 Hz.",
+        "",
+        table_markdown(metrics, PAPER_TABLE),
+        "",
+    ]
+    if fused:
+        lines += [f"Fused RMSE over the trials: {min(f.rmse_translation_m for f in fused):.3f}-"
+                  f"{max(f.rmse_translation_m for f in fused):.3f} m and "
+                  f"{min(f.rmse_yaw_deg for f in fused):.2f}-{max(f.rmse_yaw_deg for f in fused):.2f} deg; the paper's "
+                  "0.140-0.230 m and 2.38-2.75 deg.", ""]
+    lines += [
+        f"Localization speed: {realtime_factor:.0f}x real time on one core ({setup['flight_s']:.1f} s of flight in "
+        f"{setup['localize_s']:.2f} s; the per-map set-up is not counted). Map preparation: {setup['map_build_s']} s.",
+        "",
+        "| trial | ICP accepted | fused samples | lateral RMSE [m] | vertical RMSE [m] |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for name, r in runs.items():
+        f = r.metrics.stages.get("fused")
+        if f is not None:
+            lines.append(f"| {name} | {r.metrics.extra['local_accepted_share']:.0%} | {f.samples} | "
+                         f"{f.rmse_lateral_m:.3f} | {f.rmse_vertical_m:.3f} |")
+    lines += ["", "## Figures", ""]
+    captions = {
+        "paths.png": "The three flown paths over the map's top view.",
+        "global_start.png": "Trial 1 again, from an unknown start: MCL must first find the vehicle.",
+        "nees_fused.png": "Consistency of the fused state: NEES (4 DoF) against the chi-square band.",
+        "nees_local.png": "Consistency of the ICP covariance: NEES (3 DoF) of the accepted results.",
+    }
+    for path in figures:
+        caption = captions.get(path.name, f"{path.stem.replace('trial', 'Trial ')}: x, y, z and heading over time "
+                               "for the ground truth, global, local and fused estimates (the paper's figure); "
+                               "the path from above; the fused error inside its 3-sigma band.")
+        lines += [f"![{path.stem}]({path.relative_to(output_dir)})", "", caption, ""]
+    if global_info:
+        held = global_info["held_within_0.3_m_after_s"]
+        lines += ["## From an unknown start", ""]
+        if held is None:
+            lines += ["From an unknown start the fused state did not settle within 0.3 m of the truth by the end.", ""]
+        else:
+            after = global_info["stages_after_fix"].get("fused", {})
+            lines += [f"From an unknown start the fused state stays within 0.3 m of the truth from {held:.1f} s after "
+                      f"the first scan; from then on its RMSE is {after.get('rmse_translation_m', float('nan')):.3f} m "
+                      f"and {after.get('rmse_yaw_deg', float('nan')):.2f} deg (max "
+                      f"{after.get('max_translation_error_m', float('nan')):.3f} m).", ""]
+    lines += ["## Reproduce", "", "```", "dronument demo -o DIR", "```", "",
+              "The same numbers are asserted by `tests/python/test_pipeline.py` (same world, seeds and settings).", ""]
+    return "\n".join(lines)

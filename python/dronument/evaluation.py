@@ -129,3 +129,81 @@ def rpe_translation(reference: ArrayLike, estimate: ArrayLike, delta_m: float, p
     d_ref = np.linalg.inv(ref[i]) @ ref[j]
     d_est = np.linalg.inv(est[i]) @ est[j]
     return np.linalg.norm((np.linalg.inv(d_ref) @ d_est)[:, :3, 3], axis=1)
+
+
+def _quat_to_matrix(q: FloatArray) -> FloatArray:
+    """N x 3 x 3 rotations of N unit quaternions (x, y, z, w)."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    x, y, z, w = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=1),
+    ], axis=1)
+
+
+def read_tum(path: PathLike) -> tuple[FloatArray, FloatArray]:
+    """Times (s) and N x 4 x 4 poses from a TUM trajectory file (`t x y z qx qy qz qw` per line;
+    `#` comments)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no TUM trajectory file at '{path}'")
+    try:
+        rows = np.loadtxt(path, ndmin=2, comments="#")
+    except ValueError as error:
+        raise ValueError(f"'{path}' is not a TUM trajectory (t x y z qx qy qz qw per line): {error}") from None
+    if rows.size == 0:
+        raise ValueError(f"'{path}' holds no poses")
+    if rows.shape[1] != 8 or not np.isfinite(rows).all():
+        raise ValueError(f"'{path}' is not a TUM trajectory: expected 8 finite numbers per line, got {rows.shape[1]}")
+    q = rows[:, 4:8]
+    if np.any(np.linalg.norm(q, axis=1) < 1e-9):
+        raise ValueError(f"'{path}' has a zero quaternion (line {int(np.argmin(np.linalg.norm(q, axis=1))) + 1})")
+    poses = np.tile(np.eye(4), (len(rows), 1, 1))
+    poses[:, :3, :3] = _quat_to_matrix(q)
+    poses[:, :3, 3] = rows[:, 1:4]
+    return rows[:, 0], poses
+
+
+def write_tum(path: PathLike, t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike) -> Path:
+    """A TUM trajectory file of positions and headings (roll and pitch zero), atomically."""
+    t = np.asarray(t_s, np.float64)
+    p = np.asarray(p_map, np.float64).reshape(-1, 3)
+    yaw = np.asarray(yaw_rad, np.float64)
+    if not (len(t) == len(p) == len(yaw)):
+        raise ValueError(f"times, positions and headings differ in length ({len(t)}, {len(p)}, {len(yaw)})")
+    q = np.c_[np.zeros((len(t), 2)), np.sin(yaw / 2), np.cos(yaw / 2)]
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    np.savetxt(tmp, np.c_[t, p, q], fmt="%.9f", header="t x y z qx qy qz qw")
+    tmp.replace(path)
+    return path
+
+
+def yaw_of(poses: ArrayLike) -> FloatArray:
+    """Headings (rad) of N x 4 x 4 poses: the rotation's z-y-x yaw."""
+    p = _poses(poses, "poses")
+    return np.arctan2(p[:, 1, 0], p[:, 0, 0])
+
+
+def associate(t_reference_s: ArrayLike, t_estimate_s: ArrayLike, max_diff_s: float = 0.01) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Index pairs (reference, estimate) of stamps matched by nearest time within `max_diff_s`, as
+    evo associates TUM trajectories: each stamp of the shorter trajectory takes its nearest stamp
+    in the longer one."""
+    a, b = np.asarray(t_reference_s, np.float64), np.asarray(t_estimate_s, np.float64)
+    if a.size == 0 or b.size == 0:
+        raise ValueError("cannot associate an empty trajectory")
+    swap = len(a) < len(b)
+    long, short = (b, a) if swap else (a, b)
+    order = np.argsort(long, kind="stable")
+    sorted_long = long[order]
+    k = np.clip(np.searchsorted(sorted_long, short), 1, len(long) - 1) if len(long) > 1 else np.zeros(len(short), int)
+    if len(long) > 1:
+        left_closer = np.abs(short - sorted_long[k - 1]) <= np.abs(sorted_long[k] - short)
+        k = np.where(left_closer, k - 1, k)
+    match = order[k]
+    ok = np.abs(long[match] - short) <= max_diff_s
+    i_short, i_long = np.flatnonzero(ok), match[ok]
+    if not len(i_short):
+        raise ValueError(f"no stamps match within {max_diff_s} s: are both trajectories on the same clock?")
+    return (i_short, i_long) if swap else (i_long, i_short)

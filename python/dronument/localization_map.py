@@ -110,6 +110,23 @@ class LocalizationMap:
             stats=meta.get("stats", {}),
         )
 
+    def to_bytes(self) -> bytes:
+        """The map as the bytes of its ``.dmap`` file."""
+        with tempfile.TemporaryDirectory() as scratch:
+            return self.save(Path(scratch) / "map.dmap").read_bytes()
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> "LocalizationMap":
+        """A map from the bytes of a ``.dmap`` file."""
+        with tempfile.TemporaryDirectory() as scratch:
+            path = Path(scratch) / "map.dmap"
+            path.write_bytes(data)
+            return cls.load(path)
+
+    def __reduce__(self):
+        # Pickled as its file: maps travel to worker processes (multiprocessing, Dask).
+        return (LocalizationMap.from_bytes, (self.to_bytes(),))
+
     def __repr__(self) -> str:
         return (f"LocalizationMap(granularity_m={self.granularity_m}, points={len(self.points_m)}, "
                 f"ground_points={int(self.ground_mask.sum())}, octree={self.octree!r})")

@@ -17,6 +17,22 @@ def _slab(center_m: float, origin_m: float, res_m: float, n: int, half_width_m: 
     return slice(max(k - half, 0), min(k + half + 1, n))
 
 
+def _top_view(ax, occupancy_map: OccupancyMap, height_m: Optional[float], half_width_m: float = 0.5) -> float:
+    """Occupied voxels within +-half_width_m of a height, seen from above, on `ax`; returns the
+    height used (the map's middle when None)."""
+    states, origin = occupancy_map.grid_states()
+    res = occupancy_map.resolution_m
+    nz, ny, nx = states.shape
+    height = origin[2] + 0.5 * nz * res if height_m is None else float(height_m)
+    z_slab = _slab(height, origin[2], res, nz, half_width_m=half_width_m)
+    ax.imshow((states == 2)[z_slab].any(axis=0), origin="lower", cmap="Greys",
+              extent=(origin[0], origin[0] + nx * res, origin[1], origin[1] + ny * res), interpolation="nearest")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+    return height
+
+
 def map_views(
     occupancy_map: OccupancyMap,
     scan_origin_m: Optional[np.ndarray] = None,
@@ -139,18 +155,12 @@ def localization_figure(occupancy_map: OccupancyMap, track, truth: Optional[tupl
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    states, origin = occupancy_map.grid_states()
-    res = occupancy_map.resolution_m
-    nz, ny, nx = states.shape
-    height = float(np.median(track.p_map[:, 2])) if len(track) else origin[2] + 0.5 * nz * res
-    z_slab = _slab(height, origin[2], res, nz, half_width_m=0.5)
     rows = 2 if truth is not None else 1
     fig, axes = plt.subplots(rows, 1, figsize=(11, 5 + 3 * rows), constrained_layout=True,
                              gridspec_kw={"height_ratios": [2, 1][:rows]})
     axes = np.atleast_1d(axes)
     ax = axes[0]
-    ax.imshow((states == 2)[z_slab].any(axis=0), origin="lower", cmap="Greys",
-              extent=(origin[0], origin[0] + nx * res, origin[1], origin[1] + ny * res), interpolation="nearest")
+    height = _top_view(ax, occupancy_map, float(np.median(track.p_map[:, 2])) if len(track) else None)
     colours = {1: ("tab:orange", "searching"), 2: ("tab:green", "converged"), 3: ("tab:red", "lost")}
     if truth is not None:
         ax.plot(truth[1][:, 0], truth[1][:, 1], c="tab:blue", lw=1.5, label="reference")
@@ -159,9 +169,6 @@ def localization_figure(occupancy_map: OccupancyMap, track, truth: Optional[tupl
         if sel.any():
             ax.scatter(track.p_map[sel, 0], track.p_map[sel, 1], s=6, c=colour, label=f"MCL {name}")
     ax.set_title(f"Estimated track over the map (occupied voxels within ±0.5 m of z = {height:.1f} m)")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_aspect("equal")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
     if truth is not None:
         err, yaw_err = track.errors(*truth)
@@ -181,7 +188,14 @@ def localization_figure(occupancy_map: OccupancyMap, track, truth: Optional[tupl
     return fig
 
 
-def pipeline_figure(occupancy_map: OccupancyMap, result, truth: Optional[tuple] = None, title: str = ""):
+def _as_reference(truth):
+    """A :class:`dronument.metrics.Reference` from one, or from a (t_s, p_map, yaw_rad) tuple."""
+    from dronument.metrics import Reference
+
+    return truth if isinstance(truth, Reference) else Reference(*truth, max_gap_s=np.inf)
+
+
+def pipeline_figure(occupancy_map: OccupancyMap, result, truth=None, title: str = ""):
     """The full localizer's output at a glance: the fused path over the map's top view; x, y, z
     and heading over time for the reference, global (MCL), local (ICP) and fused estimates (the
     paper's figure); and, with a reference, the fused position error inside its 3-sigma band."""
@@ -190,27 +204,19 @@ def pipeline_figure(occupancy_map: OccupancyMap, result, truth: Optional[tuple] 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from dronument.pipeline import pose_errors
-
     fused, glob, local = result.fused, result.global_track, result.local
+    if truth is not None:
+        ref = _as_reference(truth)
+        truth = (ref.t_s, ref.p_map, ref.yaw_rad)
     ok = local.status == 1
-    states, origin = occupancy_map.grid_states()
-    res = occupancy_map.resolution_m
-    nz, ny, nx = states.shape
-    height = float(np.median(fused.p_map[:, 2])) if len(fused) else origin[2] + 0.5 * nz * res
-    z_slab = _slab(height, origin[2], res, nz, half_width_m=0.5)
     fig = plt.figure(figsize=(12, 14), constrained_layout=True)
     grid = fig.add_gridspec(4, 2, height_ratios=[2.2, 1, 1, 1.1])
     ax = fig.add_subplot(grid[0, :])
-    ax.imshow((states == 2)[z_slab].any(axis=0), origin="lower", cmap="Greys",
-              extent=(origin[0], origin[0] + nx * res, origin[1], origin[1] + ny * res), interpolation="nearest")
+    height = _top_view(ax, occupancy_map, float(np.median(fused.p_map[:, 2])) if len(fused) else None)
     if truth is not None:
         ax.plot(truth[1][:, 0], truth[1][:, 1], c="k", lw=2.5, alpha=0.35, label="reference")
     ax.plot(fused.p_map[:, 0], fused.p_map[:, 1], c="tab:red", lw=1.0, label="fused")
     ax.set_title(f"Fused path over the map (occupied voxels within ±0.5 m of z = {height:.1f} m)")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_aspect("equal")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
     t0 = fused.t_s[0] if len(fused) else 0.0
     series = [("x [m]", 0), ("y [m]", 1), ("z [m]", 2), ("heading [deg]", 3)]
@@ -234,17 +240,119 @@ def pipeline_figure(occupancy_map: OccupancyMap, result, truth: Optional[tuple] 
             a.set_xlabel("time [s]")
     a = fig.add_subplot(grid[3, :])
     if truth is not None and len(fused):
-        dp, dyaw = pose_errors(fused.t_s, fused.p_map, fused.yaw_rad, *truth)
+        valid, p_ref, _ = _as_reference(truth).at(fused.t_s)
+        dp = np.where(valid[:, None], fused.p_map - p_ref, np.nan)  # gaps in the reference stay gaps
         for i, (name, colour) in enumerate([("x", "tab:blue"), ("y", "tab:orange"), ("z", "tab:purple")]):
             sigma = np.sqrt(fused.covariance[:, i, i])
             a.plot(fused.t_s - t0, dp[:, i], c=colour, lw=0.8, label=f"{name} error")
             a.fill_between(fused.t_s - t0, -3 * sigma, 3 * sigma, color=colour, alpha=0.12)
+        sigmas = np.sqrt(fused.covariance[:, [0, 1, 2], [0, 1, 2]])
+        lim = max(1.5 * float(np.nanmax(np.abs(dp))) if np.isfinite(dp).any() else 0.0,
+                  3.0 * float(np.median(sigmas)))
+        a.set_ylim(-lim, lim)  # the wide band of the first seconds would flatten the errors
         a.set_ylabel("fused error [m] (band: 3 sigma)")
         a.set_xlabel("time [s]")
         a.legend(fontsize=8, ncol=3)
         a.grid(True, alpha=0.3)
     else:
         a.set_axis_off()
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def trials_overview(occupancy_map: OccupancyMap, paths: dict[str, np.ndarray], title: str = ""):
+    """Several reference paths (name -> N x 3, map frame) over the map's top view, each with its
+    start marked."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(12, 6), constrained_layout=True)
+    heights = [float(np.median(p[:, 2])) for p in paths.values()]
+    height = _top_view(ax, occupancy_map, float(np.median(heights)) if heights else None)
+    for (name, p), colour in zip(paths.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")):
+        ax.plot(p[:, 0], p[:, 1], c=colour, lw=1.6, label=name)
+        ax.plot(p[0, 0], p[0, 1], "o", c=colour, ms=7, mec="k")
+    ax.set_title(title or f"Flown paths over the map (occupied voxels within ±0.5 m of z = {height:.1f} m; o: takeoff)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    return fig
+
+
+#: Two-sided 95 % bounds of a chi-square variable with 3 and 4 degrees of freedom (one sample).
+CHI2_95 = {3: (0.2158, 9.348), 4: (0.4844, 11.143)}
+
+
+def nees_figure(series: dict[str, tuple[np.ndarray, np.ndarray]], dof: int, title: str = ""):
+    """Consistency at a glance: NEES over time per run (name -> (t_s, nees)) on a log scale with
+    the chi-square 95 % band of `dof` degrees of freedom and its mean; right, the histogram of
+    all samples against the share expected inside the band."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    if dof not in CHI2_95:
+        raise ValueError(f"NEES bounds are tabulated for 3 and 4 degrees of freedom, got {dof}")
+    lo, hi = CHI2_95[dof]
+    fig, (ax, ax_h) = plt.subplots(1, 2, figsize=(13, 4.5), constrained_layout=True,
+                                   gridspec_kw={"width_ratios": [2.2, 1]})
+    everything = []
+    for (name, (t, v)), colour in zip(series.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red")):
+        if len(t):
+            inside = np.mean((v >= lo) & (v <= hi))
+            ax.plot(t - t[0], v, lw=0.6, c=colour, label=f"{name}: mean {np.mean(v):.2f}, {inside:.0%} in band")
+            everything.append(v)
+    ax.axhspan(lo, hi, color="tab:green", alpha=0.1, label=f"chi-square({dof}) 95 % band")
+    ax.axhline(dof, c="k", lw=1, ls="--", label=f"expected mean {dof}")
+    ax.set_yscale("log")
+    ax.set_xlabel("time since the first estimate [s]")
+    ax.set_ylabel("NEES")
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend(fontsize=8, loc="upper right")
+    if everything:
+        v = np.concatenate(everything)
+        bins = np.logspace(np.log10(max(v.min(), 1e-3)), np.log10(max(v.max(), hi * 2)), 50)
+        ax_h.hist(v, bins=bins, color="tab:gray")
+        ax_h.set_xscale("log")
+        for bound in (lo, hi):
+            ax_h.axvline(bound, c="tab:green", lw=1.2)
+        ax_h.set_title(f"all samples: {np.mean((v >= lo) & (v <= hi)):.0%} inside the band (95 % if consistent)",
+                       fontsize=9)
+        ax_h.set_xlabel("NEES")
+        ax_h.set_ylabel("samples")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def errors_figure(errors: dict, outages_s: Optional[list] = None, title: str = ""):
+    """Translation and absolute yaw errors over time per stage (name -> StageErrors), with the
+    reference's outages shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, (ax, ax_y) = plt.subplots(2, 1, figsize=(12, 6.5), sharex=True, constrained_layout=True)
+    colours = {"global": "tab:green", "local": "tab:olive", "fused": "tab:red"}
+    starts = [e.t_s[0] for e in errors.values() if len(e.t_s)]
+    t0 = min(starts) if starts else 0.0
+    for name, e in errors.items():
+        if not len(e.t_s):
+            continue
+        style = dict(c=colours.get(name), lw=1.0) if name == "fused" else dict(c=colours.get(name), ls="", marker=".", ms=3)
+        ax.plot(e.t_s - t0, np.linalg.norm(e.error_m, axis=1), label=name, **style)
+        ax_y.plot(e.t_s - t0, np.degrees(np.abs(e.yaw_error_rad)), label=name, **style)
+    for a in (ax, ax_y):
+        for start, end in outages_s or []:
+            a.axvspan(start - t0, end - t0, color="k", alpha=0.08)
+        a.grid(True, alpha=0.3)
+    ax.set_ylabel("translation error [m]")
+    ax_y.set_ylabel("absolute yaw error [deg]")
+    ax_y.set_xlabel("time [s]" + (" (grey: reference outages)" if outages_s else ""))
+    ax.legend(fontsize=8)
     if title:
         fig.suptitle(title)
     return fig

@@ -51,6 +51,22 @@ def church_map(church_world):
     return octree
 
 
+@pytest.fixture(scope="session")
+def church_lmap(church_world):
+    """The church's localization map from its simulated TLS survey (world != map)."""
+    from dronument.experiments import church_survey_map
+
+    return church_survey_map(church_world)
+
+
+@pytest.fixture(scope="session")
+def paper_runs(church_world, church_lmap):
+    """The paper's three trials localized from the takeoff pose: the demo's very experiment."""
+    from dronument.experiments import tracking_trial
+
+    return {n: tracking_trial(church_world, church_lmap, n) for n in (1, 2, 3)}
+
+
 def near_solid(world, points, reach_m: float):
     """True where some point of the 3 x 3 x 3 lattice of step `reach_m` around a point lies in a solid."""
     import numpy as np

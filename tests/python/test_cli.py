@@ -7,27 +7,40 @@ import json
 import subprocess
 import sys
 
+import pytest
 from typer.testing import CliRunner
 
 from dronument.cli import app
 
 
-def test_demo_writes_outputs(tmp_path):
+def test_demo_writes_the_report_with_the_numbers_the_tests_measure(tmp_path, paper_runs):
     result = CliRunner().invoke(app, ["demo", "-o", str(tmp_path / "demo")])
     assert result.exit_code == 0, result.output
-    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
-    assert summary["beams"] == 800
-    assert summary["returns"] > 600
-    assert summary["median_abs_range_difference_world_vs_map_m"] < 0.1
-    local = summary["localization"]
-    assert local["global"]["converged_after_s"] is not None and local["global"]["rmse_translation_m"] < 0.15
-    assert local["trial1"]["rmse_translation_m"] < 0.1 and local["trial1"]["max_yaw_error_deg"] < 3.0
-    for name in ("global", "trial1"):
-        assert (tmp_path / "demo" / f"localization_{name}.png").read_bytes()[:4] == b"\x89PNG"
-    assert "RMSE" in result.output
-    png = (tmp_path / "demo" / "church_scan.png").read_bytes()
-    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
-    assert "demo output in" in result.output
+    out = tmp_path / "demo"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert [t["name"] for t in metrics["trials"]] == ["trial1", "trial2", "trial3"]
+    assert metrics["realtime_factor"] > 20
+    for trial in metrics["trials"]:
+        assert set(trial) >= {"name", "length_m", "avg_velocity_mps", "max_velocity_mps", "stages"}
+        assert set(trial["stages"]) == {"global", "local", "fused"}
+        for stage in trial["stages"].values():
+            assert set(stage) >= {"rmse_translation_m", "rmse_yaw_deg", "max_translation_error_m", "max_yaw_error_deg"}
+        # The same world, seeds and settings as tests/python/test_pipeline.py: the same numbers.
+        tested = paper_runs[int(trial["name"][-1])].metrics
+        assert trial["length_m"] == pytest.approx(tested.length_m, rel=1e-12)
+        for stage, values in trial["stages"].items():
+            for key, value in tested.stages[stage].table_dict().items():
+                assert values[key] == pytest.approx(value, rel=1e-9), (trial["name"], stage, key)
+    report = (out / "report.md").read_text()
+    fused1 = metrics["trials"][0]["stages"]["fused"]
+    assert f"{fused1['rmse_translation_m']:.3f} (0.179)" in report  # ours beside the paper's
+    assert "| RMSE absolute orientation [deg] |" in report and "From an unknown start" in report
+    for name in ("paths", "trial1", "trial2", "trial3", "global_start", "nees_fused", "nees_local"):
+        png = (out / f"{name}.png").read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000, name
+        assert f"]({name}.png)" in report
+    assert metrics["global_start"]["held_within_0.3_m_after_s"] is not None
+    assert "report:" in result.output and "fused RMSE" in result.output
 
 
 def test_map_info(geb079_path):
@@ -108,6 +121,23 @@ def test_survey_prepare_simulate_localize(tmp_path):
                                                   "-o", str(tmp_path / "mcl.csv")])
     assert result.exit_code == 0, result.output
     assert "while converged: position RMSE" in result.output
+    # Evaluate the stages' TUM files against the log's ground truth: the table and evo's APE/RPE.
+    tums = [str(tmp_path / f"track_{stage}.tum") for stage in ("global", "local", "fused")]
+    result = runner.invoke(app, ["evaluate", str(tmp_path / "trial3"), *tums, "--map", str(tmp_path / "church.dmap"),
+                                 "--name", "trial3", "-o", str(tmp_path / "eval")])
+    assert result.exit_code == 0, result.output
+    assert "RMSE translation [m]" in result.output and "APE (SE(3)-aligned" in result.output
+    evaluated = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    fused = evaluated["trials"][0]["stages"]["fused"]
+    assert fused["rmse_translation_m"] == pytest.approx(rmse, abs=6e-4)  # the CLI printed 3 decimals
+    assert evaluated["trials"][0]["length_m"] == pytest.approx(21.16, rel=0.05)
+    assert evaluated["evo"]["fused"]["ape_m"]["rmse"] <= fused["rmse_translation_m"] + 1e-9  # aligned: never worse
+    assert (tmp_path / "eval" / "errors.png").read_bytes()[:4] == b"\x89PNG"
+    result = runner.invoke(app, ["evaluate", str(tmp_path / "trial3"), str(tmp_path / "track.csv"),
+                                 "--map", str(tmp_path / "church.dmap")])  # the CSV reads too
+    assert result.exit_code == 0, result.output
+    bad = runner.invoke(app, ["evaluate", str(tmp_path / "trial3"), str(tmp_path / "nope.tum")])
+    assert bad.exit_code == 2 and "no estimate file" in bad.output
     table = np.loadtxt(tmp_path / "mcl.csv", delimiter=",", skiprows=1)
     assert table.shape[1] == 11 and np.isfinite(table).all() and (table[:, 5] == 2).mean() > 0.9
     bad = runner.invoke(app, ["localize", str(tmp_path / "church.dmap"), str(tmp_path / "missing"), "-o",

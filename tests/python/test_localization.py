@@ -11,20 +11,20 @@ import pytest
 
 import dronument
 from dronument import _core
+from dronument.experiments import random_start_trajectory
 from dronument.flight import simulate_flight
 from dronument.localization import GlobalLocalizer, LocalizerSettings, truth_in_map
 from dronument.map import OccupancyMap
 from dronument.prepare import prepare_map
-from dronument.survey import TlsScanner, church_stations, free_space_stations, simulate_survey
-from dronument.trajectory import collisions, paper_trial, plan
+from dronument.survey import TlsScanner, free_space_stations, simulate_survey
+from dronument.trajectory import paper_trial, plan
 
 SCANNER = TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4)
 
 
 @pytest.fixture(scope="module")
-def church_mcl_map(church_world):
-    survey = simulate_survey(church_world, church_stations(count=4, loft=True), SCANNER, seed=1, progress=False)
-    return prepare_map([survey], progress=False)
+def church_mcl_map(church_lmap):
+    return church_lmap
 
 
 @pytest.fixture(scope="module")
@@ -35,26 +35,11 @@ def geb079_world_and_map(geb079_path):
     return world, prepare_map([survey], progress=False)
 
 
-def random_flight(world, lmap, rng):
-    """A short flight from a uniform start in the map's flight space: hover 1 s, move 1-2.5 m
-    while turning up to 45 degrees, hover."""
-    space = _core.MonteCarloLocalizer(lmap.octree._map, {}, 0).flight_space(0.5, 0.5, 6.0)
-    while True:
-        p0 = space[rng.integers(len(space))]
-        yaw0 = rng.uniform(-np.pi, np.pi)
-        step = rng.normal(size=3)
-        step[2] *= 0.2
-        step *= rng.uniform(1.0, 2.5) / np.linalg.norm(step)
-        traj = plan(np.array([p0, p0 + step]), 0.5, hover_s=[1.0, 3.0], yaw_rad=[yaw0, yaw0 + rng.uniform(-0.8, 0.8)])
-        if len(collisions(world, traj)) == 0 and traj.duration_s >= 6.0:
-            return traj
-
-
 def global_success(world, lmap, trials: int, seed: int) -> float:
     rng = np.random.default_rng(seed)
     good = 0
     for trial in range(trials):
-        flight = simulate_flight(world, random_flight(world, lmap, rng), seed=trial)
+        flight = simulate_flight(world, random_start_trajectory(world, lmap, rng), seed=trial)
         track = GlobalLocalizer(lmap, seed=trial).run(flight, progress=False)
         err, yaw_err = track.errors(*truth_in_map(flight, lmap.origin_shift_m))
         k = min(int(np.searchsorted(track.t_s, track.t_s[0] + 5.0)), len(track) - 1)
@@ -63,8 +48,9 @@ def global_success(world, lmap, trials: int, seed: int) -> float:
 
 
 def test_global_localization_in_the_church_from_uniform_starts(church_world, church_mcl_map):
-    # 40 seeded trials; all succeed with this seed (fewer initial particles lose some to the
-    # church's near 180-degree symmetry).
+    # A regression guard on one fixed set of 40 seeded starts, all of which succeed. Over 100
+    # independent seeds (`dronument campaign`, kind global) 89 % succeed within 5 s: the rest lock
+    # onto the church's near 180-degree mirror image on these 6 s flights.
     assert global_success(church_world, church_mcl_map, 40, seed=5) >= 0.95
 
 

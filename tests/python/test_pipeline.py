@@ -11,53 +11,57 @@ import numpy as np
 import pytest
 
 from dronument import _core
+from dronument.experiments import TAKEOFF_SIGMA
 from dronument.flight import WorldEffects, simulate_flight
-from dronument.localization import truth_in_map
+from dronument.metrics import PAPER_TABLE, Reference
 from dronument.pipeline import Localizer, PipelineSettings, pose_errors
-from dronument.prepare import prepare_map
-from dronument.survey import TlsScanner, church_stations, simulate_survey
 from dronument.trajectory import paper_trial
 
 
 @pytest.fixture(scope="module")
-def church_map(church_world):
-    survey = simulate_survey(church_world, church_stations(count=4, loft=True),
-                             TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4), seed=1, progress=False)
-    return prepare_map([survey], progress=False)
+def church_map(church_lmap):
+    return church_lmap
 
 
 def localize(lmap, flight, settings=None, seed=0):
-    truth = truth_in_map(flight, lmap.origin_shift_m)
+    ref = Reference.from_flight(flight, lmap.origin_shift_m)
     loc = Localizer(lmap, settings, seed=seed)
-    loc.set_initial_pose(truth[1][0], truth[2][0], (0.1, 0.1, 0.05, 0.03))
-    return loc, loc.run(flight, progress=False), truth
+    loc.set_initial_pose(ref.p_map[0], ref.yaw_rad[0], TAKEOFF_SIGMA)
+    return loc, loc.run(flight, progress=False), (ref.t_s, ref.p_map, ref.yaw_rad)
 
 
 @pytest.fixture(scope="module")
-def trials(church_world, church_map):
-    out = {}
-    for n in (1, 2, 3):
-        flight = simulate_flight(church_world, paper_trial(n, church_world), seed=3)
-        out[n] = (flight, *localize(church_map, flight)[1:])
-    return out
+def trials(paper_runs):
+    return {n: (r.flight, r.result, (r.reference.t_s, r.reference.p_map, r.reference.yaw_rad))
+            for n, r in paper_runs.items()}
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
-def test_fused_accuracy_on_the_paper_trials(trials, n):
-    flight, res, (tt, pt, yt) = trials[n]
+def test_fused_accuracy_on_the_paper_trials(paper_runs, n):
+    run = paper_runs[n]
+    res, ref = run.result, run.reference
     f = res.fused
     assert np.isfinite(f.p_map).all() and np.isfinite(f.covariance).all()
-    assert f.t_s[0] - tt[0] < 1.0 and tt[-1] - f.t_s[-1] < 0.1  # the whole flight, takeoff included
-    dp, dyaw = pose_errors(f.t_s, f.p_map, f.yaw_rad, tt, pt, yt)
+    assert f.t_s[0] - ref.t_s[0] < 1.0 and ref.t_s[-1] - f.t_s[-1] < 0.1  # the whole flight, takeoff included
+    fused = run.metrics.stages["fused"]  # the numbers the demo's report and metrics.json quote
+    assert fused.samples > 0.95 * run.flight.duration_s * 100
+    assert fused.rmse_translation_m <= 0.05 and fused.rmse_yaw_deg <= 0.75
+    assert fused.max_translation_error_m <= 0.20 and fused.max_yaw_error_deg <= 3.0
+    # Cross-check the table's numbers against errors computed directly.
+    dp, dyaw = pose_errors(f.t_s, f.p_map, f.yaw_rad, ref.t_s, ref.p_map, ref.yaw_rad)
     err = np.linalg.norm(dp, axis=1)
-    assert np.sqrt(np.mean(err ** 2)) <= 0.05
-    assert np.degrees(np.sqrt(np.mean(dyaw ** 2))) <= 0.75
-    assert err.max() <= 0.20 and np.degrees(np.abs(dyaw).max()) <= 3.0
+    assert fused.rmse_translation_m == pytest.approx(np.sqrt(np.mean(err ** 2)), rel=1e-6)
+    assert fused.max_yaw_error_deg == pytest.approx(np.degrees(np.abs(dyaw).max()), rel=1e-6)
+    # The trial matches the paper's length and speeds (5 %).
+    paper = PAPER_TABLE[f"trial{n}"]
+    for key in ("length_m", "avg_velocity_mps", "max_velocity_mps"):
+        assert getattr(run.metrics, key) == pytest.approx(paper[key], rel=0.05), key
     # The local refinement holds most of the flight and beats MCL alone laterally.
     assert np.mean(res.local.status == 1) > 0.8
-    g = res.global_track
-    gp, _ = pose_errors(g.t_s, g.p_map, g.yaw_rad, tt, pt, yt)
-    assert np.sqrt(np.mean(np.sum(dp[:, :2] ** 2, 1))) < np.sqrt(np.mean(np.sum(gp[:, :2] ** 2, 1)))
+    stages = run.metrics.stages
+    assert stages["local"].rmse_lateral_m < stages["global"].rmse_lateral_m
+    assert fused.rmse_lateral_m < stages["global"].rmse_lateral_m
+    assert run.realtime_factor > 20  # far from the benchmark's figure; only guards against a pathology
 
 
 def test_icp_covariance_is_consistent(trials):
