@@ -309,8 +309,7 @@ def evaluate(
     the conventions of the evo package."""
     import numpy as np
 
-    from dronument.evaluation import (ErrorStats, _quat_to_matrix, ape_translation, associate, read_tum,
-                                      rpe_translation, yaw_of)
+    from dronument.evaluation import ErrorStats, ape_translation, associate, poses_of, read_tum, rpe_translation, yaw_of
     from dronument.metrics import (PAPER_TABLE, Reference, evaluate_tracks, read_estimates, stage_errors,
                                    stage_name, table_markdown, write_metrics)
 
@@ -330,9 +329,7 @@ def evaluate(
             flight = read_flight(reference, require=("truth",))
             ref = Reference.from_flight(flight, shift, max_gap_s=max_gap)
             t_ref = flight.truth_stamp_s
-            poses_ref = np.tile(np.eye(4), (len(t_ref), 1, 1))
-            poses_ref[:, :3, :3] = _quat_to_matrix(flight.truth_q_world_body)
-            poses_ref[:, :3, 3] = ref.p_map
+            poses_ref = poses_of(ref.p_map, q_xyzw=flight.truth_q_world_body)
         tracks = {}
         for path in estimates:
             key = stage_name(path)
@@ -353,10 +350,7 @@ def evaluate(
         except ValueError as error:
             typer.echo(f"  {key}: no APE/RPE ({error})")
             continue
-        est = np.tile(np.eye(4), (len(i_est), 1, 1))
-        c, s_ = np.cos(yaw[i_est]), np.sin(yaw[i_est])
-        est[:, 0, 0], est[:, 0, 1], est[:, 1, 0], est[:, 1, 1] = c, -s_, s_, c
-        est[:, :3, 3] = p[i_est]
+        est = poses_of(p[i_est], yaw[i_est])
         stats = {"pairs": int(len(i_est)), "ape_m": ErrorStats.of(ape_translation(poses_ref[i_ref], est)).as_dict()}
         try:
             stats["rpe_m"] = ErrorStats.of(rpe_translation(poses_ref[i_ref], est, delta)).as_dict()

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Union
+from typing import Optional, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -207,3 +207,17 @@ def associate(t_reference_s: ArrayLike, t_estimate_s: ArrayLike, max_diff_s: flo
     if not len(i_short):
         raise ValueError(f"no stamps match within {max_diff_s} s: are both trajectories on the same clock?")
     return (i_short, i_long) if swap else (i_long, i_short)
+
+
+def poses_of(p: ArrayLike, yaw_rad: Optional[ArrayLike] = None, q_xyzw: Optional[ArrayLike] = None) -> FloatArray:
+    """N x 4 x 4 poses from positions and either headings (roll and pitch zero) or unit
+    quaternions (x, y, z, w)."""
+    p = np.asarray(p, np.float64).reshape(-1, 3)
+    out = np.tile(np.eye(4), (len(p), 1, 1))
+    if q_xyzw is not None:
+        out[:, :3, :3] = _quat_to_matrix(np.asarray(q_xyzw, np.float64).reshape(-1, 4))
+    elif yaw_rad is not None:
+        c, s = np.cos(np.asarray(yaw_rad, np.float64)), np.sin(np.asarray(yaw_rad, np.float64))
+        out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = c, -s, s, c
+    out[:, :3, 3] = p
+    return out

@@ -356,3 +356,33 @@ def errors_figure(errors: dict, outages_s: Optional[list] = None, title: str = "
     if title:
         fig.suptitle(title)
     return fig
+
+
+def stages_figure(reference, tracks: dict, title: str = ""):
+    """The paper's figure from any estimates: x, y, z and heading over time for the reference
+    (a :class:`dronument.metrics.Reference`) and each stage (name -> (t_s, p_map, yaw_rad))."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    colours = {"global": "tab:green", "local": "tab:olive", "fused": "tab:red"}
+    fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True, constrained_layout=True)
+    t0 = reference.t_s[0]
+    for i, (a, label) in enumerate(zip(axes.flat, ("x [m]", "y [m]", "z [m]", "heading [deg]"))):
+        ref = np.degrees(np.unwrap(reference.yaw_rad)) if i == 3 else reference.p_map[:, i]
+        a.plot(reference.t_s - t0, ref, c="k", lw=2.5, alpha=0.35, label=reference.label)
+        for name, (t, p, yaw) in tracks.items():
+            if not len(t):
+                continue
+            v = np.degrees(np.unwrap(yaw)) if i == 3 else np.asarray(p)[:, i]
+            style = dict(lw=1.0) if name == "fused" else dict(ls="", marker=".", ms=2.5)
+            a.plot(np.asarray(t) - t0, v, c=colours.get(name), label=name, **style)
+        a.set_ylabel(label)
+        a.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    for a in axes[1]:
+        a.set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title)
+    return fig

@@ -1,0 +1,34 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Localize a recorded flight (a ROS 2 bag) and evaluate it: the paper's table per stage and
+evo-style APE, from the files alone. The bag is simulated here (trial 2 in the default church);
+use your own bag and map in its place. Writes trial2/ (the bag), trial2_*.tum and errors.png."""
+
+from dronument.evaluation import ErrorStats, ape_translation, associate, poses_of, write_tum
+from dronument.experiments import church_survey_map, localize_flight
+from dronument.flight import simulate_flight
+from dronument.flightlog import read_flight, write_flight
+from dronument.metrics import Reference, evaluate_tracks, read_estimates, stage_errors, stage_tracks, table_markdown
+from dronument.plotting import errors_figure
+from dronument.trajectory import paper_trial
+from dronument.world import church
+
+world = church()
+lmap = church_survey_map(world)
+write_flight(simulate_flight(world, paper_trial(2, world), seed=3, name="trial2"), "trial2")
+
+# Localize the bag from its takeoff pose, and keep each stage's estimates as a TUM file.
+flight = read_flight("trial2", require=("scan", "imu", "truth"))
+run = localize_flight(lmap, flight, name="trial2")
+for stage, (t, p, yaw) in stage_tracks(run.result).items():
+    write_tum(f"trial2_{stage}.tum", t, p, yaw)
+
+# Evaluate from the files: the reference from the bag, the estimates from the TUM files.
+reference = Reference.from_flight(flight, lmap.origin_shift_m)
+tracks = {stage: read_estimates(f"trial2_{stage}.tum") for stage in ("global", "local", "fused")}
+print(table_markdown([evaluate_tracks("trial2", tracks, reference)]))
+t, p, yaw = tracks["fused"]
+i_ref, i_est = associate(reference.t_s, t, 0.01)
+ape = ErrorStats.of(ape_translation(poses_of(reference.p_map[i_ref], reference.yaw_rad[i_ref]),
+                                    poses_of(p[i_est], yaw[i_est])))
+print(f"fused APE (SE(3)-aligned, {len(i_est)} pairs): rmse {ape.rmse:.4f} m, max {ape.max:.4f} m")
+errors_figure({k: stage_errors(*v, reference) for k, v in tracks.items()}, title="trial 2").savefig("errors.png", dpi=100)
