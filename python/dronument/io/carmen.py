@@ -1,0 +1,665 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""2-D laser logs in CARMEN format, and 3-D survey clouds extruded from them.
+
+A CARMEN log is a text file (plain or gzip) of one record per line. The records read here:
+
+* ``FLASER n r1 .. rn x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp``:
+  a front-laser scan with its pose ``x y theta`` (SLAM-corrected in corrected logs; see "Laser
+  position" below) and the odometry pose; ``RLASER`` has the same layout for the rear laser.
+* ``ROBOTLASER1`` / ``ROBOTLASER2`` (newer logs): ``laser_type start_angle field_of_view
+  angular_resolution maximum_range accuracy remission_mode n r1 .. rn m e1 .. em laser_x laser_y
+  laser_theta robot_x robot_y robot_theta tv rv forward_safety_dist side_safety_dist turn_axis
+  timestamp host logger_timestamp``; used for the front (rear) laser when a log has no FLASER (RLASER).
+* ``ODOM x y theta tv rv accel ipc_timestamp host logger_timestamp`` and ``PARAM name value ...``.
+
+``RAWLASER1..4`` (no pose), ``SYNC``, ``TRUEPOS``, ``NEFF``, ``LASER3/4``, ``ROBOTLASER0`` and
+``REMISSIONLASER*`` are recognised and counted but not used; ``#`` lines are comments. Anything else
+is counted per record name as unknown. A line that cannot be read (too few fields, as in the last
+line of a cut file, a non-numeric or non-finite field where a number or pose is needed) is counted
+as malformed, its line number and reason kept for the first few, and skipped: reading never fails
+on a bad line.
+
+Beam angles (robot frame, counter-clockwise, 0 = the robot's heading). FLASER/RLASER records carry
+no angles; they are those of a SICK LMS with a 180 degree field of view centred on the heading
+(rear laser: on the heading + pi): ``angle_min = -pi/2`` (rear: ``+pi/2``) and beam i at
+``angle_min + i * increment``, where ``increment = pi / (n - 1)`` for an odd beam count (181, 361:
+both ends of the field of view are beams) and ``pi / n`` for an even one (180, 360: the last beam
+is one increment short of +pi/2, as CARMEN's own tools place them). ROBOTLASER records give
+``start_angle`` and ``angular_resolution`` themselves.
+
+Laser position: the laser sits ``laser_offset_m`` ahead of ``pose`` along its heading. CARMEN
+writes the laser's pose (the robot pose moved by PARAM ``robot_frontlaser_offset``) as the first pose
+of FLASER/RLASER records, so for them the offset is 0 by default and the PARAM value is only
+reported (``stats["laser_offset_param_m"]``): on the real logs with a -0.04 m PARAM offset
+(Belgioioso, Freiburg 079) the scans agree best with each other without moving the laser again.
+ROBOTLASER records give both poses: ``pose`` is the robot pose and the offset the median forward
+distance of the laser pose from it. ``read_carmen(laser_offset_m=...)`` sets it explicitly.
+The maximum range is PARAM ``robot_front_laser_max`` (rear: ``robot_rear_laser_max``), else the
+ROBOTLASER ``maximum_range``, else 81.9 m (SICK). Some logs mark "no return" with a saturation
+value below that (81.83 m, 50 m): when the largest range of a log is repeated on many beams, it is
+taken as the maximum range (see ``stats["max_range_source"]``). Ranges at or beyond the maximum,
+zero, negative or non-finite mean "no return" and are stored as +inf.
+"""
+
+from __future__ import annotations
+
+import gzip
+import math
+import zlib
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator, Optional, Sequence, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from dronument.cloud import Cloud
+
+PathLike = Union[str, Path]
+
+SICK_MAX_RANGE_M = 81.9  #: default maximum range when a log does not state one
+MALFORMED_KEPT = 20  #: how many malformed lines are kept (line number and reason) in stats
+SATURATION_MIN_RANGE_M = 20.0  #: a repeated largest range below this is never taken as "no return"
+SATURATION_MIN_SHARE = 1e-3  #: ... nor one repeated on fewer than this share of all beams (and 20 beams)
+
+_IGNORED = frozenset(
+    {"SYNC", "TRUEPOS", "NEFF", "LASER3", "LASER4", "ROBOTLASER0", "RAWLASER1", "RAWLASER2", "RAWLASER3",
+     "RAWLASER4", "REMISSIONLASER1", "REMISSIONLASER2", "REMISSIONLASER3", "REMISSIONLASER4", "GPSNMEA",
+     "GPSGGA", "GPSRMC", "SONAR", "BUMPER", "SCANMARK", "POSITIONLASER", "VECTORMOVE", "ROBOTVELOCITY",
+     "FOLLOWTRAJECTORY", "BASEVELOCITY"}
+)
+_KEY_OFFSET = 1 << 30  #: 2-D grid cells are packed into one int64: (ix + offset) << 31 | (iy + offset)
+DENSE_PLANE_CELLS = 16_000_000  #: floor cells are collected on a dense grid up to this size (64 MB), else sparsely
+
+
+@dataclass(frozen=True)
+class CarmenScan:
+    """One laser scan of a :class:`CarmenLog` (a view of its arrays)."""
+
+    t_s: float
+    range_m: NDArray[np.float32]
+    pose: NDArray[np.float64]
+    odom_pose: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class CarmenLog:
+    """The laser scans of one CARMEN log (one laser), sorted by time, with poses and odometry.
+
+    ``range_m`` is scans x beams (+inf: no return); ``pose`` and ``odom_pose`` are N x 3 (x, y,
+    theta) in metres and radians; ``line`` is the 1-based line of each scan in the file. Timestamps
+    of some logs are printed with six significant digits only (about 1e4 s resolution for epoch
+    times), so scans can share a time; sorting is stable, so they stay in file order.
+
+    ``odom`` holds the ODOM records in file order, not sorted: ``t_s``, ``pose`` (N x 3), ``tv``,
+    ``rv``, ``accel``. Pose-corrected logs insert after each scan an ODOM record with time 0 that
+    repeats the scan's corrected pose (counted in ``stats["odom_zero_time"]``); select
+    ``odom["t_s"] != 0`` for the odometry as it was recorded.
+
+    ``stats``: ``records`` (lines per known record type, malformed ones included), ``unknown``
+    (lines per unknown record name), ``malformed`` and ``malformed_lines`` (the first
+    (line, reason) pairs), ``beam_counts`` and ``skipped_other_beam_count`` (scans of another
+    beam count than the dominant one, dropped), ``beams_beyond_max``, ``nonpositive`` and
+    ``nonfinite`` (ranges stored as +inf), ``max_range_source``, ``time_reversals`` (scans whose
+    time is earlier than the previous one's in the file), ``odom_time_reversals``,
+    ``odom_zero_time``, ``params_redefined`` (PARAMs given several values: the last is kept) and
+    ``laser_offset_param_m``.
+    """
+
+    t_s: NDArray[np.float64]
+    range_m: NDArray[np.float32]
+    angle_min_rad: float
+    angle_increment_rad: float
+    max_range_m: float
+    pose: NDArray[np.float64]
+    odom_pose: NDArray[np.float64]
+    laser_offset_m: float
+    odom: dict[str, NDArray[np.float64]]
+    params: dict[str, str]
+    source: str
+    stats: dict = field(default_factory=dict)
+    laser: str = "front"
+    line: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    @property
+    def n_beams(self) -> int:
+        """Beams per scan."""
+        return int(self.range_m.shape[1])
+
+    @property
+    def angles_rad(self) -> NDArray[np.float64]:
+        """The beam angles in the robot frame (0 = heading, counter-clockwise)."""
+        return self.angle_min_rad + self.angle_increment_rad * np.arange(self.n_beams, dtype=np.float64)
+
+    def laser_positions(self, indices: Optional[ArrayLike] = None) -> NDArray[np.float64]:
+        """The laser's x, y in the world (the corrected pose moved by the forward offset), K x 2."""
+        idx = _indices(self, indices)
+        pose = self.pose[idx]
+        return pose[:, :2] + self.laser_offset_m * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+
+    def scan(self, i: int) -> CarmenScan:
+        """Scan i (in time order)."""
+        return CarmenScan(float(self.t_s[i]), self.range_m[i], self.pose[i], self.odom_pose[i])
+
+
+# --------------------------------------------------------------------------------------------- reading
+
+
+class _Stats:
+    def __init__(self) -> None:
+        self.lines = 0
+        self.comments = 0
+        self.empty = 0
+        self.records: Counter[str] = Counter()
+        self.unknown: Counter[str] = Counter()
+        self.malformed = 0
+        self.malformed_lines: list[tuple[int, str]] = []
+
+    def bad(self, line_no: int, tag: str, reason: str) -> None:
+        self.malformed += 1
+        if len(self.malformed_lines) < MALFORMED_KEPT:
+            self.malformed_lines.append((line_no, f"{tag}: {reason}"))
+
+
+def _lines(path: Path) -> Iterator[str]:
+    with open(path, "rb") as probe:
+        magic = probe.read(2)
+    if magic == b"\x1f\x8b":
+        try:
+            with gzip.open(path, "rt", encoding="utf-8", errors="replace") as f:
+                yield from f
+        except (OSError, EOFError, zlib.error) as error:
+            raise ValueError(
+                f"'{path}' is a damaged gzip file ({error}); hint: re-copy it, or recover its readable "
+                f"part with `zcat '{path}' > log.txt` and read that"
+            ) from None
+    else:
+        with open(path, "r", encoding="utf-8", errors="replace") as f:
+            yield from f
+
+
+def _count(token: str, what: str = "beam count", least: int = 1) -> int:
+    value = float(token) if _is_float(token) else math.nan
+    if not value.is_integer() or not least <= value < 1e6:
+        raise ValueError(f"{what} '{token[:20]}' is not an integer of at least {least}")
+    return int(value)
+
+
+def _floats(tokens: Sequence[str], what: str) -> NDArray[np.float64]:
+    try:
+        return np.array(tokens, dtype=np.float64)
+    except ValueError:
+        bad = next(t for t in tokens if not _is_float(t))
+        raise ValueError(f"non-numeric {what} '{bad[:20]}'") from None
+
+
+def _is_float(token: str) -> bool:
+    try:
+        float(token)
+        return True
+    except ValueError:
+        return False
+
+
+def _parse_flaser(tokens: list[str]) -> dict:
+    if len(tokens) < 2:
+        raise ValueError("truncated: no beam count")
+    n = _count(tokens[1])
+    need = n + 11
+    if len(tokens) < need:
+        raise ValueError(f"truncated: {len(tokens)} fields, {need} expected for {n} beams")
+    ranges = _floats(tokens[2 : 2 + n], "range")
+    tail = _floats(tokens[2 + n : 9 + n], "pose or timestamp")
+    if not np.isfinite(tail).all():
+        raise ValueError("non-finite pose or timestamp")
+    return {"n": n, "ranges": ranges, "pose": tail[0:3], "odom": tail[3:6], "t": tail[6], "geometry": None}
+
+
+def _parse_robotlaser(tokens: list[str]) -> dict:
+    if len(tokens) < 9:
+        raise ValueError(f"truncated: {len(tokens)} fields before the beam count")
+    head = _floats(tokens[2:8], "laser setting")
+    n = _count(tokens[8])
+    if len(tokens) < n + 10:
+        raise ValueError(f"truncated: {len(tokens)} fields, more than {n + 10} expected for {n} beams")
+    m = _count(tokens[9 + n], "remission count", least=0)
+    need = n + m + 24
+    if len(tokens) < need:
+        raise ValueError(f"truncated: {len(tokens)} fields, {need} expected for {n} beams, {m} remissions")
+    ranges = _floats(tokens[9 : 9 + n], "range")
+    tail = _floats(tokens[10 + n + m : 10 + n + m + 12], "pose or timestamp")
+    if not (np.isfinite(tail).all() and np.isfinite(head[[0, 2, 3]]).all()):
+        raise ValueError("non-finite pose, angle or timestamp")
+    laser_pose, robot_pose = tail[0:3], tail[3:6]
+    dx, dy = laser_pose[:2] - robot_pose[:2]
+    forward = dx * math.cos(robot_pose[2]) + dy * math.sin(robot_pose[2])
+    return {"n": n, "ranges": ranges, "pose": robot_pose, "odom": np.full(3, np.nan), "t": tail[11],
+            "geometry": (float(head[0]), float(head[2])), "max_range": float(head[3]), "offset": forward}
+
+
+def _parse_odom(tokens: list[str]) -> NDArray[np.float64]:
+    if len(tokens) < 10:
+        raise ValueError(f"truncated: {len(tokens)} fields, 10 expected")
+    values = _floats(tokens[1:8], "field")
+    if not np.isfinite(values).all():
+        raise ValueError("non-finite field")
+    return values
+
+
+def _beam_geometry(n: int, rear: bool) -> tuple[float, float]:
+    increment = math.pi / (n - 1) if n % 2 and n > 1 else math.pi / n
+    return (math.pi / 2 if rear else -math.pi / 2), increment
+
+
+def read_carmen(
+    path: PathLike, laser: str = "front", max_range_m: Optional[float] = None, laser_offset_m: Optional[float] = None
+) -> CarmenLog:
+    """Read the scans of one laser of a CARMEN log (plain text or gzip, detected by content).
+
+    `laser` is "front" (FLASER, else ROBOTLASER1) or "rear" (RLASER, else ROBOTLASER2).
+    `max_range_m` and `laser_offset_m` override the log's maximum range and the laser's forward
+    offset from ``pose`` (see the module docstring for how they are found otherwise). Bad lines are
+    counted in ``stats`` and skipped. Raises FileNotFoundError for a missing file, ValueError for
+    a damaged gzip file or a log without a usable scan of that laser.
+    """
+    path = Path(path)
+    if laser not in ("front", "rear"):
+        raise ValueError(f"laser must be 'front' or 'rear', got {laser!r}")
+    if not path.is_file():
+        raise FileNotFoundError(f"no CARMEN log file at '{path}'")
+    if max_range_m is not None and not (math.isfinite(max_range_m) and max_range_m > 0):
+        raise ValueError(f"max_range_m must be a positive number of metres, got {max_range_m}")
+    if laser_offset_m is not None and not math.isfinite(laser_offset_m):
+        raise ValueError(f"laser_offset_m must be a finite number of metres, got {laser_offset_m}")
+    old_tag, new_tag = ("FLASER", "ROBOTLASER1") if laser == "front" else ("RLASER", "ROBOTLASER2")
+    stats = _Stats()
+    params: dict[str, str] = {}
+    redefined: dict[str, list[str]] = {}
+    scans: dict[str, list[tuple[int, dict]]] = {old_tag: [], new_tag: []}
+    odom_rows: list[NDArray[np.float64]] = []
+
+    for line_no, raw in enumerate(_lines(path), start=1):
+        stats.lines += 1
+        tokens = raw.split()
+        if not tokens:
+            stats.empty += 1
+            continue
+        tag = tokens[0]
+        if tag.startswith("#"):
+            stats.comments += 1
+            continue
+        if tag in (old_tag, new_tag):
+            stats.records[tag] += 1
+            try:
+                record = _parse_flaser(tokens) if tag == old_tag else _parse_robotlaser(tokens)
+            except (ValueError, IndexError) as error:
+                stats.bad(line_no, tag, str(error))
+                continue
+            scans[tag].append((line_no, record))
+        elif tag == "ODOM":
+            stats.records[tag] += 1
+            try:
+                odom_rows.append(_parse_odom(tokens))
+            except ValueError as error:
+                stats.bad(line_no, tag, str(error))
+        elif tag == "PARAM":
+            stats.records[tag] += 1
+            if len(tokens) < 3:
+                stats.bad(line_no, tag, "truncated: no value")
+                continue
+            name, value = tokens[1], tokens[2]
+            if name in params and params[name] != value:
+                redefined.setdefault(name, [params[name]]).append(value)
+            params[name] = value
+        elif tag in _IGNORED or tag in ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2"):
+            stats.records[tag] += 1
+        else:
+            stats.unknown[tag[:40]] += 1
+
+    used_tag = old_tag if scans[old_tag] else new_tag
+    found = scans[used_tag]
+    summary = ", ".join(f"{k} {v}" for k, v in sorted(stats.records.items())) or "no known records"
+    if not found:
+        raise ValueError(
+            f"'{path}' holds no usable {laser} laser scan ({stats.lines} lines: {summary}; "
+            f"{stats.malformed} malformed). Hint: the reader needs {old_tag} or {new_tag} records, which carry "
+            f"the robot pose; RAWLASER records carry none"
+        )
+
+    # Keep the dominant beam layout (beam count, and for ROBOTLASER the angles too).
+    layouts = Counter((rec["n"], rec["geometry"] and (round(rec["geometry"][0], 6), round(rec["geometry"][1], 9)))
+                      for _, rec in found)
+    layout = layouts.most_common(1)[0][0]
+    kept = [(ln, rec) for ln, rec in found
+            if (rec["n"], rec["geometry"] and (round(rec["geometry"][0], 6), round(rec["geometry"][1], 9))) == layout]
+    n = layout[0]
+
+    if used_tag == old_tag:
+        angle_min, increment = _beam_geometry(n, rear=laser == "rear")
+        offset = 0.0
+        log_max = SICK_MAX_RANGE_M
+        max_source = "default SICK 81.9 m"
+    else:
+        angle_min, increment = kept[0][1]["geometry"]
+        offset = float(np.median([rec["offset"] for _, rec in kept]))
+        log_max = float(np.median([rec["max_range"] for _, rec in kept]))
+        max_source = f"{used_tag} maximum_range"
+    param_max = params.get(f"robot_{laser}_laser_max")
+    if param_max is not None and _is_float(param_max) and 0 < float(param_max) < math.inf:
+        log_max, max_source = float(param_max), f"PARAM robot_{laser}_laser_max"
+
+    offset_param = params.get(f"robot_{laser}laser_offset")
+    offset_param_m = float(offset_param) if offset_param is not None and _is_float(offset_param) else None
+    if laser_offset_m is not None:
+        offset = float(laser_offset_m)
+
+    ranges = np.stack([rec["ranges"] for _, rec in kept]).astype(np.float64)
+    nonfinite = ~np.isfinite(ranges)
+    nonpositive = ranges <= 0
+    if max_range_m is not None:
+        max_range, max_source = float(max_range_m), "argument max_range_m"
+    else:
+        max_range = log_max
+        valid = ranges[~nonfinite & ~nonpositive & (ranges < log_max)]
+        if valid.size:
+            top = valid.max()
+            repeats = int(np.count_nonzero(valid == top))
+            if top >= SATURATION_MIN_RANGE_M and repeats >= max(20, SATURATION_MIN_SHARE * ranges.size):
+                max_range = float(top)
+                max_source = f"saturation value {top:g} m on {repeats} beams (log maximum {log_max:g} m)"
+    beyond = ~nonfinite & (ranges >= max_range)
+    ranges[nonfinite | nonpositive | beyond] = np.inf
+
+    t = np.array([rec["t"] for _, rec in kept])
+    order = np.argsort(t, kind="stable")
+    odom = np.array(odom_rows).reshape(-1, 7)
+    odom_reversals = int(np.count_nonzero(np.diff(odom[:, 6]) < 0))
+
+    out_stats = {
+        "lines": stats.lines,
+        "records": dict(stats.records),
+        "unknown": dict(stats.unknown),
+        "comments": stats.comments,
+        "empty_lines": stats.empty,
+        "malformed": stats.malformed,
+        "malformed_lines": stats.malformed_lines,
+        "laser_record": used_tag,
+        "beam_counts": {k[0]: v for k, v in layouts.items()} if used_tag == old_tag else
+        {f"{k[0]} beams, start {k[1][0]:g}, step {k[1][1]:g}": v for k, v in layouts.items()},
+        "skipped_other_beam_count": len(found) - len(kept),
+        "scans": len(kept),
+        "beams_beyond_max": int(np.count_nonzero(beyond)),
+        "nonpositive": int(np.count_nonzero(nonpositive)),
+        "nonfinite": int(np.count_nonzero(nonfinite)),
+        "max_range_source": max_source,
+        "time_reversals": int(np.count_nonzero(np.diff(t) < 0)),
+        "odom_time_reversals": odom_reversals,
+        "odom_zero_time": int(np.count_nonzero(odom[:, 6] == 0)),
+        "params_redefined": redefined,
+        "laser_offset_param_m": offset_param_m,
+    }
+    return CarmenLog(
+        t_s=t[order],
+        range_m=ranges[order].astype(np.float32),
+        angle_min_rad=float(angle_min),
+        angle_increment_rad=float(increment),
+        max_range_m=max_range,
+        pose=np.array([rec["pose"] for _, rec in kept])[order],
+        odom_pose=np.array([rec["odom"] for _, rec in kept])[order],
+        laser_offset_m=offset,
+        odom={"t_s": odom[:, 6].copy(), "pose": odom[:, 0:3].copy(), "tv": odom[:, 3].copy(),
+              "rv": odom[:, 4].copy(), "accel": odom[:, 5].copy()},
+        params=params,
+        source=str(path),
+        stats=out_stats,
+        laser=laser,
+        line=np.array([ln for ln, _ in kept], np.int64)[order],
+    )
+
+
+# ------------------------------------------------------------------------------------- scans and points
+
+
+def _indices(log: CarmenLog, indices: Optional[ArrayLike]) -> NDArray[np.int64]:
+    n = len(log)
+    if indices is None:
+        return np.arange(n, dtype=np.int64)
+    idx = np.asarray(indices)
+    if idx.dtype == bool:
+        if idx.shape != (n,):
+            raise ValueError(f"a boolean scan mask must have one entry per scan ({n}), got shape {idx.shape}")
+        return np.flatnonzero(idx)
+    if idx.size == 0:
+        return np.zeros(0, np.int64)
+    if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer):
+        raise ValueError(f"scan indices must be a 1-D array of integers, got {idx.dtype} of shape {idx.shape}")
+    if idx.min() < 0 or idx.max() >= n:
+        raise ValueError(f"scan indices must lie in [0, {n}), got {idx.min()} .. {idx.max()}")
+    return idx.astype(np.int64)
+
+
+def split_scans(log: CarmenLog, mode: str = "alternate") -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Two disjoint sets of scan indices covering the log: one to build a map, one to localize in it.
+
+    "alternate": even and odd scans (both span the whole run). "halves": the first half by time
+    and the second (the first has the extra scan of an odd count).
+    """
+    n = len(log)
+    if n < 2:
+        raise ValueError(f"cannot split {n} scan(s) in two")
+    all_idx = np.arange(n, dtype=np.int64)
+    if mode == "alternate":
+        return all_idx[0::2], all_idx[1::2]
+    if mode == "halves":
+        half = (n + 1) // 2
+        return all_idx[:half], all_idx[half:]
+    raise ValueError(f"mode must be 'alternate' or 'halves', got {mode!r}")
+
+
+def _returns(log: CarmenLog, idx: NDArray[np.int64], frame: str):
+    """The finite beams of scans `idx` in `frame`: xy, scan (position in idx), range, beam; laser origins."""
+    if frame in ("world", "odom"):
+        pose = (log.pose if frame == "world" else log.odom_pose)[idx]
+    elif frame in ("robot", "laser"):
+        pose = np.zeros((len(idx), 3))
+    else:
+        raise ValueError(f"frame must be 'world', 'odom', 'robot' or 'laser', got {frame!r}")
+    offset = 0.0 if frame == "laser" else log.laser_offset_m
+    heading = np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+    origin = pose[:, :2] + offset * heading
+    ranges = log.range_m[idx]
+    scan, beam = np.nonzero(np.isfinite(ranges))
+    r = ranges[scan, beam].astype(np.float64)
+    phi = pose[scan, 2] + log.angles_rad[beam]
+    xy = origin[scan] + r[:, None] * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    return xy, scan, r, beam, origin
+
+
+def scan_points(
+    log: CarmenLog, indices: Optional[ArrayLike] = None, frame: str = "world", per_scan: bool = False
+) -> Union[NDArray[np.float64], list[NDArray[np.float64]]]:
+    """The returns (finite beams) of the selected scans as x, y points.
+
+    `frame`: "world" (the corrected pose, laser at its forward offset), "odom" (the odometry pose),
+    "robot" (the robot frame) or "laser" (the laser's own frame). Returns one K x 2 array, or with
+    `per_scan` a list of one array per selected scan.
+    """
+    idx = _indices(log, indices)
+    xy, scan, _, _, _ = _returns(log, idx, frame)
+    if not per_scan:
+        return xy
+    return np.split(xy, np.cumsum(np.bincount(scan, minlength=len(idx)))[:-1])
+
+
+# ------------------------------------------------------------------------------------------- extrusion
+
+
+def _cells(xy: NDArray[np.float64], step: float) -> NDArray[np.int64]:
+    ij = np.floor(xy / step).astype(np.int64) + _KEY_OFFSET
+    return (ij[:, 0] << 31) | ij[:, 1]
+
+
+def _cell_centres(keys: NDArray[np.int64], step: float) -> NDArray[np.float64]:
+    i = (keys >> 31) - _KEY_OFFSET
+    j = (keys & ((1 << 31) - 1)) - _KEY_OFFSET
+    return (np.stack([i, j], axis=1).astype(np.float64) + 0.5) * step
+
+
+def _nearest_per_cell(keys, dist, scan):
+    """For each distinct cell, the entry of least distance: (keys, dist, scan), keys sorted."""
+    order = np.lexsort((dist, keys))
+    keys, dist, scan = keys[order], dist[order], scan[order]
+    first = np.ones(len(keys), bool)
+    first[1:] = keys[1:] != keys[:-1]
+    return keys[first], dist[first], scan[first]
+
+
+def _beams(log, idx, origin, free_range_m, sample_m):
+    """Every beam of scans idx as origin, direction, sample count (samples at 0, sample_m, ... < length), scan."""
+    ranges = log.range_m[idx].astype(np.float64)
+    length = np.where(np.isfinite(ranges), ranges, free_range_m).ravel()
+    scan = np.repeat(np.arange(len(idx)), log.n_beams)
+    phi = (log.pose[idx, 2][:, None] + log.angles_rad[None, :]).ravel()
+    direction = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    return origin[scan], direction, np.ceil(length / sample_m).astype(np.int64), length, scan
+
+
+def _free_cells(log, idx, origin, step_m, free_range_m, dense_limit=None):
+    """The plane cells crossed by the beams of scans idx (sampled every half cell), each with the scan
+    (position in idx) whose beam crossed it closest to its laser: (cell keys, sorted; scans)."""
+    sample = step_m / 2.0
+    start, direction, counts, length, scan = _beams(log, idx, origin, free_range_m, sample)
+    ends = start + length[:, None] * direction
+    low = np.floor(np.minimum(start.min(axis=0), ends.min(axis=0)) / step_m).astype(np.int64)
+    high = np.floor(np.maximum(start.max(axis=0), ends.max(axis=0)) / step_m).astype(np.int64)
+    nx, ny = (high - low + 1).tolist()
+    if nx * ny > (DENSE_PLANE_CELLS if dense_limit is None else dense_limit):
+        return _free_cells_sparse(start, direction, counts, scan, step_m, sample)
+    # Dense grid, filled ring by ring (the k-th sample of every beam at once), nearest ring first:
+    # the first scan to reach a cell is the one that crossed it closest to its laser.
+    order = np.argsort(-counts, kind="stable")
+    start, direction, counts, scan = start[order], direction[order], counts[order], scan[order]
+    owner = np.full(nx * ny, -1, np.int64)
+    negative = -counts
+    for k in range(int(counts[0]) if len(counts) else 0):
+        m = int(np.searchsorted(negative, -k, side="left"))  # beams with more than k samples
+        xy = start[:m] + (k * sample) * direction[:m]
+        ij = np.floor(xy / step_m).astype(np.int64) - low
+        flat = ij[:, 0] * ny + ij[:, 1]
+        new = owner[flat] < 0
+        owner[flat[new]] = scan[:m][new]
+    flat = np.flatnonzero(owner >= 0)
+    ij = np.stack([flat // ny, flat % ny], axis=1) + low + _KEY_OFFSET
+    keys = (ij[:, 0] << 31) | ij[:, 1]
+    order = np.argsort(keys)
+    return keys[order], owner[flat][order]
+
+
+def _free_cells_sparse(start, direction, counts, scan, step_m, sample, chunk_samples=2_000_000):
+    """As _free_cells for an area too large for a dense grid: samples in chunks, merged by sorting."""
+    best = (np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64))
+    cumulative = np.cumsum(counts)
+    first = 0
+    while first < len(counts):
+        done = int(cumulative[first - 1]) if first else 0
+        last = max(first + 1, int(np.searchsorted(cumulative, done + chunk_samples, side="right")))
+        c = counts[first:last]
+        ray = np.repeat(np.arange(first, last), c)
+        t = (np.arange(len(ray)) - np.repeat(np.cumsum(c) - c, c)) * sample
+        xy = start[ray] + t[:, None] * direction[ray]
+        chunk = _nearest_per_cell(_cells(xy, step_m), t, scan[ray])
+        best = _nearest_per_cell(*(np.concatenate([a, b]) for a, b in zip(best, chunk)))
+        first = last
+    return best[0], best[2]
+
+
+def extrude_survey(
+    log: CarmenLog,
+    indices: Optional[ArrayLike] = None,
+    floor_z_m: float = 0.0,
+    ceiling_z_m: float = 3.0,
+    spacing_m: float = 0.05,
+    plane_spacing_m: Optional[float] = None,
+    free_range_m: float = 10.0,
+    stations: str = "scans",
+    max_points: int = 20_000_000,
+) -> Cloud:
+    """A 3-D survey cloud from a 2-D one: walls extruded between a floor and a ceiling plane.
+
+    The returns of the selected scans are thinned on a 2-D grid of `spacing_m` (one return per
+    cell: the shortest, usually the most accurate, and a measured point, not an average that
+    would cut corners), so the cloud grows with the walls seen, not with the number of scans;
+    each kept return becomes a vertical column from `floor_z_m` to `ceiling_z_m`, both included,
+    at most `spacing_m` apart. The floor and the ceiling are sampled at the centres of the
+    `plane_spacing_m` cells the beams crossed (sampled every half cell from the laser to the
+    return; a no-return beam counts as free for `free_range_m`), so they cover the observed free
+    area only. `plane_spacing_m` defaults to `spacing_m`: planes as dense as the walls survive the
+    statistical outlier removal of :func:`dronument.prepare.prepare_map`, which drops much of a
+    floor twice as sparse as the walls (and then finds no floor plane).
+
+    `stations`: "scans" (default) gives each point the scan that measured it as its station --
+    for a wall column the scan of the kept return, for a floor or ceiling cell the scan whose
+    beam crossed it closest to the laser -- with station origins at the selected scans' laser
+    positions at mid-height (row k is scan ``indices[k]``). The straight segment from such a
+    station to its point then lies in the vertical plane of a laser beam, above or below it,
+    which is free space if the walls are vertical, so map preparation can carve free space along
+    it (and averages points per station); "none" leaves all points without a station (-1: no
+    free space is derived from them).
+
+    Raises ValueError for a ceiling not above the floor, non-positive spacings or free range, scan
+    indices out of range, no return in the selected scans, or a cloud of more than `max_points`.
+    """
+    plane_spacing_m = spacing_m if plane_spacing_m is None else plane_spacing_m
+    for name, value in (("spacing_m", spacing_m), ("plane_spacing_m", plane_spacing_m), ("free_range_m", free_range_m)):
+        if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive number of metres, got {value!r}")
+    if not (math.isfinite(floor_z_m) and math.isfinite(ceiling_z_m)):
+        raise ValueError(f"floor_z_m and ceiling_z_m must be finite, got {floor_z_m} and {ceiling_z_m}")
+    if ceiling_z_m <= floor_z_m:
+        raise ValueError(f"the ceiling ({ceiling_z_m} m) must lie above the floor ({floor_z_m} m)")
+    if stations not in ("scans", "none"):
+        raise ValueError(f"stations must be 'scans' or 'none', got {stations!r}")
+    idx = _indices(log, indices)
+    if len(idx) == 0:
+        raise ValueError("no scans selected: indices is empty")
+
+    xy, scan, r, _, origin = _returns(log, idx, "world")
+    if len(xy) == 0:
+        raise ValueError(f"the {len(idx)} selected scans of '{log.source}' hold no return (all beams at max range)")
+    if np.abs(xy).max() / min(spacing_m, plane_spacing_m) >= _KEY_OFFSET:
+        raise ValueError("the scan points lie too far from the origin for the chosen spacing")
+
+    # Walls: one return per spacing_m cell, the shortest one; its scan is the point's station.
+    _, _, best = _nearest_per_cell(_cells(xy, spacing_m), r, np.arange(len(r)))
+    wall_xy, wall_scan = xy[best], scan[best]
+    levels = int(math.ceil((ceiling_z_m - floor_z_m) / spacing_m - 1e-9)) + 1
+    z = np.linspace(floor_z_m, ceiling_z_m, levels)
+
+    free_keys, free_scan = _free_cells(log, idx, origin, plane_spacing_m, free_range_m)
+    plane_xy = _cell_centres(free_keys, plane_spacing_m)
+    total = len(wall_xy) * levels + 2 * len(plane_xy)
+    if total > max_points:
+        raise ValueError(
+            f"the extruded cloud would have {total:,} points (more than max_points={max_points:,}); "
+            f"hint: choose a coarser spacing_m / plane_spacing_m or fewer scans"
+        )
+
+    columns = np.empty((len(wall_xy), levels, 3))
+    columns[:, :, :2] = wall_xy[:, None, :]
+    columns[:, :, 2] = z[None, :]
+    floor = np.column_stack([plane_xy, np.full(len(plane_xy), floor_z_m)])
+    ceiling = np.column_stack([plane_xy, np.full(len(plane_xy), ceiling_z_m)])
+    points = np.concatenate([columns.reshape(-1, 3), floor, ceiling])
+    source = f"{log.source} (2-D scans extruded from {floor_z_m:g} m to {ceiling_z_m:g} m)"
+    if stations == "none":
+        return Cloud(points=points, source=source)
+    station = np.concatenate([np.repeat(wall_scan, levels), free_scan, free_scan]).astype(np.int32)
+    origins = np.column_stack([origin, np.full(len(origin), 0.5 * (floor_z_m + ceiling_z_m))])
+    return Cloud(points=points, station=station, station_origins_m=origins, source=source)
+
+
+__all__ = ["CarmenLog", "CarmenScan", "extrude_survey", "read_carmen", "scan_points", "split_scans"]
