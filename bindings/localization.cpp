@@ -416,6 +416,16 @@ void define_localization(py::module_& m) {
            py::arg("accel_mps2"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
            py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
            py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
+      .def("run_odometry", &run_odometry_streams<GlobalLocalizer>, py::arg("odom_t_s"),
+           py::arg("odom_pose"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
+           py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
+           py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
+      .def(
+          "add_odometry",
+          [](GlobalLocalizer& l, double t_s, const Vec3& p, double yaw) {
+            l.add_odometry(t_s, Pose4{p, yaw});
+          },
+          py::arg("t_s"), py::arg("p_odom"), py::arg("yaw_rad"), release)
       .def(
           "estimates",
           [](const GlobalLocalizer& g, size_t from) { return estimates_dict(g.estimates(), from); },

@@ -296,6 +296,16 @@ void define_pipeline(py::module_& m) {
            py::arg("accel_mps2"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
            py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
            py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
+      .def("run_odometry", &run_odometry_streams<Localizer>, py::arg("odom_t_s"),
+           py::arg("odom_pose"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
+           py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
+           py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
+      .def(
+          "add_odometry",
+          [](Localizer& l, double t_s, const Vec3& p, double yaw) {
+            l.add_odometry(t_s, Pose4{p, yaw});
+          },
+          py::arg("t_s"), py::arg("p_odom"), py::arg("yaw_rad"), release)
       .def("global_estimates",
            [](const Localizer& l) { return estimates_dict(l.global().estimates(), 0); })
       .def("local_estimates", [](const Localizer& l) { return local_dict(l.local()); })

@@ -20,8 +20,10 @@ Mount mount_from(const Vec3& p, const Vec3& rpy) { return Mount{p, rpy}; }
 
 void define_sensors(py::module_& m) {
   py::class_<Trajectory>(m, "Trajectory")
-      .def(py::init<const VecX&, const PointsRef&, const PointsRef&, const PointsRef&, const VecX&>(), py::arg("t_s"),
-           py::arg("p_world"), py::arg("v_world"), py::arg("a_world"), py::arg("yaw_rad"))
+      .def(py::init<const VecX&, const PointsRef&, const PointsRef&, const PointsRef&, const VecX&, bool>(),
+           py::arg("t_s"), py::arg("p_world"), py::arg("v_world"), py::arg("a_world"), py::arg("yaw_rad"),
+           py::arg("level") = false)
+      .def_property_readonly("level", &Trajectory::level)
       .def_property_readonly("t_begin", &Trajectory::t_begin)
       .def_property_readonly("t_end", &Trajectory::t_end)
       .def("states", [](const Trajectory& tr, const VecX& t) {

@@ -395,5 +395,42 @@ def campaign(
     typer.echo(f"{len(result.rows)} runs written to {output.resolve()}")
 
 
+@app.command("real-data")
+def real_data(
+    logs: list[Path] = typer.Argument(..., help="CARMEN logs (.log or .log.gz) with corrected poses."),
+    output: Path = typer.Option(..., "-o", "--output", help="Folder for real_data.md, real_data.json and figures."),
+    split: str = typer.Option("alternate", help="'alternate' scans or 'halves': one part maps, the other is localized."),
+    seed: int = typer.Option(0, help="Seed of the odometry noise, the rangefinders and the filters."),
+) -> None:
+    """Localize real 2-D laser logs from an unknown start in maps extruded from their other half;
+    errors against the logs' SLAM-corrected poses (not ground truth)."""
+    import json
+
+    from tqdm.auto import tqdm
+
+    from dronument.io.carmen import read_carmen, split_scans
+    from dronument.real_data import RealLogSettings, localize_log, log_world_map, run_figure, table_markdown
+
+    try:
+        settings = RealLogSettings(split=split)
+        output.mkdir(parents=True, exist_ok=True)
+        runs = []
+        for path in tqdm(logs, desc="logs", unit="log"):
+            log = read_carmen(path)
+            lmap = log_world_map(log, split_scans(log, split)[1 - settings.localize_part], settings)
+            run, result, flight = localize_log(log, settings, seed=seed, maps=(lmap, log_world_map(log, None, settings)))
+            runs.append(run)
+            run_figure(lmap, run, result, flight).savefig(output / f"{run.name}.png", dpi=90)
+    except (FileNotFoundError, ValueError) as error:
+        _fail(error)
+    table = table_markdown(runs)
+    (output / "real_data.md").write_text(
+        "# Real 2-D laser logs\n\nMade by `dronument real-data " + " ".join(p.name for p in logs)
+        + f" -o {output.name} --split {split} --seed {seed}`.\n\n" + table + "\n")
+    (output / "real_data.json").write_text(json.dumps([r.row() for r in runs], indent=2))
+    typer.echo(table)
+    typer.echo(f"written to {output.resolve()}")
+
+
 if __name__ == "__main__":
     app()

@@ -121,6 +121,9 @@ class Flight:
     truth_q_world_body: FloatArray  #: quaternions x y z w
     truth_omega_body: FloatArray
     meta: dict[str, Any] = field(default_factory=dict)
+    #: Odometry instead of IMUs (a level vehicle): stamps, and poses x, y, z, yaw in its own frame.
+    odom_stamp_s: FloatArray = field(default_factory=lambda: np.zeros(0))
+    odom_pose: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
 
     @property
     def duration_s(self) -> float:

@@ -250,26 +250,39 @@ class MessageFed:
                                      float(time_increment_s))
 
     def _feed(self, flight: Flight, progress: bool, chunk_s: float) -> None:
-        """Every stream of `flight` to the native localizer, in time order, a chunk at a time."""
+        """Every stream of `flight` to the native localizer, in time order, a chunk at a time. The
+        motion stream is the IMUs, or the odometry of a flight without IMUs."""
         if len(flight.scan_stamp_s) == 0:
             raise ValueError("the flight has no lidar scans: nothing to localize with")
-        t_imu, gyro, accel = imu_mean(flight)
-        t0 = min(t_imu[0], flight.scan_stamp_s[0])
-        t1 = max(t_imu[-1], flight.scan_stamp_s[-1])
+        if not flight.imu and len(flight.odom_stamp_s):
+            t_motion = np.asarray(flight.odom_stamp_s, np.float64)
+            pose = np.ascontiguousarray(flight.odom_pose, np.float64)
+            if pose.shape != (len(t_motion), 4) or not np.isfinite(pose).all():
+                raise ValueError(f"odometry must be N x 4 finite poses (x, y, z, yaw) for N stamps, got {pose.shape}")
+            motion = lambda cut: (self._native.run_odometry, (t_motion[cut], pose[cut]))  # noqa: E731
+        else:
+            t_motion, gyro, accel = imu_mean(flight)
+            motion = lambda cut: (self._native.run, (t_motion[cut], gyro[cut], accel[cut]))  # noqa: E731
+        t0 = min(t_motion[0], flight.scan_stamp_s[0])
+        t1 = max(t_motion[-1], flight.scan_stamp_s[-1])
         edges = np.arange(t0, t1 + chunk_s, chunk_s)
         edges[-1] = np.inf
         bar = tqdm(total=float(t1 - t0), desc="localize", unit="s", disable=not progress,
                    bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}]")
-        streams = [t_imu, flight.range_down_stamp_s, flight.range_up_stamp_s, flight.scan_stamp_s]
+        streams = [t_motion, flight.range_down_stamp_s, flight.range_up_stamp_s, flight.scan_stamp_s]
         for lo, hi in zip(edges[:-1], edges[1:]):
             cut = [(s >= lo) & (s < hi) for s in streams]
-            self._native.run(t_imu[cut[0]], gyro[cut[0]], accel[cut[0]],
-                             flight.range_down_stamp_s[cut[1]], flight.range_down_m[cut[1]].astype(np.float64),
-                             flight.range_up_stamp_s[cut[2]], flight.range_up_m[cut[2]].astype(np.float64),
-                             flight.scan_stamp_s[cut[3]], np.ascontiguousarray(flight.scan_range_m[cut[3]], np.float32),
-                             flight.scan_angle_min_rad, flight.scan_angle_increment_rad, flight.scan_time_increment_s)
+            run, head = motion(cut[0])
+            run(*head, flight.range_down_stamp_s[cut[1]], flight.range_down_m[cut[1]].astype(np.float64),
+                flight.range_up_stamp_s[cut[2]], flight.range_up_m[cut[2]].astype(np.float64),
+                flight.scan_stamp_s[cut[3]], np.ascontiguousarray(flight.scan_range_m[cut[3]], np.float32),
+                flight.scan_angle_min_rad, flight.scan_angle_increment_rad, flight.scan_time_increment_s)
             bar.update(float(min(hi, t1) - lo))
         bar.close()
+
+    def add_odometry(self, t_s: float, p_odom: ArrayLike, yaw_rad: float) -> None:
+        """Odometry instead of IMUs: the vehicle's pose in its own drifting frame at `t_s`."""
+        self._native.add_odometry(float(t_s), np.asarray(p_odom, np.float64), float(yaw_rad))
 
 
 class GlobalLocalizer(MessageFed):

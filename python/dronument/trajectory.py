@@ -27,6 +27,7 @@ class FlightTrajectory:
     v_world: FloatArray
     a_world: FloatArray
     yaw_rad: FloatArray
+    level: bool = False  #: a vehicle that keeps its body level (ground robot) instead of tilting like a multirotor
 
     def __post_init__(self) -> None:
         n = len(self.t_s)
@@ -57,7 +58,7 @@ class FlightTrajectory:
         return self.length_m / self.duration_s
 
     def native(self) -> _core.Trajectory:
-        return _core.Trajectory(self.t_s, self.p_world, self.v_world, self.a_world, self.yaw_rad)
+        return _core.Trajectory(self.t_s, self.p_world, self.v_world, self.a_world, self.yaw_rad, bool(self.level))
 
 
 def _min_jerk(n: int) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -42,6 +42,16 @@ void Odometry::advance(double t_s, const Vec3& v_world, double yaw_world_rad, do
   while (history_.size() > 2 && history_.front().t_s < t_s - history_s_) history_.pop_front();
 }
 
+void Odometry::set(double t_s, const Pose4& pose) {
+  require(std::isfinite(t_s) && pose.p.allFinite() && std::isfinite(pose.yaw),
+          "odometry: time and pose must be finite");
+  require(history_.empty() || t_s >= t_s_, "odometry: time went backwards");
+  pose_ = {pose.p, wrap_angle(pose.yaw)};
+  t_s_ = t_s;
+  history_.push_back({t_s, pose_});
+  while (history_.size() > 2 && history_.front().t_s < t_s - history_s_) history_.pop_front();
+}
+
 Pose4 Odometry::at(double t_s) const {
   require(!history_.empty(), "odometry: no samples yet");
   if (t_s <= history_.front().t_s) return history_.front().pose;

@@ -58,6 +58,8 @@ void GlobalLocalizer::add_imu(double t_s, const Vec3& gyro_rps, const Vec3& acce
     return "imu message: time went backwards (" + std::to_string(t_s) + " s after " +
            std::to_string(last_imu_t_) + " s)";
   });
+  require(!external_odometry_,
+          "imu message: this localizer is fed odometry; use IMUs or odometry, not both");
   last_imu_t_ = t_s;
   if (!navigator_.initialized()) {
     const Pose4 start = have_initial_pose_ ? initial_pose_ : Pose4{};
@@ -69,6 +71,21 @@ void GlobalLocalizer::add_imu(double t_s, const Vec3& gyro_rps, const Vec3& acce
   const Mat3& R = navigator_.R_world_body();
   odometry_.advance(t_s, navigator_.v_world(), navigator_.yaw_rad(),
                     (R * navigator_.omega_body()).z());
+  process_ready_scans();
+}
+
+void GlobalLocalizer::add_odometry(double t_s, const Pose4& odom_pose) {
+  require(std::isfinite(t_s) && odom_pose.p.allFinite() && std::isfinite(odom_pose.yaw),
+          "odometry message: time and pose must be finite");
+  require(t_s >= last_imu_t_, [&] {
+    return "odometry message: time went backwards (" + std::to_string(t_s) + " s after " +
+           std::to_string(last_imu_t_) + " s)";
+  });
+  require(!navigator_.initialized(),
+          "odometry message: this localizer is fed IMUs; use IMUs or odometry, not both");
+  external_odometry_ = true;
+  last_imu_t_ = t_s;
+  odometry_.set(t_s, odom_pose);
   process_ready_scans();
 }
 
@@ -145,7 +162,7 @@ void GlobalLocalizer::build_beams(const Scan& scan) {
 
 int GlobalLocalizer::process_ready_scans() {
   int updates = 0;
-  while (!pending_.empty() && pending_.front().t_end_s <= last_imu_t_ && navigator_.initialized()) {
+  while (!pending_.empty() && pending_.front().t_end_s <= last_imu_t_ && ready()) {
     const Scan scan = std::move(pending_.front());
     pending_.pop_front();
     if (scan.t_end_s - last_update_t_ < params_.update_interval_s - 1e-9) continue;
@@ -198,6 +215,7 @@ int GlobalLocalizer::process_ready_scans() {
 }
 
 void GlobalLocalizer::correct_navigator(const Pose4& now, const Mat3& cov, double var_yaw) {
+  if (external_odometry_) return;  // odometry is relative motion: there is no navigator to correct
   if (!now.p.allFinite() || !std::isfinite(now.yaw) || !cov.allFinite() || !std::isfinite(var_yaw))
     return;
   if (!anchored_ || !navigator_.correct_position(now.p, cov, 25.0)) {

@@ -123,7 +123,8 @@ void ScanBundle::reference(const Pose4& odom_ref, std::vector<Vec2>& points,
 namespace {
 
 int64_t voxel_key(const Vec3& p, double inv) {
-  // Offset so that keys grow with z inside a column (no wrap at zero) for |coordinate| < 2^20 voxels.
+  // Offset so that keys grow with z inside a column (no wrap at zero) for |coordinate| < 2^20
+  // voxels.
   constexpr int64_t kOffset = int64_t(1) << 20, kMask = 0x1fffff;
   const int64_t x = (int64_t(std::floor(p.x() * inv)) + kOffset) & kMask;
   const int64_t y = (int64_t(std::floor(p.y() * inv)) + kOffset) & kMask;

@@ -70,6 +70,17 @@ void Localizer::add_imu(double t_s, const Vec3& gyro_rps, const Vec3& accel_mps2
   const Pose4 before = global_.odometry().pose();
   const bool had_odometry = !global_.odometry().empty();
   global_.add_imu(t_s, gyro_rps, accel_mps2);
+  after_motion(t_s, before, had_odometry);
+}
+
+void Localizer::add_odometry(double t_s, const Pose4& odom_pose) {
+  const Pose4 before = global_.odometry().pose();
+  const bool had_odometry = !global_.odometry().empty();
+  global_.add_odometry(t_s, odom_pose);
+  after_motion(t_s, before, had_odometry);
+}
+
+void Localizer::after_motion(double t_s, const Pose4& before, bool had_odometry) {
   last_imu_t_ = t_s;
   if (filter_.initialized() && had_odometry)
     filter_.predict(t_s, before.inverse().compose(global_.odometry().pose()));
@@ -202,8 +213,7 @@ void Localizer::reset_to_global(double t_s) {
 
 void Localizer::process_scans() {
   const GlobalLocalizerParams& g = global_.params();
-  while (!pending_.empty() && pending_.front().t_end_s <= last_imu_t_ &&
-         global_.navigator().initialized()) {
+  while (!pending_.empty() && pending_.front().t_end_s <= last_imu_t_ && global_.ready()) {
     const Scan scan = std::move(pending_.front());
     pending_.pop_front();
     const std::vector<int> returns = scan_returns(scan.range_m, params_.bundle);

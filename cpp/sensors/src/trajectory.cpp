@@ -9,8 +9,8 @@
 namespace dronument {
 
 Trajectory::Trajectory(const VecX& t_s, const PointsRef& p_world, const PointsRef& v_world,
-                       const PointsRef& a_world, const VecX& yaw_rad)
-    : t_(t_s), p_(p_world), v_(v_world), a_(a_world), yaw_(yaw_rad) {
+                       const PointsRef& a_world, const VecX& yaw_rad, bool level)
+    : t_(t_s), p_(p_world), v_(v_world), a_(a_world), yaw_(yaw_rad), level_(level) {
   const Eigen::Index n = t_.size();
   require(n >= 2, "a trajectory needs at least two samples");
   require(p_.rows() == n && v_.rows() == n && a_.rows() == n && yaw_.size() == n,
@@ -22,7 +22,8 @@ Trajectory::Trajectory(const VecX& t_s, const PointsRef& p_world, const PointsRe
   require_finite(yaw_, "yaw_rad");
   for (Eigen::Index i = 1; i < n; ++i) {
     if (!(t_[i] > t_[i - 1])) {
-      throw std::invalid_argument("trajectory time goes backwards or repeats at sample " + std::to_string(i));
+      throw std::invalid_argument("trajectory time goes backwards or repeats at sample " +
+                                  std::to_string(i));
     }
     // Unwrap yaw so that interpolation takes the short way round.
     yaw_[i] = yaw_[i - 1] + std::remainder(yaw_[i] - yaw_[i - 1], 2.0 * M_PI);
@@ -32,7 +33,8 @@ Trajectory::Trajectory(const VecX& t_s, const PointsRef& p_world, const PointsRe
 void Trajectory::interpolate(double t_s, Vec3& p, Vec3& v, Vec3& a, double& yaw) const {
   const double t = std::clamp(t_s, t_begin(), t_end());
   const auto it = std::upper_bound(t_.data(), t_.data() + t_.size(), t);
-  const Eigen::Index i = std::clamp<Eigen::Index>(Eigen::Index(it - t_.data()) - 1, 0, t_.size() - 2);
+  const Eigen::Index i =
+      std::clamp<Eigen::Index>(Eigen::Index(it - t_.data()) - 1, 0, t_.size() - 2);
   const double w = (t - t_[i]) / (t_[i + 1] - t_[i]);
   p = ((1 - w) * p_.row(i) + w * p_.row(i + 1)).transpose();
   v = ((1 - w) * v_.row(i) + w * v_.row(i + 1)).transpose();
@@ -53,12 +55,16 @@ Mat3 Trajectory::attitude(const Vec3& a_world, double yaw_rad) {
   return R;
 }
 
+Mat3 Trajectory::body_attitude(const Vec3& a_world, double yaw_rad) const {
+  return level_ ? Mat3(Eigen::AngleAxisd(yaw_rad, Vec3::UnitZ())) : attitude(a_world, yaw_rad);
+}
+
 BodyState Trajectory::pose_at(double t_s) const {
   BodyState s;
   s.t_s = t_s;
   double yaw;
   interpolate(t_s, s.p_world, s.v_world, s.a_world, yaw);
-  s.R_world_body = attitude(s.a_world, yaw);
+  s.R_world_body = body_attitude(s.a_world, yaw);
   return s;
 }
 
@@ -69,9 +75,9 @@ BodyState Trajectory::at(double t_s) const {
   Vec3 p, v, a;
   double y0, y1;
   interpolate(t_s - h, p, v, a, y0);
-  const Mat3 R0 = attitude(a, y0);
+  const Mat3 R0 = body_attitude(a, y0);
   interpolate(t_s + h, p, v, a, y1);
-  const Mat3 R1 = attitude(a, y1);
+  const Mat3 R1 = body_attitude(a, y1);
   const Eigen::AngleAxisd delta(R0.transpose() * R1);
   const double span = std::min(t_s + h, t_end()) - std::max(t_s - h, t_begin());
   s.omega_body = span > 0 ? Vec3(delta.axis() * delta.angle() / span) : Vec3::Zero();

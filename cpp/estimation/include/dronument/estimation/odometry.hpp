@@ -31,6 +31,8 @@ class Odometry {
   /// Integrates to `t_s` with the world velocity and heading of the navigator and the heading
   /// rate (rad/s). The first call only sets the time.
   void advance(double t_s, const Vec3& v_world, double yaw_world_rad, double yaw_rate_rps);
+  /// Takes a pose from an external odometry source (wheels, a replayed log) at `t_s`.
+  void set(double t_s, const Pose4& pose);
   const Pose4& pose() const { return pose_; }
   double t_s() const { return t_s_; }
   bool empty() const { return history_.empty(); }

@@ -55,6 +55,12 @@ class GlobalLocalizer {
 
   /// Mean reading of the IMUs at `t_s` (gyro rad/s, specific force m/s^2, body frame).
   void add_imu(double t_s, const Vec3& gyro_rps, const Vec3& accel_mps2);
+  /// Odometry instead of IMUs, for a level vehicle (a wheeled robot, a replayed 2-D log): its
+  /// pose in its own drifting frame at `t_s`. A localizer takes IMUs or odometry, not both.
+  void add_odometry(double t_s, const Pose4& odom_pose);
+  /// Motion is known: the navigator has started (IMUs) or odometry has arrived.
+  bool ready() const { return navigator_.initialized() || external_odometry_; }
+  bool external_odometry() const { return external_odometry_; }
   /// A rangefinder reading (`up` or down); NaN or out-of-range readings are invalid (skipped).
   void add_range(double t_s, bool up, double range_m);
   /// A lidar scan whose first beam is at `t_s`, beam i at t_s + i time_increment_s and angle
@@ -102,7 +108,7 @@ class GlobalLocalizer {
   double last_imu_t_ = -1e300, last_scan_t_ = -1e300, last_update_t_ = -1e300;
   double range_t_[2] = {-1e300, -1e300};
   Pose4 last_update_odometry_;
-  bool mcl_started_ = false, anchored_ = false;
+  bool mcl_started_ = false, anchored_ = false, external_odometry_ = false;
   bool have_initial_pose_ = false;
   Pose4 initial_pose_;
   Eigen::Vector4d initial_sigma_ = Eigen::Vector4d::Zero();

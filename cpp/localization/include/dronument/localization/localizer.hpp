@@ -80,6 +80,8 @@ class Localizer {
   /// Start from a known pose instead of globally (before the first scan).
   void set_initial_pose(const Pose4& pose, const Eigen::Vector4d& sigma, int particles);
   void add_imu(double t_s, const Vec3& gyro_rps, const Vec3& accel_mps2);
+  /// Odometry instead of IMUs (see GlobalLocalizer::add_odometry).
+  void add_odometry(double t_s, const Pose4& odom_pose);
   void add_range(double t_s, bool up, double range_m);
   void add_scan(double t_s, const std::vector<float>& range_m, double angle_min_rad,
                 double angle_increment_rad, double time_increment_s);
@@ -106,6 +108,8 @@ class Localizer {
   void estimate_vertical(double t_s);
   void reset_to_global(double t_s);
   void feed_navigator();
+  /// Everything that follows a motion message (IMU or odometry) at `t_s`.
+  void after_motion(double t_s, const Pose4& before, bool had_odometry);
   Pose4 carried(const Pose4& pose_then, double t_then_s) const;  // to the navigator's time
   void rebuild_target(const Vec3& origin_map, const Vec3& normal_map);
 

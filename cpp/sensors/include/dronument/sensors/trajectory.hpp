@@ -26,10 +26,13 @@ class Trajectory {
  public:
   static constexpr double kGravity = 9.80665;
 
-  /// `t_s` strictly increasing (at least two samples); p, v, a N x 3; yaw N (radians).
-  Trajectory(const VecX& t_s, const PointsRef& p_world, const PointsRef& v_world, const PointsRef& a_world,
-             const VecX& yaw_rad);
+  /// `t_s` strictly increasing (at least two samples); p, v, a N x 3; yaw N (radians). A
+  /// multirotor tilts its thrust along a + g; a `level` vehicle (a ground robot, a cart) keeps its
+  /// body level and only turns about the vertical.
+  Trajectory(const VecX& t_s, const PointsRef& p_world, const PointsRef& v_world,
+             const PointsRef& a_world, const VecX& yaw_rad, bool level = false);
 
+  bool level() const { return level_; }
   double t_begin() const { return t_[0]; }
   double t_end() const { return t_[t_.size() - 1]; }
   /// State at `t_s` (clamped to the trajectory's span).
@@ -41,10 +44,12 @@ class Trajectory {
 
  private:
   void interpolate(double t_s, Vec3& p, Vec3& v, Vec3& a, double& yaw) const;
+  Mat3 body_attitude(const Vec3& a_world, double yaw_rad) const;
 
   VecX t_;
   Points p_, v_, a_;
   VecX yaw_;  // unwrapped
+  bool level_ = false;
 };
 
 }  // namespace dronument
