@@ -424,9 +424,20 @@ def real_data(
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
     table = table_markdown(runs)
+    noise = settings.odometry
+    about = (
+        "Real scans, localized from an unknown start in a map extruded from the log's other scans "
+        f"({split} split). The reference is each log's SLAM-corrected poses, not ground truth. The logs "
+        "carry no raw odometry: the odometry is made from the corrected poses (a spline through them, "
+        f"timed at {settings.speed_mps} m/s and {settings.yaw_rate_rps} rad/s) with stated noise: a "
+        f"{noise.scale_error:.0%} scale error, {noise.xy_per_sqrt_m} m/sqrt(m) of position random walk, "
+        f"{noise.yaw_per_sqrt_m} rad/sqrt(m) and {noise.yaw_per_sqrt_rad} rad/sqrt(rad) of heading random "
+        f"walk and a {noise.yaw_drift_rps} rad/s heading drift. The up and down rangefinders are simulated "
+        "against the extrusion of the whole log. Errors: the fused state just after each localized scan, "
+        "from the filter's start (MCL's first convergence) to the end of the log.")
     (output / "real_data.md").write_text(
         "# Real 2-D laser logs\n\nMade by `dronument real-data " + " ".join(p.name for p in logs)
-        + f" -o {output.name} --split {split} --seed {seed}`.\n\n" + table + "\n")
+        + f" -o {output.name} --split {split} --seed {seed}`.\n\n" + about + "\n\n" + table + "\n")
     (output / "real_data.json").write_text(json.dumps([r.row() for r in runs], indent=2))
     typer.echo(table)
     typer.echo(f"written to {output.resolve()}")
