@@ -3,7 +3,7 @@
 evo-style APE, from the files alone. The bag is simulated here (trial 2 in the default church);
 use your own bag and map in its place. Writes trial2/ (the bag), trial2_*.tum and errors.png."""
 
-from dronument.evaluation import ErrorStats, ape_translation, associate, poses_of, write_tum
+from dronument.evaluation import evo_stats, poses_of, write_tum
 from dronument.experiments import church_survey_map, localize_flight
 from dronument.flight import simulate_flight
 from dronument.flightlog import read_flight, write_flight
@@ -26,9 +26,6 @@ for stage, (t, p, yaw) in stage_tracks(run.result).items():
 reference = Reference.from_flight(flight, lmap.origin_shift_m)
 tracks = {stage: read_estimates(f"trial2_{stage}.tum") for stage in ("global", "local", "fused")}
 print(table_markdown([evaluate_tracks("trial2", tracks, reference)]))
-t, p, yaw = tracks["fused"]
-i_ref, i_est = associate(reference.t_s, t, 0.01)
-ape = ErrorStats.of(ape_translation(poses_of(reference.p_map[i_ref], reference.yaw_rad[i_ref]),
-                                    poses_of(p[i_est], yaw[i_est])))
-print(f"fused APE (SE(3)-aligned, {len(i_est)} pairs): rmse {ape.rmse:.4f} m, max {ape.max:.4f} m")
+evo = evo_stats(reference.t_s, poses_of(reference.p_map, reference.yaw_rad), *tracks["fused"])
+print(f"fused APE (SE(3)-aligned, {evo['pairs']} pairs): rmse {evo['ape_m']['rmse']:.4f} m, max {evo['ape_m']['max']:.4f} m")
 errors_figure({k: stage_errors(*v, reference) for k, v in tracks.items()}, title="trial 2").savefig("errors.png", dpi=100)

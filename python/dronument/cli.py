@@ -309,7 +309,7 @@ def evaluate(
     the conventions of the evo package."""
     import numpy as np
 
-    from dronument.evaluation import ErrorStats, ape_translation, associate, poses_of, read_tum, rpe_translation, yaw_of
+    from dronument.evaluation import evo_stats, poses_of, read_tum, yaw_of
     from dronument.metrics import (PAPER_TABLE, Reference, evaluate_tracks, read_estimates, stage_errors,
                                    stage_name, table_markdown, write_metrics)
 
@@ -346,19 +346,13 @@ def evaluate(
     evo = {}
     for key, (t, p, yaw) in tracks.items():
         try:
-            i_ref, i_est = associate(t_ref, t, max_diff)
+            stats = evo_stats(t_ref, poses_ref, t, p, yaw, max_diff, delta)
         except ValueError as error:
             typer.echo(f"  {key}: no APE/RPE ({error})")
             continue
-        est = poses_of(p[i_est], yaw[i_est])
-        stats = {"pairs": int(len(i_est)), "ape_m": ErrorStats.of(ape_translation(poses_ref[i_ref], est)).as_dict()}
-        try:
-            stats["rpe_m"] = ErrorStats.of(rpe_translation(poses_ref[i_ref], est, delta)).as_dict()
-        except ValueError:
-            stats["rpe_m"] = None
         evo[key] = stats
         rpe = f", RPE ({delta} m) rmse {stats['rpe_m']['rmse']:.4f} m" if stats["rpe_m"] else ""
-        typer.echo(f"  {key}: APE (SE(3)-aligned, {len(i_est)} pairs) rmse {stats['ape_m']['rmse']:.4f} m{rpe}")
+        typer.echo(f"  {key}: APE (SE(3)-aligned, {stats['pairs']} pairs) rmse {stats['ape_m']['rmse']:.4f} m{rpe}")
     if output is not None:
         from dronument.plotting import errors_figure
 

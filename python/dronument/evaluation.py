@@ -221,3 +221,18 @@ def poses_of(p: ArrayLike, yaw_rad: Optional[ArrayLike] = None, q_xyzw: Optional
         out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = c, -s, s, c
     out[:, :3, 3] = p
     return out
+
+
+def evo_stats(t_reference_s: ArrayLike, reference_poses: ArrayLike, t_s: ArrayLike, p: ArrayLike, yaw_rad: ArrayLike,
+              max_diff_s: float = 0.01, delta_m: float = 1.0) -> dict:
+    """evo's APE (SE(3)-aligned) and RPE (over `delta_m` of path, not aligned) of planar-heading
+    estimates against reference poses, stamps associated within `max_diff_s`: {"pairs",
+    "ape_m", "rpe_m"} with ErrorStats dicts ("rpe_m" None when the path is shorter than delta_m)."""
+    i_ref, i_est = associate(t_reference_s, t_s, max_diff_s)
+    ref = _poses(reference_poses, "reference poses")[i_ref]
+    est = poses_of(np.asarray(p, np.float64)[i_est], np.asarray(yaw_rad, np.float64)[i_est])
+    try:
+        rpe = ErrorStats.of(rpe_translation(ref, est, delta_m)).as_dict()
+    except ValueError:
+        rpe = None
+    return {"pairs": int(len(i_est)), "ape_m": ErrorStats.of(ape_translation(ref, est)).as_dict(), "rpe_m": rpe}

@@ -51,3 +51,13 @@ def test_bad_settings_are_named():
         RealLogSettings(height_m=2.9, ceiling_z_m=3.0)
     with pytest.raises(ValueError, match="speed_mps"):
         RealLogSettings(speed_mps=0.0)
+
+
+def test_the_command_names_a_missing_log(tmp_path):
+    from typer.testing import CliRunner
+
+    from dronument.cli import app
+
+    result = CliRunner().invoke(app, ["real-data", str(tmp_path / "none.log.gz"), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 2 and "none.log.gz" in result.output
+    assert not (tmp_path / "out" / "real_data.md").exists()  # nothing half-written
