@@ -1,51 +1,62 @@
 // SPDX-License-Identifier: BSD-3-Clause
-#include "common.hpp"
 #include "dronument/sensors/sensors.hpp"
+#include "common.hpp"
 
 namespace dronument::bindings {
 
 namespace {
 
-std::vector<Walker> walkers_from(const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>>& w) {
+std::vector<Walker> walkers_from(
+    const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>>& w) {
   std::vector<Walker> out;
   for (Eigen::Index i = 0; i < w.rows(); ++i) {
-    out.push_back(Walker{Vec3(w(i, 0), w(i, 1), w(i, 2)), Vec3(w(i, 3), w(i, 4), w(i, 5)), w(i, 6), w(i, 7), w(i, 8)});
+    out.push_back(Walker{Vec3(w(i, 0), w(i, 1), w(i, 2)), Vec3(w(i, 3), w(i, 4), w(i, 5)), w(i, 6),
+                         w(i, 7), w(i, 8)});
   }
   return out;
 }
 
-Mount mount_from(const Vec3& p, const Vec3& rpy) { return Mount{p, rpy}; }
+Mount mount_from(const Vec3& p, const Vec3& rpy) {
+  return Mount{p, rpy};
+}
 
 }  // namespace
 
 void define_sensors(py::module_& m) {
   py::class_<Trajectory>(m, "Trajectory")
-      .def(py::init<const VecX&, const PointsRef&, const PointsRef&, const PointsRef&, const VecX&, bool>(),
-           py::arg("t_s"), py::arg("p_world"), py::arg("v_world"), py::arg("a_world"), py::arg("yaw_rad"),
-           py::arg("level") = false)
+      .def(py::init<const VecX&, const PointsRef&, const PointsRef&, const PointsRef&, const VecX&,
+                    bool>(),
+           py::arg("t_s"), py::arg("p_world"), py::arg("v_world"), py::arg("a_world"),
+           py::arg("yaw_rad"), py::arg("level") = false)
       .def_property_readonly("level", &Trajectory::level)
       .def_property_readonly("t_begin", &Trajectory::t_begin)
       .def_property_readonly("t_end", &Trajectory::t_end)
-      .def("states", [](const Trajectory& tr, const VecX& t) {
-        const Eigen::Index n = t.size();
-        Points p(n, 3), v(n, 3), omega(n, 3);
-        Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor> R(n, 9);
-        for (Eigen::Index i = 0; i < n; ++i) {
-          const BodyState s = tr.at(t[i]);
-          p.row(i) = s.p_world.transpose();
-          v.row(i) = s.v_world.transpose();
-          omega.row(i) = s.omega_body.transpose();
-          Eigen::Matrix<double, 3, 3, Eigen::RowMajor> r = s.R_world_body;
-          R.row(i) = Eigen::Map<Eigen::Matrix<double, 1, 9>>(r.data());
-        }
-        return py::make_tuple(p, v, R, omega);
-      }, py::arg("t_s"), "p_world, v_world, R_world_body (N x 9, row-major), omega_body at the given times");
+      .def(
+          "states",
+          [](const Trajectory& tr, const VecX& t) {
+            const Eigen::Index n = t.size();
+            Points p(n, 3), v(n, 3), omega(n, 3);
+            Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor> R(n, 9);
+            for (Eigen::Index i = 0; i < n; ++i) {
+              const BodyState s = tr.at(t[i]);
+              p.row(i) = s.p_world.transpose();
+              v.row(i) = s.v_world.transpose();
+              omega.row(i) = s.omega_body.transpose();
+              Eigen::Matrix<double, 3, 3, Eigen::RowMajor> r = s.R_world_body;
+              R.row(i) = Eigen::Map<Eigen::Matrix<double, 1, 9>>(r.data());
+            }
+            return py::make_tuple(p, v, R, omega);
+          },
+          py::arg("t_s"),
+          "p_world, v_world, R_world_body (N x 9, row-major), omega_body at the given times");
 
   // One call simulates every stream of a flight; the GIL is released throughout.
   m.def(
       "simulate_sensors",
-      [](const World& world, const Trajectory& tr, double t0, double t1, uint64_t seed, py::dict cfg,
-         const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>>& walkers, double dust) {
+      [](const World& world, const Trajectory& tr, double t0, double t1, uint64_t seed,
+         py::dict cfg,
+         const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>>& walkers,
+         double dust) {
         LidarParams lidar;
         lidar.rate_hz = cfg["lidar_rate_hz"].cast<double>();
         lidar.beams = cfg["lidar_beams"].cast<int>();
@@ -53,7 +64,8 @@ void define_sensors(py::module_& m) {
         lidar.max_range_m = cfg["lidar_max_range_m"].cast<double>();
         lidar.noise_fraction = cfg["lidar_noise_fraction"].cast<double>();
         lidar.dropout_probability = cfg["lidar_dropout_probability"].cast<double>();
-        lidar.mount = mount_from(cfg["lidar_p_body_m"].cast<Vec3>(), cfg["lidar_rpy_rad"].cast<Vec3>());
+        lidar.mount =
+            mount_from(cfg["lidar_p_body_m"].cast<Vec3>(), cfg["lidar_rpy_rad"].cast<Vec3>());
         RangefinderParams down, up;
         for (RangefinderParams* r : {&down, &up}) {
           r->rate_hz = cfg["range_rate_hz"].cast<double>();
@@ -88,7 +100,9 @@ void define_sensors(py::module_& m) {
           scans = simulate_lidar(tr, scene, lidar, t0, t1, seed * 8 + 1);
           range_down = simulate_rangefinder(tr, scene, down, t0, t1, seed * 8 + 2);
           range_up = simulate_rangefinder(tr, scene, up, t0, t1, seed * 8 + 3);
-          for (size_t i = 0; i < imus.size(); ++i) imus[i] = simulate_imu(tr, imu, t0, t1, seed * 8 + 4 + i);
+          std::vector<uint64_t> imu_seeds;
+          for (size_t i = 0; i < imus.size(); ++i) imu_seeds.push_back(seed * 8 + 4 + i);
+          if (!imus.empty()) imus = simulate_imus(tr, imu, t0, t1, imu_seeds);
           if (cam.rate_hz > 0) depth = simulate_depth_camera(tr, scene, cam, t0, t1, seed * 8 + 7);
         }
         py::dict out;
@@ -117,8 +131,8 @@ void define_sensors(py::module_& m) {
         out["depth_m"] = depth.depth_m;
         return out;
       },
-      py::arg("world"), py::arg("trajectory"), py::arg("t0_s"), py::arg("t1_s"), py::arg("seed"), py::arg("config"),
-      py::arg("walkers"), py::arg("dust_probability"));
+      py::arg("world"), py::arg("trajectory"), py::arg("t0_s"), py::arg("t1_s"), py::arg("seed"),
+      py::arg("config"), py::arg("walkers"), py::arg("dust_probability"));
 }
 
 }  // namespace dronument::bindings

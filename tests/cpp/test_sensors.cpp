@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include <cmath>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -140,6 +141,48 @@ TEST(Sensors, DepthCameraAndWalkers) {
   const RangeReadings r = simulate_rangefinder(
       constant({5, 3, 3.0}, Vec3::Zero()), Scene(room, {person}), RangefinderParams{}, 0.0, 0.5, 7);
   EXPECT_NEAR(r.range_m.mean(), 3.0 - 0.08 - 1.75, 0.02);
+}
+
+TEST(Sensors, RandomEngineIsTheStandardMersenneTwister) {
+  for (const uint64_t seed : {0ull, 1ull, 5489ull, 0xFFFFFFFFFFFFFFFFull}) {
+    std::mt19937_64 standard(seed);
+    Mt19937_64 ours(seed);
+    for (int i = 0; i < 2000; ++i)
+      ASSERT_EQ(ours(), standard()) << "seed " << seed << ", draw " << i;
+  }
+}
+
+TEST(Sensors, SeveralImusReadAsEachAlone) {
+  ImuParams params;
+  const Trajectory tr = constant({5, 3, 1.5}, Vec3(0.3, -0.2, 0.1), 0.4);
+  const std::vector<ImuReadings> imus = simulate_imus(tr, params, 0.0, 2.0, {4, 5, 6});
+  ASSERT_EQ(imus.size(), 3u);
+  for (size_t i = 0; i < imus.size(); ++i) {
+    const ImuReadings alone = simulate_imu(tr, params, 0.0, 2.0, 4 + i);
+    EXPECT_EQ(imus[i].stamp_s, alone.stamp_s);
+    EXPECT_EQ(imus[i].gyro_rps, alone.gyro_rps);
+    EXPECT_EQ(imus[i].accel_mps2, alone.accel_mps2);
+    EXPECT_EQ(imus[i].R_body_imu, alone.R_body_imu);
+  }
+  EXPECT_NE(imus[0].gyro_rps, imus[1].gyro_rps);  // each its own noise
+  params.gyro_noise_density = -1;
+  EXPECT_THROW(simulate_imus(tr, params, 0.0, 2.0, {1}), std::invalid_argument);
+}
+
+TEST(Sensors, DustyCastIsTheSolidRangeThenDust) {
+  const World room = box_room();
+  const Scene scene(room, {Walker{Vec3(5, 3, 0), Vec3(8, 3, 0), 1.0, 0.25, 1.75}}, Dust{0.3});
+  Rng a(9), b(9), directions(10);
+  int dusty = 0;
+  for (int i = 0; i < 500; ++i) {
+    const Vec3 d = Vec3(directions.normal(), directions.normal(), directions.normal()).normalized();
+    const Vec3 o(2.0, 3.0, 1.0);
+    const double solid = scene.solid_range(o, d, 25.0, 0.01 * i, 0);
+    const double once = scene.cast(o, d, 25.0, 0.01 * i, 0, a);
+    EXPECT_EQ(once, scene.with_dust(solid, 25.0, b));
+    dusty += once < solid;
+  }
+  EXPECT_NEAR(dusty / 500.0, 0.3, 0.06);
 }
 
 TEST(Sensors, BadInputIsRejected) {

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include "dronument/core/random.hpp"
 #include "dronument/world/church.hpp"
 #include "dronument/world/world.hpp"
 
@@ -30,8 +31,12 @@ TEST(World, BoxRoomRangesAreAnalytic) {
   for (int i = 0; i < 360; ++i) {
     const double a = i * M_PI / 180.0;
     const Vec3 d(std::cos(a), std::sin(a), 0.0);
-    const double tx = d.x() > 1e-12 ? (10.0 - o.x()) / d.x() : d.x() < -1e-12 ? -o.x() / d.x() : INFINITY;
-    const double ty = d.y() > 1e-12 ? (6.0 - o.y()) / d.y() : d.y() < -1e-12 ? -o.y() / d.y() : INFINITY;
+    const double tx = d.x() > 1e-12    ? (10.0 - o.x()) / d.x()
+                      : d.x() < -1e-12 ? -o.x() / d.x()
+                                       : INFINITY;
+    const double ty = d.y() > 1e-12    ? (6.0 - o.y()) / d.y()
+                      : d.y() < -1e-12 ? -o.y() / d.y()
+                                       : INFINITY;
     EXPECT_NEAR(room.cast(o, d, 50.0), std::min(tx, ty), 1e-9) << "beam " << i;
   }
   EXPECT_NEAR(room.cast(o, Vec3::UnitZ(), 50.0), 2.5, 1e-12);
@@ -47,14 +52,14 @@ TEST(World, CurvedSolidsIntersectAnalytically) {
   p.push_back(Primitive::make_cylinder({5, 0, 0}, 2, 0.5, 0.0, 2.0, "pillar"));
   p.push_back(Primitive::make_sphere_shell({20, 0, 0}, 2.0, 0.3, "dome"));
   const World w(p);
-  EXPECT_NEAR(w.cast({5, 0, 2.5}, Vec3::UnitZ(), 20.0), 2.5, 1e-9);            // crown at z = 5
+  EXPECT_NEAR(w.cast({5, 0, 2.5}, Vec3::UnitZ(), 20.0), 2.5, 1e-9);  // crown at z = 5
   // Diagonal ray: |(0, 0.5) + s (1, 1)| = 3 with s = t / sqrt(2).
   EXPECT_NEAR(w.cast({5, 0, 2.5}, Vec3(0, 1, 1).normalized(), 20.0),
               std::sqrt(2.0) * (-1.0 + std::sqrt(71.0)) / 4.0, 1e-9);
   EXPECT_TRUE(std::isinf(w.cast({8, 0, 1.5}, Vec3::UnitY(), 20.0)));  // below the clip: open
-  EXPECT_NEAR(w.cast({2, 0, 1.0}, Vec3::UnitX(), 20.0), 2.5, 1e-9);            // pillar face at x = 4.5
-  EXPECT_NEAR(w.cast({20, 0, 0}, Vec3::UnitX(), 20.0), 2.0, 1e-9);             // inside the dome
-  EXPECT_NEAR(w.cast({25, 0, 0}, -Vec3::UnitX(), 20.0), 2.7, 1e-9);            // outer surface
+  EXPECT_NEAR(w.cast({2, 0, 1.0}, Vec3::UnitX(), 20.0), 2.5, 1e-9);   // pillar face at x = 4.5
+  EXPECT_NEAR(w.cast({20, 0, 0}, Vec3::UnitX(), 20.0), 2.0, 1e-9);    // inside the dome
+  EXPECT_NEAR(w.cast({25, 0, 0}, -Vec3::UnitX(), 20.0), 2.7, 1e-9);   // outer surface
   Points q(3, 3);
   q << 5, 0, 5.2, 5, 0, 1.0, 5, 2.0, 1.0;
   const MaskVector inside = w.contains(q);
@@ -107,7 +112,8 @@ TEST(World, VoxelizedChurchMatchesExactRanges) {
   const OccupancyMap map = church.voxelize(0.10);
   Points o(1, 3), dirs(720, 3);
   o << 12.0, 1.0, 2.0;
-  for (int i = 0; i < 720; ++i) dirs.row(i) << std::cos(i * M_PI / 360), std::sin(i * M_PI / 360), 0.05;
+  for (int i = 0; i < 720; ++i)
+    dirs.row(i) << std::cos(i * M_PI / 360), std::sin(i * M_PI / 360), 0.05;
   const RayHits exact = church.cast_rays(o, dirs, 40.0);
   const RayHits voxel = map.cast_rays(o, dirs, 40.0);
   std::vector<double> gaps;
@@ -135,4 +141,40 @@ TEST(World, RejectsBadShapes) {
   ChurchParams p;
   p.bays = 1;
   EXPECT_THROW(make_church(p), std::invalid_argument);
+}
+
+TEST(World, GridWalkFindsTheNearestOfAllSolids) {
+  // The grid's leaps across empty boxes and its memory of solids already tested must give
+  // exactly the nearest hit over every primitive, whatever the ray: inside or outside the
+  // world's bounds, along a coordinate axis or not, passing glass and thin solids or not.
+  const World church = make_church();
+  const Aabb b = church.bounds();
+  Rng rng(11);
+  int hits = 0;
+  for (int k = 0; k < 4000; ++k) {
+    const Vec3 o(rng.uniform(b.min.x() - 2, b.max.x() + 2),
+                 rng.uniform(b.min.y() - 2, b.max.y() + 2),
+                 rng.uniform(b.min.z() - 1, b.max.z() + 1));
+    Vec3 d(rng.normal(), rng.normal(), rng.normal());
+    if (k % 4 == 1) d[k % 3] = 0.0;  // parallel to one pair of faces
+    if (k % 8 == 3) d = Vec3::Unit(k % 3) * (k % 16 < 8 ? 1.0 : -1.0);  // along an axis
+    d.normalize();
+    const uint8_t pass = k % 2 ? material_bit(Material::kGlass) | material_bit(Material::kThin) : 0;
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const auto& p : church.primitives()) {
+      if (!(pass & material_bit(p.material))) nearest = std::min(nearest, p.intersect(o, d, 30.0));
+    }
+    int index = -2;
+    const double r = church.cast(o, d, 30.0, &index, pass);
+    if (std::isinf(nearest)) {
+      EXPECT_TRUE(std::isinf(r)) << "ray " << k;
+      EXPECT_EQ(index, -1);
+    } else {
+      ++hits;
+      EXPECT_EQ(r, nearest) << "ray " << k;
+      ASSERT_GE(index, 0);
+      EXPECT_EQ(church.primitives()[size_t(index)].intersect(o, d, 30.0), nearest);
+    }
+  }
+  EXPECT_GT(hits, 2000);  // most rays start inside the church and end on a solid
 }

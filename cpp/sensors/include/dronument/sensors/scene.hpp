@@ -35,6 +35,11 @@ class Scene {
   /// `pass_materials` are passed through; dust may shorten it (drawn from `rng`).
   double cast(const Vec3& origin_m, const Vec3& direction, double max_range_m, double t_s,
               uint8_t pass_materials, Rng& rng) const;
+  /// `cast` in two steps: the solids (world and people) alone, then dust on that range; the
+  /// same result for the same draws from `rng`.
+  double solid_range(const Vec3& origin_m, const Vec3& direction, double max_range_m, double t_s,
+                     uint8_t pass_materials) const;
+  double with_dust(double range_m, double max_range_m, Rng& rng) const;
   const World& world() const { return world_; }
 
  private:

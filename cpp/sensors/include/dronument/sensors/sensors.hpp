@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <vector>
 
 #include "dronument/sensors/scene.hpp"
 #include "dronument/sensors/trajectory.hpp"
@@ -37,8 +38,8 @@ struct LidarScans {
   FloatRows range_m;
   double angle_min_rad = 0, angle_increment_rad = 0, time_increment_s = 0;
 };
-LidarScans simulate_lidar(const Trajectory& trajectory, const Scene& scene, const LidarParams& params, double t0_s,
-                          double t1_s, uint64_t seed);
+LidarScans simulate_lidar(const Trajectory& trajectory, const Scene& scene,
+                          const LidarParams& params, double t0_s, double t1_s, uint64_t seed);
 
 struct RangefinderParams {
   double rate_hz = 100.0;
@@ -53,8 +54,9 @@ struct RangeReadings {
   VecX stamp_s;
   VecX range_m;
 };
-RangeReadings simulate_rangefinder(const Trajectory& trajectory, const Scene& scene, const RangefinderParams& params,
-                                   double t0_s, double t1_s, uint64_t seed);
+RangeReadings simulate_rangefinder(const Trajectory& trajectory, const Scene& scene,
+                                   const RangefinderParams& params, double t0_s, double t1_s,
+                                   uint64_t seed);
 
 struct ImuParams {
   double rate_hz = 100.0;
@@ -72,8 +74,13 @@ struct ImuReadings {
   Points gyro_rps, accel_mps2, gyro_bias_rps, accel_bias_mps2;
   Mat3 R_body_imu = Mat3::Identity();
 };
-ImuReadings simulate_imu(const Trajectory& trajectory, const ImuParams& params, double t0_s, double t1_s,
-                         uint64_t seed);
+ImuReadings simulate_imu(const Trajectory& trajectory, const ImuParams& params, double t0_s,
+                         double t1_s, uint64_t seed);
+/// Several IMUs of the same kind on one body, one seed each (the body's states are computed once):
+/// the same readings as `simulate_imu` with each seed.
+std::vector<ImuReadings> simulate_imus(const Trajectory& trajectory, const ImuParams& params,
+                                       double t0_s, double t1_s,
+                                       const std::vector<uint64_t>& seeds);
 
 struct DepthCameraParams {
   double rate_hz = 5.0;
@@ -89,7 +96,8 @@ struct DepthImages {
   VecX stamp_s;
   FloatRows depth_m;
 };
-DepthImages simulate_depth_camera(const Trajectory& trajectory, const Scene& scene, const DepthCameraParams& params,
-                                  double t0_s, double t1_s, uint64_t seed);
+DepthImages simulate_depth_camera(const Trajectory& trajectory, const Scene& scene,
+                                  const DepthCameraParams& params, double t0_s, double t1_s,
+                                  uint64_t seed);
 
 }  // namespace dronument
