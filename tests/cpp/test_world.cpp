@@ -3,8 +3,11 @@
 
 #include <gtest/gtest.h>
 
+#include "test_data.hpp"
+
 #include "dronument/core/random.hpp"
 #include "dronument/world/church.hpp"
+#include "dronument/world/voxel_world.hpp"
 #include "dronument/world/world.hpp"
 
 using namespace dronument;
@@ -177,4 +180,55 @@ TEST(World, GridWalkFindsTheNearestOfAllSolids) {
     }
   }
   EXPECT_GT(hits, 2000);  // most rays start inside the church and end on a solid
+}
+
+namespace {
+
+// Nearest hit over every primitive of `world`, the grid's answer must equal it.
+void expect_nearest_of_all(const World& world, const Vec3& o, const Vec3& d, double t_max,
+                           uint8_t pass) {
+  double nearest = std::numeric_limits<double>::infinity();
+  for (const auto& p : world.primitives()) {
+    if (!(pass & material_bit(p.material))) nearest = std::min(nearest, p.intersect(o, d, t_max));
+  }
+  const double r = world.cast(o, d, t_max, nullptr, pass);
+  if (std::isinf(nearest))
+    EXPECT_TRUE(std::isinf(r)) << o.transpose() << " | " << d.transpose();
+  else
+    EXPECT_EQ(r, nearest) << o.transpose() << " | " << d.transpose();
+}
+
+}  // namespace
+
+TEST(World, RaysGrazingVoxelEdgesEndAndFindTheNearestSolid) {
+  // Voxel worlds put many faces on shared planes; rays that start on those planes and run
+  // along them, or nearly so (direction components of 1e-17), must not miss a solid.
+  const World voxels = voxel_world(make_church().voxelize(0.2), "church voxels");
+  const Aabb b = voxels.bounds();
+  Rng rng(4);
+  const double tiny[] = {0.0, 1e-17, -1e-17, 9.18e-17, -9.18e-17};
+  for (int k = 0; k < 1500; ++k) {
+    // Origins on the voxel lattice (0.2 m) or 0.04 m off it, inside the bounds.
+    Vec3 o;
+    for (int a = 0; a < 3; ++a) {
+      o[a] = b.min[a] + 0.2 * std::floor(rng.uniform(1.0, (b.max[a] - b.min[a]) / 0.2 - 1.0)) +
+             (k % 3 == 0 ? 0.04 : 0.0);
+    }
+    Vec3 d(rng.normal(), rng.normal(), rng.normal());
+    d[k % 3] = tiny[k % 5];
+    if (k % 7 == 0) d[(k + 1) % 3] = tiny[(k / 7) % 5];
+    d.normalize();
+    expect_nearest_of_all(voxels, o, d, 60.0, material_bit(Material::kGlass));
+  }
+}
+
+TEST(World, GrazingRayInTheGeb079OctreeEnds) {
+  const std::string path = dronument::testing::geb079_path();
+  if (path.empty())
+    GTEST_SKIP() << "geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)";
+  const World geb079 = voxel_world(OccupancyMap::load(path), "geb079");
+  // A survey beam that once walked to and fro between two empty boxes without end.
+  expect_nearest_of_all(geb079, Vec3(23.0, -6.28, 1.16),
+                        Vec3(-9.1848509936051509e-17, -0.5, -0.8660254037844386), 120.0,
+                        material_bit(Material::kGlass));
 }

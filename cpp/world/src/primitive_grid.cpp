@@ -164,9 +164,12 @@ double PrimitiveGrid::first_hit(const std::vector<Primitive>& primitives, const 
       const bool mx = exit_x <= exit_y && exit_x <= exit_z, my = !mx && exit_y <= exit_z;
       t = std::max(t, mx ? exit_x : (my ? exit_y : exit_z));
       if (t > t1) break;
-      cx = mx ? (up_x ? hi_x + 1 : lo_x - 1) : cell_at(0, t, lo_x, hi_x);
-      cy = my ? (up_y ? hi_y + 1 : lo_y - 1) : cell_at(1, t, lo_y, hi_y);
-      cz = !mx && !my ? (up_z ? hi_z + 1 : lo_z - 1) : cell_at(2, t, lo_z, hi_z);
+      // The walk never steps back along any axis (rounding could otherwise send a ray that
+      // grazes a box's edge to and fro between two boxes), so every leap makes progress.
+      cx = mx ? (up_x ? hi_x + 1 : lo_x - 1) : cell_at(0, t, up_x ? cx : lo_x, up_x ? hi_x : cx);
+      cy = my ? (up_y ? hi_y + 1 : lo_y - 1) : cell_at(1, t, up_y ? cy : lo_y, up_y ? hi_y : cy);
+      cz = !mx && !my ? (up_z ? hi_z + 1 : lo_z - 1)
+                      : cell_at(2, t, up_z ? cz : lo_z, up_z ? hi_z : cz);
       if (unsigned(cx) >= unsigned(nx) || unsigned(cy) >= unsigned(ny) ||
           unsigned(cz) >= unsigned(nz))
         break;
