@@ -4,6 +4,9 @@
 #include <fstream>
 #include <iterator>
 
+#include <iostream>
+#include <sstream>
+
 #include <gtest/gtest.h>
 
 #include "dronument/map/octree_file.hpp"
@@ -79,14 +82,28 @@ TEST_F(OctreeFileTest, EveryTruncationIsDetected) {
     const size_t data = bytes.find("data\n") + 5;
     for (size_t cut = data; cut < bytes.size(); cut += 3) {
       write_bytes(path("cut_" + name), bytes.substr(0, cut));
-      EXPECT_THROW(read_octree_file(path("cut_" + name)), std::runtime_error) << name << " cut at " << cut;
+      EXPECT_THROW(read_octree_file(path("cut_" + name)), std::runtime_error)
+          << name << " cut at " << cut;
     }
   }
 }
 
 TEST_F(OctreeFileTest, RealBuildingLoads) {
   const std::string geb = dronument::testing::geb079_path();
-  if (geb.empty()) GTEST_SKIP() << "geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)";
+  if (geb.empty())
+    GTEST_SKIP() << "geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)";
+  // Loading is quiet: OctoMap's report of each read does not reach std::cerr.
+  std::ostringstream seen;
+  std::streambuf* previous = std::cerr.rdbuf(seen.rdbuf());
   const auto tree = read_octree_file(geb);
+  std::cerr.rdbuf(previous);
   EXPECT_NEAR(tree->getResolution(), 0.08, 1e-9);
+  EXPECT_EQ(seen.str(), "");
+  // ... and so is a round trip of the full format.
+  write_octree_file(*tree, path("geb.ot"));
+  previous = std::cerr.rdbuf(seen.rdbuf());
+  const auto back = read_octree_file(path("geb.ot"));
+  std::cerr.rdbuf(previous);
+  EXPECT_EQ(back->getNumLeafNodes(), tree->getNumLeafNodes());
+  EXPECT_EQ(seen.str(), "");
 }

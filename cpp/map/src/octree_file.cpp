@@ -3,6 +3,8 @@
 
 #include <cstdio>
 #include <fstream>
+#include <iostream>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
 
@@ -14,12 +16,15 @@ namespace {
 constexpr int kMaxDepth = 16;  // OctoMap's fixed tree depth
 
 bool has_suffix(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+  return s.size() >= suffix.size() &&
+         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 std::string read_all(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::invalid_argument("cannot open octree file '" + path + "': no such file or not readable");
+  if (!in)
+    throw std::invalid_argument("cannot open octree file '" + path +
+                                "': no such file or not readable");
   std::ostringstream buffer;
   buffer << in.rdbuf();
   return buffer.str();
@@ -33,7 +38,8 @@ struct Header {
 };
 
 // Parses the text header shared by .bt and .ot files up to and including the "data" line.
-Header parse_header(const std::string& bytes, const std::string& expected_magic, const std::string& path) {
+Header parse_header(const std::string& bytes, const std::string& expected_magic,
+                    const std::string& path) {
   Header h;
   size_t pos = 0;
   auto next_line = [&](std::string& line) {
@@ -46,7 +52,8 @@ Header parse_header(const std::string& bytes, const std::string& expected_magic,
   };
   std::string line;
   if (!next_line(line) || line.compare(0, expected_magic.size(), expected_magic) != 0) {
-    throw std::runtime_error("'" + path + "' is not an OctoMap file: expected a first line starting with '" +
+    throw std::runtime_error("'" + path +
+                             "' is not an OctoMap file: expected a first line starting with '" +
                              expected_magic + "'");
   }
   for (int guard = 0; guard < 1000 && next_line(line); ++guard) {
@@ -62,8 +69,10 @@ Header parse_header(const std::string& bytes, const std::string& expected_magic,
       break;
     }
   }
-  if (h.data_offset == 0) throw std::runtime_error("'" + path + "' has no 'data' line: truncated or corrupt header");
-  if (!(h.resolution > 0.0)) throw std::runtime_error("'" + path + "' has no positive 'res' in its header");
+  if (h.data_offset == 0)
+    throw std::runtime_error("'" + path + "' has no 'data' line: truncated or corrupt header");
+  if (!(h.resolution > 0.0))
+    throw std::runtime_error("'" + path + "' has no positive 'res' in its header");
   if (h.id != "OcTree") {
     throw std::runtime_error("'" + path + "' holds an octree of type '" + h.id +
                              "'; only OcTree (occupancy) files are supported");
@@ -116,6 +125,30 @@ class FullWalker {
   size_t pos_;
 };
 
+// OctoMap's library reports every read on std::cerr ("Reading binary octree type ..."). While
+// a read runs, std::cerr writes into `text` instead, so a load is quiet and a failure can quote
+// what OctoMap said. Reads are serialized: std::cerr is one stream for the whole process.
+class QuietOctomap {
+ public:
+  QuietOctomap() : lock_(mutex()), previous_(std::cerr.rdbuf(text_.rdbuf())) {}
+  ~QuietOctomap() { std::cerr.rdbuf(previous_); }
+  QuietOctomap(const QuietOctomap&) = delete;
+  QuietOctomap& operator=(const QuietOctomap&) = delete;
+  std::string said() const {
+    const std::string t = text_.str();
+    return t.empty() ? "" : " (OctoMap: " + t.substr(0, t.find_last_not_of('\n') + 1) + ")";
+  }
+
+ private:
+  static std::mutex& mutex() {
+    static std::mutex m;
+    return m;
+  }
+  std::lock_guard<std::mutex> lock_;
+  std::ostringstream text_;
+  std::streambuf* previous_;
+};
+
 }  // namespace
 
 std::unique_ptr<octomap::OcTree> read_octree_file(const std::string& path) {
@@ -125,38 +158,49 @@ std::unique_ptr<octomap::OcTree> read_octree_file(const std::string& path) {
     const Header h = parse_header(bytes, "# Octomap OcTree binary file", path);
     BinaryWalker walker(bytes, h.data_offset);
     if (h.num_nodes > 0 && !walker.walk(0)) {
-      throw std::runtime_error("octree file '" + path + "' is truncated or corrupt (node stream ends early)");
+      throw std::runtime_error("octree file '" + path +
+                               "' is truncated or corrupt (node stream ends early)");
     }
     auto tree = std::make_unique<octomap::OcTree>(h.resolution);
     std::istringstream stream(bytes);
-    if (!tree->readBinary(stream)) throw std::runtime_error("OctoMap could not read '" + path + "'");
+    const QuietOctomap quiet;
+    if (!tree->readBinary(stream))
+      throw std::runtime_error("OctoMap could not read '" + path + "'" + quiet.said());
     return tree;
   }
   if (has_suffix(path, ".ot")) {
     const Header h = parse_header(bytes, "# Octomap OcTree file", path);
     FullWalker walker(bytes, h.data_offset);
     if (h.num_nodes > 0 && !walker.walk(0)) {
-      throw std::runtime_error("octree file '" + path + "' is truncated or corrupt (node stream ends early)");
+      throw std::runtime_error("octree file '" + path +
+                               "' is truncated or corrupt (node stream ends early)");
     }
     std::istringstream stream(bytes);
+    const QuietOctomap quiet;
     std::unique_ptr<octomap::AbstractOcTree> abstract(octomap::AbstractOcTree::read(stream));
     auto* tree = dynamic_cast<octomap::OcTree*>(abstract.get());
-    if (tree == nullptr) throw std::runtime_error("OctoMap could not read '" + path + "' as an OcTree");
+    if (tree == nullptr) {
+      throw std::runtime_error("OctoMap could not read '" + path + "' as an OcTree" + quiet.said());
+    }
     abstract.release();
     return std::unique_ptr<octomap::OcTree>(tree);
   }
-  throw std::invalid_argument("unsupported octree file extension for '" + path + "': use .bt or .ot");
+  throw std::invalid_argument("unsupported octree file extension for '" + path +
+                              "': use .bt or .ot");
 }
 
 void write_octree_file(const octomap::OcTree& tree, const std::string& path) {
   const bool binary = has_suffix(path, ".bt");
   if (!binary && !has_suffix(path, ".ot")) {
-    throw std::invalid_argument("unsupported octree file extension for '" + path + "': use .bt or .ot");
+    throw std::invalid_argument("unsupported octree file extension for '" + path +
+                                "': use .bt or .ot");
   }
   const std::string tmp = path + ".tmp";
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error("cannot write '" + tmp + "': check that the folder exists and is writable");
+    if (!out)
+      throw std::runtime_error("cannot write '" + tmp +
+                               "': check that the folder exists and is writable");
     const bool ok = binary ? tree.writeBinaryConst(out) : tree.write(out);
     out.flush();
     if (!ok || !out) {
