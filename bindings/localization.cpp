@@ -392,7 +392,9 @@ void define_localization(py::module_& m) {
           },
           py::arg("p_map"));
 
-  py::class_<GlobalLocalizer>(m, "GlobalLocalizer")
+  py::class_<GlobalLocalizer> global_localizer(m, "GlobalLocalizer");
+  def_stream_inputs(global_localizer);
+  global_localizer
       .def(py::init([](const OccupancyMap& map, py::dict settings, uint64_t seed) {
              const GlobalLocalizerParams p = localizer_params(settings);
              py::gil_scoped_release unlocked;
@@ -405,27 +407,6 @@ void define_localization(py::module_& m) {
             g.set_initial_pose({p, yaw}, sigma, n);
           },
           py::arg("p_map"), py::arg("yaw_rad"), py::arg("sigma"), py::arg("particles"))
-      .def("add_imu", &GlobalLocalizer::add_imu, py::arg("t_s"), py::arg("gyro_rps"),
-           py::arg("accel_mps2"), release)
-      .def("add_range", &GlobalLocalizer::add_range, py::arg("t_s"), py::arg("up"),
-           py::arg("range_m"), release)
-      .def("add_scan", &GlobalLocalizer::add_scan, py::arg("t_s"), py::arg("range_m"),
-           py::arg("angle_min_rad"), py::arg("angle_increment_rad"), py::arg("time_increment_s"),
-           release)
-      .def("run", &run_streams<GlobalLocalizer>, py::arg("imu_t_s"), py::arg("gyro_rps"),
-           py::arg("accel_mps2"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
-           py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
-           py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
-      .def("run_odometry", &run_odometry_streams<GlobalLocalizer>, py::arg("odom_t_s"),
-           py::arg("odom_pose"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
-           py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
-           py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
-      .def(
-          "add_odometry",
-          [](GlobalLocalizer& l, double t_s, const Vec3& p, double yaw) {
-            l.add_odometry(t_s, Pose4{p, yaw});
-          },
-          py::arg("t_s"), py::arg("p_odom"), py::arg("yaw_rad"), release)
       .def(
           "estimates",
           [](const GlobalLocalizer& g, size_t from) { return estimates_dict(g.estimates(), from); },

@@ -210,7 +210,6 @@ py::dict vertical_dict(const std::vector<VerticalEstimate>& all) {
 }  // namespace
 
 void define_pipeline(py::module_& m) {
-  const auto release = py::call_guard<py::gil_scoped_release>();
   m.def(
       "check_pipeline_settings", [](py::dict d) { pipeline_params(d); }, py::arg("settings"));
 
@@ -270,7 +269,9 @@ void define_pipeline(py::module_& m) {
       },
       py::arg("points_map"), py::arg("cell_m"));
 
-  py::class_<Localizer>(m, "Localizer")
+  py::class_<Localizer> localizer(m, "Localizer");
+  def_stream_inputs(localizer);
+  localizer
       .def(py::init([](const OccupancyMap& map, const PointsRef& points, py::dict settings,
                        uint64_t seed) {
              const PipelineParams p = pipeline_params(settings);
@@ -285,27 +286,6 @@ void define_pipeline(py::module_& m) {
             g.set_initial_pose({p, yaw}, sigma, n);
           },
           py::arg("p_map"), py::arg("yaw_rad"), py::arg("sigma"), py::arg("particles"))
-      .def("add_imu", &Localizer::add_imu, py::arg("t_s"), py::arg("gyro_rps"),
-           py::arg("accel_mps2"), release)
-      .def("add_range", &Localizer::add_range, py::arg("t_s"), py::arg("up"), py::arg("range_m"),
-           release)
-      .def("add_scan", &Localizer::add_scan, py::arg("t_s"), py::arg("range_m"),
-           py::arg("angle_min_rad"), py::arg("angle_increment_rad"), py::arg("time_increment_s"),
-           release)
-      .def("run", &run_streams<Localizer>, py::arg("imu_t_s"), py::arg("gyro_rps"),
-           py::arg("accel_mps2"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
-           py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
-           py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
-      .def("run_odometry", &run_odometry_streams<Localizer>, py::arg("odom_t_s"),
-           py::arg("odom_pose"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
-           py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
-           py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
-      .def(
-          "add_odometry",
-          [](Localizer& l, double t_s, const Vec3& p, double yaw) {
-            l.add_odometry(t_s, Pose4{p, yaw});
-          },
-          py::arg("t_s"), py::arg("p_odom"), py::arg("yaw_rad"), release)
       .def("global_estimates",
            [](const Localizer& l) { return estimates_dict(l.global().estimates(), 0); })
       .def("local_estimates", [](const Localizer& l) { return local_dict(l.local()); })

@@ -113,4 +113,32 @@ void run_odometry_streams(Localizer& loc, const VecX& odom_t, const PosesRef& od
       down_t, down_r, up_t, up_r, scan_t, scans, angle_min, angle_inc, time_inc);
 }
 
+// The stream inputs both localizers take, one sample at a time or whole streams at once; the
+// GIL is released while they run.
+template <typename Localizer, typename... Options>
+void def_stream_inputs(py::class_<Localizer, Options...>& cls) {
+  const auto release = py::call_guard<py::gil_scoped_release>();
+  cls.def("add_imu", &Localizer::add_imu, py::arg("t_s"), py::arg("gyro_rps"),
+          py::arg("accel_mps2"), release)
+      .def("add_range", &Localizer::add_range, py::arg("t_s"), py::arg("up"), py::arg("range_m"),
+           release)
+      .def("add_scan", &Localizer::add_scan, py::arg("t_s"), py::arg("range_m"),
+           py::arg("angle_min_rad"), py::arg("angle_increment_rad"), py::arg("time_increment_s"),
+           release)
+      .def("run", &run_streams<Localizer>, py::arg("imu_t_s"), py::arg("gyro_rps"),
+           py::arg("accel_mps2"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
+           py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
+           py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
+      .def("run_odometry", &run_odometry_streams<Localizer>, py::arg("odom_t_s"),
+           py::arg("odom_pose"), py::arg("down_t_s"), py::arg("down_m"), py::arg("up_t_s"),
+           py::arg("up_m"), py::arg("scan_t_s"), py::arg("scan_range_m"), py::arg("angle_min_rad"),
+           py::arg("angle_increment_rad"), py::arg("time_increment_s"), release)
+      .def(
+          "add_odometry",
+          [](Localizer& l, double t_s, const Vec3& p, double yaw) {
+            l.add_odometry(t_s, Pose4{p, yaw});
+          },
+          py::arg("t_s"), py::arg("p_odom"), py::arg("yaw_rad"), release);
+}
+
 }  // namespace dronument::bindings

@@ -19,13 +19,11 @@ struct Interval {
   static Interval all() { return {-kInf, kInf}; }
   static Interval none() { return {kInf, -kInf}; }
   bool empty() const { return lo > hi; }
-  Interval operator&(const Interval& other) const {
-    return {std::max(lo, other.lo), std::min(hi, other.hi)};
-  }
+  Interval operator&(const Interval& other) const { return {std::max(lo, other.lo), std::min(hi, other.hi)}; }
 };
 
 // Parameters at which o + t d lies in [lo, hi] along one axis.
-inline __attribute__((always_inline)) Interval slab(double o, double d, double lo, double hi) {
+Interval slab(double o, double d, double lo, double hi) {
   if (d == 0.0) return o >= lo && o <= hi ? Interval::all() : Interval::none();
   const double inv = 1.0 / d;
   const double t0 = (lo - o) * inv, t1 = (hi - o) * inv;
@@ -34,7 +32,7 @@ inline __attribute__((always_inline)) Interval slab(double o, double d, double l
 
 // Parameters at which |P(oc + t d)| <= r, where P drops the component along `axis` (axis < 0:
 // nothing is dropped, a ball).
-inline __attribute__((always_inline)) Interval quadric(Vec3 oc, Vec3 d, int axis, double r) {
+Interval quadric(Vec3 oc, Vec3 d, int axis, double r) {
   if (axis >= 0) {
     oc[axis] = 0.0;
     d[axis] = 0.0;
@@ -74,8 +72,8 @@ Primitive Primitive::make_box(const Vec3& min, const Vec3& max, std::string labe
   return p;
 }
 
-Primitive Primitive::make_cylinder(const Vec3& center, int axis, double radius, double lo,
-                                   double hi, std::string label) {
+Primitive Primitive::make_cylinder(const Vec3& center, int axis, double radius, double lo, double hi,
+                                   std::string label) {
   require(axis >= 0 && axis <= 2, "cylinder axis must be 0 (x), 1 (y) or 2 (z)");
   require_positive(radius, "cylinder radius");
   require(hi > lo, "a cylinder needs hi > lo (" + label + ")");
@@ -90,9 +88,8 @@ Primitive Primitive::make_cylinder(const Vec3& center, int axis, double radius, 
   return p;
 }
 
-Primitive Primitive::make_cylinder_shell(const Vec3& center, int axis, double radius,
-                                         double thickness, double lo, double hi,
-                                         std::string label) {
+Primitive Primitive::make_cylinder_shell(const Vec3& center, int axis, double radius, double thickness,
+                                         double lo, double hi, std::string label) {
   Primitive p = make_cylinder(center, axis, radius, lo, hi, std::move(label));
   require_positive(thickness, "shell thickness");
   p.kind = Kind::kCylinderShell;
@@ -100,8 +97,7 @@ Primitive Primitive::make_cylinder_shell(const Vec3& center, int axis, double ra
   return p;
 }
 
-Primitive Primitive::make_sphere_shell(const Vec3& center, double radius, double thickness,
-                                       std::string label) {
+Primitive Primitive::make_sphere_shell(const Vec3& center, double radius, double thickness, std::string label) {
   require_positive(radius, "sphere radius");
   require_positive(thickness, "shell thickness");
   Primitive p;
@@ -152,13 +148,6 @@ double Primitive::intersect(const Vec3& o, const Vec3& d, double t_max) const {
   // Every kind is a convex solid (an intersection of slabs, quadric interiors and half-spaces,
   // each an interval of the ray parameter) or, for shells, such a solid minus a quadric's
   // interior. The entry is the start of the first non-empty piece within [0, t_max].
-  if (kind == Kind::kCylinder && clip[0].offset <= -1e299 &&
-      clip[1].offset <= -1e299) {  // the common case
-    const Interval q = quadric(o - center, d, axis, radius);
-    if (q.empty()) return kInf;
-    const Interval solid = q & slab(o[axis], d[axis], lo, hi) & Interval{0.0, t_max};
-    return solid.empty() ? kInf : solid.lo;
-  }
   Interval solid = Interval::all();
   switch (kind) {
     case Kind::kBox:
@@ -183,8 +172,8 @@ double Primitive::intersect(const Vec3& o, const Vec3& d, double t_max) const {
   // Shells: remove the open interior of the inner surface.
   const Interval inner = quadric(o - center, d, kind == Kind::kSphereShell ? -1 : axis, radius);
   if (inner.empty() || inner.hi <= solid.lo || inner.lo >= solid.hi) return solid.lo;
-  if (inner.lo > solid.lo) return solid.lo;  // enters the shell before the hollow
-  if (inner.hi < solid.hi) return inner.hi;  // leaves the hollow into the shell
+  if (inner.lo > solid.lo) return solid.lo;          // enters the shell before the hollow
+  if (inner.hi < solid.hi) return inner.hi;          // leaves the hollow into the shell
   return kInf;
 }
 
