@@ -99,8 +99,8 @@ def bench_raycast() -> dict[str, dict]:
 @benchmark("mcl")
 def bench_mcl() -> dict[str, dict]:
     from dronument import _core
-    from dronument.prepare import prepare_map
-    from dronument.survey import TlsScanner, church_stations, simulate_survey
+    from dronument.map import prepare_map
+    from dronument.sim import TlsScanner, church_stations, simulate_survey
 
     world = dronument.church()
     survey = simulate_survey(world, church_stations(count=4, loft=True),
@@ -149,9 +149,9 @@ def bench_mcl() -> dict[str, dict]:
 @benchmark("occlusion")
 def bench_occlusion() -> dict[str, dict]:
     from dronument import _core
-    from dronument.prepare import PrepareParams, prepare_map
-    from dronument.refinement import TargetSettings
-    from dronument.survey import TlsScanner, church_stations, simulate_survey
+    from dronument.map import PrepareParams, prepare_map
+    from dronument.localization import TargetSettings
+    from dronument.sim import TlsScanner, church_stations, simulate_survey
 
     world = dronument.church()
     survey = simulate_survey(world, church_stations(count=4, loft=True),
@@ -179,8 +179,8 @@ def bench_occlusion() -> dict[str, dict]:
 
 @benchmark("sim")
 def bench_sensors() -> dict[str, dict]:
-    from dronument.flight import simulate_flight
-    from dronument.trajectory import FlightTrajectory, paper_trial
+    from dronument.sim import simulate_flight
+    from dronument.sim import FlightTrajectory, paper_trial
 
     world = dronument.church()
     trial = paper_trial(2, world)
@@ -201,8 +201,8 @@ def bench_sensors() -> dict[str, dict]:
 PREPARE_CHILD = """
 import json, resource, sys, time
 import numpy as np
-from dronument.cloud import Cloud
-from dronument.prepare import prepare_map
+from dronument.io import Cloud
+from dronument.map import prepare_map
 data = np.load(sys.argv[1])
 cloud = Cloud(points=data["points"], station=data["station"], station_origins_m=data["origins"])
 t0 = time.perf_counter()
@@ -219,7 +219,7 @@ def bench_map_prepare() -> dict[str, dict]:
     import sys
     import tempfile
 
-    from dronument.survey import TlsScanner, church_stations, simulate_survey
+    from dronument.sim import TlsScanner, church_stations, simulate_survey
 
     world = dronument.church()
     scanner = TlsScanner(azimuth_step_deg=0.14, elevation_step_deg=0.14)
@@ -246,15 +246,15 @@ def bench_map_prepare() -> dict[str, dict]:
 
 def _church_pipeline_setup():
     from dronument.localization import truth_in_map
-    from dronument.prepare import prepare_map
-    from dronument.survey import TlsScanner, church_stations, simulate_survey
-    from dronument.trajectory import paper_trial
+    from dronument.map import prepare_map
+    from dronument.sim import TlsScanner, church_stations, simulate_survey
+    from dronument.sim import paper_trial
 
     world = dronument.church()
     survey = simulate_survey(world, church_stations(count=4, loft=True),
                              TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4), seed=1, progress=False)
     lmap = prepare_map([survey], progress=False)
-    from dronument.flight import simulate_flight
+    from dronument.sim import simulate_flight
 
     flight = simulate_flight(world, paper_trial(1, world), seed=3)
     return world, lmap, flight, truth_in_map(flight, lmap.origin_shift_m)
@@ -265,7 +265,7 @@ def bench_icp() -> dict[str, dict]:
     from dataclasses import replace
 
     from dronument import _core
-    from dronument.pipeline import BundleSettings, Localizer, PipelineSettings
+    from dronument.localization import BundleSettings, Localizer, PipelineSettings
 
     _, lmap, flight, (tt, pt, yt) = _church_pipeline_setup()
     # Bundles of 5 raw scans (no voxel sampling: about 4000 points) at five moments of trial 1,
@@ -330,7 +330,7 @@ def bench_icp() -> dict[str, dict]:
 
 @benchmark("pipeline")
 def bench_pipeline() -> dict[str, dict]:
-    from dronument.pipeline import Localizer
+    from dronument.localization import Localizer
 
     _, lmap, flight, (tt, pt, yt) = _church_pipeline_setup()
     runs, setups = [], []

@@ -2,7 +2,7 @@
 # The private compiled module dronument._core: one binding file per block.
 find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 2.12 CONFIG REQUIRED)
-pybind11_add_module(_core MODULE module.cpp map.cpp world.cpp prep.cpp sensors.cpp localization.cpp pipeline.cpp)
+pybind11_add_module(_core MODULE module.cpp params.cpp map.cpp world.cpp prep.cpp sensors.cpp localization.cpp pipeline.cpp)
 target_link_libraries(_core PRIVATE dronument::map dronument::world dronument::prep dronument::sensors dronument::localization
                                     dronument::baselines)
 dronument_warnings(_core)

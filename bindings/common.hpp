@@ -20,6 +20,7 @@ inline py::tuple to_tuple(RayHits&& hits) {
 
 inline py::tuple to_tuple(const Aabb& box) { return py::make_tuple(box.min, box.max); }
 
+void define_params(py::module_& m);
 void define_map(py::module_& m);
 void define_world(py::module_& m);
 void define_prep(py::module_& m);

@@ -4,116 +4,14 @@
 #include "dronument/core/check.hpp"
 #include "dronument/localization/global_localizer.hpp"
 #include "dronument/localization/scan_target.hpp"
-#include "settings.hpp"
+#include "columns.hpp"
+#include "streams.hpp"
 
 namespace dronument::bindings {
 
 namespace {
 
 using Rows5 = Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor>;
-
-MclParams mcl_params(py::dict d) {
-  MclParams p;
-  Settings s(d, "MCL settings");
-  s.read("min_particles", p.min_particles);
-  s.read("max_particles", p.max_particles);
-  s.read("search_min_particles", p.search_min_particles);
-  s.read("kld_epsilon", p.kld_epsilon);
-  s.read("kld_z", p.kld_z);
-  s.read("bin_xy_m", p.bin_xy_m);
-  s.read("bin_z_m", p.bin_z_m);
-  s.read("bin_yaw_rad", p.bin_yaw_rad);
-  s.read("alpha_slow", p.alpha_slow);
-  s.read("alpha_fast", p.alpha_fast);
-  s.read("static_injection", p.static_injection);
-  s.read("injection_cap", p.injection_cap);
-  std::string model = "likelihood_field";
-  s.read("model", model);
-  if (model == "likelihood_field")
-    p.model = ObservationModel::kLikelihoodField;
-  else if (model == "beam")
-    p.model = ObservationModel::kBeamFast;
-  else if (model == "beam_octomap")
-    p.model = ObservationModel::kBeamOctomap;
-  else
-    throw std::invalid_argument("unknown observation model '" + model +
-                                "' (likelihood_field, beam, beam_octomap)");
-  s.read("likelihood_exponent", p.likelihood_exponent);
-  s.read("min_ess_share", p.min_ess_share);
-  s.read("search_exponent", p.search_exponent);
-  s.read("converged_updates", p.converged_updates);
-  s.read("sigma_search_m", p.sigma_search_m);
-  s.read("resample_threshold", p.resample_threshold);
-  s.read("beam_max_range_m", p.beam_max_range_m);
-  s.read("clearance_m", p.clearance_m);
-  s.read("min_height_m", p.min_height_m);
-  s.read("max_height_m", p.max_height_m);
-  s.read("range_proposal_sigma_m", p.range_proposal_sigma_m);
-  s.read("cluster_radius_m", p.cluster_radius_m);
-  s.read("cluster_yaw_rad", p.cluster_yaw_rad);
-  s.read("converged_sigma_xy_m", p.converged_sigma_xy_m);
-  s.read("converged_sigma_yaw_rad", p.converged_sigma_yaw_rad);
-  s.read("converged_weight", p.converged_weight);
-  s.read("lost_ratio", p.lost_ratio);
-  s.read("min_fit", p.min_fit);
-  s.read("lost_updates", p.lost_updates);
-  s.read("covariance_floor_xy_m", p.covariance_floor_xy_m);
-  s.read("covariance_floor_z_m", p.covariance_floor_z_m);
-  s.read("covariance_floor_yaw_rad", p.covariance_floor_yaw_rad);
-  Settings f(s.sub("field"), "likelihood field settings");
-  f.read("sigma_hit_m", p.field.sigma_hit_m);
-  f.read("z_hit", p.field.z_hit);
-  f.read("z_rand", p.field.z_rand);
-  f.read("max_distance_m", p.field.max_distance_m);
-  f.read("unknown_after_m", p.field.unknown_after_m);
-  f.read("p_unknown", p.field.p_unknown);
-  f.read("log_penalty_occupied", p.field.log_penalty_occupied);
-  f.read("log_penalty_unknown", p.field.log_penalty_unknown);
-  f.finish();
-  Settings b(s.sub("beam"), "beam model settings");
-  b.read("sigma_hit_m", p.beam.sigma_hit_m);
-  b.read("z_hit", p.beam.z_hit);
-  b.read("z_short", p.beam.z_short);
-  b.read("z_max", p.beam.z_max);
-  b.read("z_rand", p.beam.z_rand);
-  b.read("lambda_short", p.beam.lambda_short);
-  b.finish();
-  Settings m(s.sub("motion"), "motion noise settings");
-  m.read("xy_per_m", p.motion.xy_per_m);
-  m.read("yaw_per_rad", p.motion.yaw_per_rad);
-  m.read("yaw_per_m", p.motion.yaw_per_m);
-  m.read("z_per_m", p.motion.z_per_m);
-  m.read("xy_per_sqrt_s", p.motion.xy_per_sqrt_s);
-  m.read("z_per_sqrt_s", p.motion.z_per_sqrt_s);
-  m.read("yaw_per_sqrt_s", p.motion.yaw_per_sqrt_s);
-  m.finish();
-  s.finish();
-  return p;
-}
-
-SensorMount mount(py::dict d, const char* where, SensorMount m) {
-  Settings s(d, where);
-  s.read("p_body_m", m.p_body_m);
-  s.read("rpy_rad", m.rpy_rad);
-  s.finish();
-  return m;
-}
-
-InertialParams inertial_params(py::dict d) {
-  InertialParams p;
-  Settings i(d, "inertial settings");
-  i.read("gyro_noise_density", p.gyro_noise_density);
-  i.read("accel_noise_density", p.accel_noise_density);
-  i.read("gyro_bias_walk", p.gyro_bias_walk);
-  i.read("accel_bias_walk", p.accel_bias_walk);
-  i.read("imu_count", p.imu_count);
-  i.read("initial_gyro_bias_rps", p.initial_gyro_bias_rps);
-  i.read("initial_accel_bias_mps2", p.initial_accel_bias_mps2);
-  i.read("gravity_noise_mps2", p.gravity_noise_mps2);
-  i.read("gravity_gate_mps2", p.gravity_gate_mps2);
-  i.finish();
-  return p;
-}
 
 BeamSet beams_from(const PointsRef& offset_h, const PointsRef& dir_h, const VecX& range_m,
                    const VecX& weight) {
@@ -146,138 +44,86 @@ py::dict estimate_dict(const MclEstimate& e) {
   return d;
 }
 
+Points flight_space(const LikelihoodField& field, double clearance_m, double min_height_m,
+                    double max_height_m) {
+  const auto cells = field.flight_space(clearance_m, min_height_m, max_height_m);
+  Points out(Eigen::Index(cells.size()), 3);
+  for (size_t k = 0; k < cells.size(); ++k)
+    out.row(Eigen::Index(k)) = field.center_of(cells[k]).transpose();
+  return out;
+}
+
 }  // namespace
 
 py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from) {
-  const Eigen::Index n = Eigen::Index(all.size() - std::min(from, all.size()));
-  VecX t(n), yaw(n), cluster(n), w_slow(n), w_fast(n), exponent(n), fit(n);
-  Points p(n, 3);
-  Eigen::Matrix<double, Eigen::Dynamic, 16, Eigen::RowMajor> cov(n, 16);
-  Eigen::VectorXi status(n), particles(n), beams(n), injected(n);
-  for (Eigen::Index k = 0; k < n; ++k) {
-    const GlobalEstimate& g = all[from + size_t(k)];
-    t[k] = g.t_s;
-    p.row(k) = g.mcl.pose.p.transpose();
-    yaw[k] = g.mcl.pose.yaw;
-    Eigen::Matrix<double, 4, 4, Eigen::RowMajor> c = g.mcl.covariance;
-    cov.row(k) = Eigen::Map<Eigen::Matrix<double, 1, 16>>(c.data());
-    cluster[k] = g.mcl.cluster_weight;
-    w_slow[k] = g.mcl.w_slow;
-    w_fast[k] = g.mcl.w_fast;
-    exponent[k] = g.mcl.exponent;
-    fit[k] = g.mcl.fit;
-    status[k] = int(g.mcl.status);
-    particles[k] = g.mcl.particles;
-    beams[k] = g.beams;
-    injected[k] = g.mcl.injected;
-  }
-  py::dict d;
-  d["t_s"] = t;
-  d["p_map"] = p;
-  d["yaw_rad"] = yaw;
-  d["covariance"] = cov;
-  d["cluster_weight"] = cluster;
-  d["status"] = status;
-  d["particles"] = particles;
-  d["beams"] = beams;
-  d["injected"] = injected;
-  d["w_slow"] = w_slow;
-  d["w_fast"] = w_fast;
-  d["exponent"] = exponent;
-  d["fit"] = fit;
-  return d;
-}
-
-GlobalLocalizerParams localizer_params(py::dict d) {
-  GlobalLocalizerParams p;
-  Settings s(d, "localizer settings");
-  p.mcl = mcl_params(s.sub("mcl"));
-  p.inertial = inertial_params(s.sub("inertial"));
-  s.read("global_particles", p.global_particles);
-  s.read("scan_beams", p.scan_beams);
-  s.read("update_interval_s", p.update_interval_s);
-  s.read("range_weight", p.range_weight);
-  s.read("lidar_min_range_m", p.lidar_min_range_m);
-  s.read("lidar_max_range_m", p.lidar_max_range_m);
-  s.read("range_min_m", p.range_min_m);
-  s.read("range_max_m", p.range_max_m);
-  s.read("range_median", p.range_median);
-  s.read("range_max_age_s", p.range_max_age_s);
-  s.read("feed_back", p.feed_back);
-  s.read("fix_inflation", p.fix_inflation);
-  p.lidar = mount(s.sub("lidar"), "lidar mount", p.lidar);
-  p.range_up = mount(s.sub("range_up"), "up rangefinder mount", p.range_up);
-  p.range_down = mount(s.sub("range_down"), "down rangefinder mount", p.range_down);
-  s.finish();
-  return p;
-}
-
-TargetParams target_params(py::dict d) {
-  TargetParams p;
-  Settings s(d, "target settings");
-  s.read("d_pla_m", p.d_pla_m);
-  s.read("max_range_m", p.max_range_m);
-  s.read("azimuth_step_rad", p.azimuth_step_rad);
-  s.read("elevation_step_rad", p.elevation_step_rad);
-  s.read("point_radius_m", p.point_radius_m);
-  s.read("tolerance_m", p.tolerance_m);
-  s.finish();
-  return p;
+  return Columns<GlobalEstimate>(all, from)
+      .add("t_s", [](const GlobalEstimate& g) { return g.t_s; })
+      .add("p_map", [](const GlobalEstimate& g) { return g.mcl.pose.p; })
+      .add("yaw_rad", [](const GlobalEstimate& g) { return g.mcl.pose.yaw; })
+      .add("covariance", [](const GlobalEstimate& g) { return g.mcl.covariance; })
+      .add("status", [](const GlobalEstimate& g) { return g.mcl.status; })
+      .add("particles", [](const GlobalEstimate& g) { return g.mcl.particles; })
+      .add("cluster_weight", [](const GlobalEstimate& g) { return g.mcl.cluster_weight; })
+      .add("w_slow", [](const GlobalEstimate& g) { return g.mcl.w_slow; })
+      .add("w_fast", [](const GlobalEstimate& g) { return g.mcl.w_fast; })
+      .add("beams", [](const GlobalEstimate& g) { return g.beams; })
+      .add("injected", [](const GlobalEstimate& g) { return g.mcl.injected; })
+      .add("exponent", [](const GlobalEstimate& g) { return g.mcl.exponent; })
+      .add("fit", [](const GlobalEstimate& g) { return g.mcl.fit; })
+      .dict();
 }
 
 void define_localization(py::module_& m) {
   const auto release = py::call_guard<py::gil_scoped_release>();
   m.def(
       "slab_points",
-      [](const PointsRef& q, const Vec3& o, const Vec3& n, py::dict d) {
-        return slab_points(q, o, n, target_params(d));
+      [](const PointsRef& q, const Vec3& o, const Vec3& n, const TargetParams& p) {
+        return slab_points(q, o, n, p);
       },
       py::arg("points_map"), py::arg("origin_map"), py::arg("normal_map"), py::arg("settings"));
   m.def(
       "visible_target",
-      [](const PointsRef& q, const Vec3& o, const Vec3& n, py::dict d) {
-        const TargetParams p = target_params(d);
+      [](const PointsRef& q, const Vec3& o, const Vec3& n, const TargetParams& p) {
         py::gil_scoped_release unlocked;
         return visible_target(q, o, n, p);
       },
       py::arg("points_map"), py::arg("origin_map"), py::arg("normal_map"), py::arg("settings"));
   m.def(
       "visible_mask",
-      [](const PointsRef& q, const Vec3& o, const Vec3& n, py::dict d) {
-        const TargetParams p = target_params(d);
+      [](const PointsRef& q, const Vec3& o, const Vec3& n, const TargetParams& p) {
         py::gil_scoped_release unlocked;
         return visible_mask(q, o, n, p);
       },
       py::arg("q_pla"), py::arg("origin_map"), py::arg("normal_map"), py::arg("settings"));
   m.def(
       "visible_mask_octomap",
-      [](const OccupancyMap& map, const PointsRef& q, const Vec3& o, py::dict d) {
-        const TargetParams p = target_params(d);
+      [](const OccupancyMap& map, const PointsRef& q, const Vec3& o, const TargetParams& p) {
         py::gil_scoped_release unlocked;
         return visible_mask_octomap(map, q, o, p);
       },
       py::arg("map"), py::arg("q_pla"), py::arg("origin_map"), py::arg("settings"));
   m.def(
       "visible_target_octomap",
-      [](const OccupancyMap& map, const PointsRef& q, const Vec3& o, const Vec3& n, py::dict d) {
-        const TargetParams p = target_params(d);
+      [](const OccupancyMap& map, const PointsRef& q, const Vec3& o, const Vec3& n, const TargetParams& p) {
         py::gil_scoped_release unlocked;
         return visible_target_octomap(map, q, o, n, p);
       },
       py::arg("map"), py::arg("points_map"), py::arg("origin_map"), py::arg("normal_map"),
       py::arg("settings"));
+  m.def(
+      "flight_space",
+      [](const OccupancyMap& map, double clearance_m, double min_height_m, double max_height_m) {
+        py::gil_scoped_release unlocked;
+        return flight_space(LikelihoodField(map), clearance_m, min_height_m, max_height_m);
+      },
+      py::arg("map"), py::arg("clearance_m"), py::arg("min_height_m"), py::arg("max_height_m"),
+      "Centres of the free voxels where a vehicle may fly (clearance, height above the floor "
+      "below)");
   m.def("kld_bound", &MonteCarloLocalizer::kld_bound, py::arg("bins"), py::arg("epsilon"),
         py::arg("z"));
-  m.def(
-      "check_mcl_settings", [](py::dict d) { mcl_params(d); }, py::arg("settings"));
-  m.def(
-      "check_localizer_settings", [](py::dict d) { localizer_params(d); }, py::arg("settings"));
 
   py::class_<InertialNavigator>(m, "InertialNavigator")
-      .def(py::init([](py::dict settings) {
-             return std::make_unique<InertialNavigator>(inertial_params(settings));
-           }),
-           py::arg("settings"))
+      .def(py::init<const InertialParams&>(), py::arg("settings"))
       .def("initialize", &InertialNavigator::initialize, py::arg("t_s"), py::arg("accel_mps2"),
            py::arg("yaw_rad"), py::arg("p_world"), py::arg("sigma_p_m"), py::arg("sigma_yaw_rad"))
       .def("propagate", &InertialNavigator::propagate, py::arg("t_s"), py::arg("gyro_rps"),
@@ -318,8 +164,7 @@ void define_localization(py::module_& m) {
           "covariance", [](const InertialNavigator& n) { return Eigen::MatrixXd(n.covariance()); });
 
   py::class_<MonteCarloLocalizer>(m, "MonteCarloLocalizer")
-      .def(py::init([](const OccupancyMap& map, py::dict settings, uint64_t seed) {
-             const MclParams p = mcl_params(settings);
+      .def(py::init([](const OccupancyMap& map, const MclParams& p, uint64_t seed) {
              py::gil_scoped_release unlocked;
              return std::make_unique<MonteCarloLocalizer>(map, p, seed);
            }),
@@ -373,11 +218,7 @@ void define_localization(py::module_& m) {
       .def(
           "flight_space",
           [](const MonteCarloLocalizer& mcl, double clearance, double lo, double hi) {
-            const auto cells = mcl.field().flight_space(clearance, lo, hi);
-            Points out(Eigen::Index(cells.size()), 3);
-            for (size_t k = 0; k < cells.size(); ++k)
-              out.row(Eigen::Index(k)) = mcl.field().center_of(cells[k]).transpose();
-            return out;
+            return flight_space(mcl.field(), clearance, lo, hi);
           },
           py::arg("clearance_m"), py::arg("min_height_m"), py::arg("max_height_m"),
           "Centres of the free voxels where a vehicle may fly (clearance, height above the floor "
@@ -395,8 +236,7 @@ void define_localization(py::module_& m) {
   py::class_<GlobalLocalizer> global_localizer(m, "GlobalLocalizer");
   def_stream_inputs(global_localizer);
   global_localizer
-      .def(py::init([](const OccupancyMap& map, py::dict settings, uint64_t seed) {
-             const GlobalLocalizerParams p = localizer_params(settings);
+      .def(py::init([](const OccupancyMap& map, const GlobalLocalizerParams& p, uint64_t seed) {
              py::gil_scoped_release unlocked;
              return std::make_unique<GlobalLocalizer>(map, p, seed);
            }),

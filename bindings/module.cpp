@@ -4,6 +4,7 @@
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "Dronument compiled core (private; use the dronument package)";
+  dronument::bindings::define_params(m);
   dronument::bindings::define_map(m);
   dronument::bindings::define_world(m);
   dronument::bindings::define_prep(m);

@@ -2,7 +2,8 @@
 // The full localization pipeline (MCL, local refinement, Kalman filter) and the ICP it uses.
 #include "dronument/baselines/pcl_icp.hpp"
 #include "dronument/localization/localizer.hpp"
-#include "settings.hpp"
+#include "columns.hpp"
+#include "streams.hpp"
 
 namespace dronument::bindings {
 
@@ -24,87 +25,6 @@ Points2 from_vec2(const std::vector<Vec2>& v) {
   return out;
 }
 
-IcpParams icp_params(py::dict d) {
-  IcpParams p;
-  Settings s(d, "ICP settings");
-  s.read("max_iterations", p.max_iterations);
-  s.read("max_correspondence_m", p.max_correspondence_m);
-  s.read("median_factor", p.median_factor);
-  s.read("median_floor_m", p.median_floor_m);
-  s.read("one_to_one", p.one_to_one);
-  s.read("ransac", p.ransac);
-  s.read("ransac_iterations", p.ransac_iterations);
-  s.read("ransac_sample", p.ransac_sample);
-  s.read("ransac_threshold_m", p.ransac_threshold_m);
-  s.read("kernel_m", p.kernel_m);
-  s.read("translation_epsilon_m", p.translation_epsilon_m);
-  s.read("rotation_epsilon_rad", p.rotation_epsilon_rad);
-  s.read("min_correspondences", p.min_correspondences);
-  s.read("min_inlier_share", p.min_inlier_share);
-  s.read("covariance_inflation", p.covariance_inflation);
-  s.read("covariance_floor_xy_m", p.covariance_floor_xy_m);
-  s.read("covariance_floor_yaw_rad", p.covariance_floor_yaw_rad);
-  s.read("seed", p.seed);
-  s.finish();
-  return p;
-}
-
-PipelineParams pipeline_params(py::dict d) {
-  PipelineParams p;
-  Settings s(d, "pipeline settings");
-  p.global = localizer_params(s.sub("global_localizer"));
-  p.target = target_params(s.sub("target"));
-  p.icp = icp_params(s.sub("icp"));
-  Settings b(s.sub("bundle"), "bundle settings");
-  b.read("scans", p.bundle.scans);
-  b.read("voxel_m", p.bundle.voxel_m);
-  b.read("outlier_jump_m", p.bundle.outlier_jump_m);
-  b.read("min_range_m", p.bundle.min_range_m);
-  b.read("max_range_m", p.bundle.max_range_m);
-  b.read("noise_floor_m", p.bundle.noise_floor_m);
-  b.read("noise_fraction", p.bundle.noise_fraction);
-  b.finish();
-  Settings v(s.sub("vertical"), "vertical settings");
-  v.read("interval_s", p.vertical.interval_s);
-  v.read("obstacle_gate_m", p.vertical.obstacle_gate_m);
-  v.read("gate_m", p.vertical.gate_m);
-  v.read("sigma_m", p.vertical.sigma_m);
-  v.read("sigma_up_only_m", p.vertical.sigma_up_only_m);
-  v.read("stuck_readings", p.vertical.stuck_readings);
-  v.read("max_range_m", p.vertical.max_range_m);
-  v.read("voxel_offset", p.vertical.voxel_offset);
-  v.read("ray_spread_m", p.vertical.ray_spread_m);
-  v.read("agree_m", p.vertical.agree_m);
-  v.read("reacquire_after_s", p.vertical.reacquire_after_s);
-  v.read("reacquire_gate_m", p.vertical.reacquire_gate_m);
-  v.finish();
-  Settings f(s.sub("fusion"), "fusion settings");
-  f.read("sigma_xy_m", p.fusion.sigma_xy_m);
-  f.read("sigma_z_m", p.fusion.sigma_z_m);
-  f.read("sigma_yaw_rad", p.fusion.sigma_yaw_rad);
-  f.read("xy_per_m", p.fusion.xy_per_m);
-  f.finish();
-  Settings u(s.sub("supervisor"), "supervisor settings");
-  SupervisorParams& sp = p.supervisor;
-  u.read("icp_interval_s", sp.icp_interval_s);
-  u.read("global_interval_s", sp.global_interval_s);
-  u.read("max_eps_m2", sp.max_eps_m2);
-  u.read("max_disagreement_m", sp.max_disagreement_m);
-  u.read("max_disagreement_yaw_rad", sp.max_disagreement_yaw_rad);
-  u.read("reset_after", sp.reset_after);
-  u.read("mcl_inflation", sp.mcl_inflation);
-  u.read("mcl_gate", sp.mcl_gate);
-  u.read("icp_gate", sp.icp_gate);
-  u.read("target_refresh_m", sp.target_refresh_m);
-  u.read("target_cell_m", sp.target_cell_m);
-  u.read("raster_cell_m", sp.raster_cell_m);
-  u.read("normal_radius_m", sp.normal_radius_m);
-  u.read("fused_feeds_navigator", sp.fused_feeds_navigator);
-  u.finish();
-  s.finish();
-  return p;
-}
-
 py::dict icp_dict(const IcpResult& r) {
   py::dict d;
   d["pose"] = Eigen::Vector3d(r.pose);
@@ -117,102 +37,49 @@ py::dict icp_dict(const IcpResult& r) {
   return d;
 }
 
-template <int N>
-using RowsN = Eigen::Matrix<double, Eigen::Dynamic, N, Eigen::RowMajor>;
-
-template <int N, typename M>
-void put(RowsN<N>& rows, Eigen::Index k, const M& m) {
-  Eigen::Matrix<double, M::RowsAtCompileTime, M::ColsAtCompileTime, Eigen::RowMajor> r = m;
-  rows.row(k) = Eigen::Map<const Eigen::Matrix<double, 1, N>>(r.data());
-}
-
 py::dict local_dict(const std::vector<LocalEstimate>& all) {
-  const Eigen::Index n = Eigen::Index(all.size());
-  VecX t(n), eps(n), disagree(n);
-  RowsN<3> pose(n, 3);
-  RowsN<9> cov(n, 9);
-  Eigen::VectorXi status(n), icp_status(n), points(n), target(n), corr(n), iters(n);
-  for (Eigen::Index k = 0; k < n; ++k) {
-    const LocalEstimate& e = all[size_t(k)];
-    t[k] = e.t_s;
-    pose.row(k) = e.pose.transpose();
-    put<9>(cov, k, e.covariance);
-    eps[k] = e.eps_m2;
-    disagree[k] = e.disagreement_m;
-    status[k] = int(e.status);
-    icp_status[k] = int(e.icp_status);
-    points[k] = e.points;
-    target[k] = e.target_points;
-    corr[k] = e.correspondences;
-    iters[k] = e.iterations;
-  }
-  py::dict d;
-  d["t_s"] = t;
-  d["pose"] = pose;
-  d["covariance"] = cov;
-  d["eps_m2"] = eps;
-  d["disagreement_m"] = disagree;
-  d["status"] = status;
-  d["icp_status"] = icp_status;
-  d["points"] = points;
-  d["target_points"] = target;
-  d["correspondences"] = corr;
-  d["iterations"] = iters;
-  return d;
+  using E = LocalEstimate;
+  return Columns<E>(all)
+      .add("t_s", [](const E& e) { return e.t_s; })
+      .add("pose", [](const E& e) { return e.pose; })
+      .add("covariance", [](const E& e) { return e.covariance; })
+      .add("eps_m2", [](const E& e) { return e.eps_m2; })
+      .add("disagreement_m", [](const E& e) { return e.disagreement_m; })
+      .add("status", [](const E& e) { return e.status; })
+      .add("icp_status", [](const E& e) { return e.icp_status; })
+      .add("points", [](const E& e) { return e.points; })
+      .add("target_points", [](const E& e) { return e.target_points; })
+      .add("correspondences", [](const E& e) { return e.correspondences; })
+      .add("iterations", [](const E& e) { return e.iterations; })
+      .dict();
 }
 
 py::dict fused_dict(const std::vector<FusedEstimate>& all) {
-  const Eigen::Index n = Eigen::Index(all.size());
-  VecX t(n), yaw(n);
-  Points p(n, 3);
-  RowsN<16> cov(n, 16);
-  Eigen::VectorXi status(n);
-  for (Eigen::Index k = 0; k < n; ++k) {
-    const FusedEstimate& e = all[size_t(k)];
-    t[k] = e.t_s;
-    p.row(k) = e.pose.p.transpose();
-    yaw[k] = e.pose.yaw;
-    put<16>(cov, k, e.covariance);
-    status[k] = int(e.status);
-  }
-  py::dict d;
-  d["t_s"] = t;
-  d["p_map"] = p;
-  d["yaw_rad"] = yaw;
-  d["covariance"] = cov;
-  d["status"] = status;
-  return d;
+  using E = FusedEstimate;
+  return Columns<E>(all)
+      .add("t_s", [](const E& e) { return e.t_s; })
+      .add("p_map", [](const E& e) { return e.pose.p; })
+      .add("yaw_rad", [](const E& e) { return e.pose.yaw; })
+      .add("covariance", [](const E& e) { return e.covariance; })
+      .add("status", [](const E& e) { return e.status; })
+      .dict();
 }
 
 py::dict vertical_dict(const std::vector<VerticalEstimate>& all) {
-  const Eigen::Index n = Eigen::Index(all.size());
-  VecX t(n), z(n);
-  Eigen::VectorXi status(n), obstacle(n), down_stuck(n), up_stuck(n);
-  for (Eigen::Index k = 0; k < n; ++k) {
-    const VerticalEstimate& e = all[size_t(k)];
-    t[k] = e.t_s;
-    z[k] = e.z_m;
-    status[k] = int(e.status);
-    obstacle[k] = e.obstacle_below;
-    down_stuck[k] = e.down_stuck;
-    up_stuck[k] = e.up_stuck;
-  }
-  py::dict d;
-  d["t_s"] = t;
-  d["z_m"] = z;
-  d["status"] = status;
-  d["obstacle_below"] = obstacle;
-  d["down_stuck"] = down_stuck;
-  d["up_stuck"] = up_stuck;
-  return d;
+  using E = VerticalEstimate;
+  return Columns<E>(all)
+      .add("t_s", [](const E& e) { return e.t_s; })
+      .add("z_m", [](const E& e) { return e.z_m; })
+      .add("status", [](const E& e) { return e.status; })
+      .add("obstacle_below", [](const E& e) { return e.obstacle_below; })
+      .add("down_stuck", [](const E& e) { return e.down_stuck; })
+      .add("up_stuck", [](const E& e) { return e.up_stuck; })
+      .dict();
 }
 
 }  // namespace
 
 void define_pipeline(py::module_& m) {
-  m.def(
-      "check_pipeline_settings", [](py::dict d) { pipeline_params(d); }, py::arg("settings"));
-
   py::class_<IcpTarget>(m, "IcpTarget")
       .def(py::init(
                [](const Points2Ref& points, double cell_m, double normal_radius_m, double reach_m) {
@@ -228,8 +95,7 @@ void define_pipeline(py::module_& m) {
   m.def(
       "icp2d",
       [](const Points2Ref& reference, const IcpTarget& target, const Eigen::Vector3d& guess,
-         py::dict settings, const VecX& weights) {
-        const IcpParams p = icp_params(settings);
+         const IcpParams& p, const VecX& weights) {
         std::vector<Vec2> ref = to_vec2(reference, "reference points");
         require(weights.size() == 0 || weights.size() == reference.rows(),
                 "icp2d: one weight per reference point");
@@ -246,8 +112,7 @@ void define_pipeline(py::module_& m) {
   m.def(
       "icp2d_pcl",
       [](const Points2Ref& reference, const Points2Ref& target, const Eigen::Vector3d& guess,
-         py::dict settings) {
-        const IcpParams p = icp_params(settings);
+         const IcpParams& p) {
         std::vector<Vec2> ref = to_vec2(reference, "reference points"),
                           tgt = to_vec2(target, "target points");
         IcpResult r;
@@ -272,9 +137,8 @@ void define_pipeline(py::module_& m) {
   py::class_<Localizer> localizer(m, "Localizer");
   def_stream_inputs(localizer);
   localizer
-      .def(py::init([](const OccupancyMap& map, const PointsRef& points, py::dict settings,
+      .def(py::init([](const OccupancyMap& map, const PointsRef& points, const PipelineParams& p,
                        uint64_t seed) {
-             const PipelineParams p = pipeline_params(settings);
              py::gil_scoped_release unlocked;
              return std::make_unique<Localizer>(map, points, p, seed);
            }),

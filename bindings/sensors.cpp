@@ -16,10 +16,6 @@ std::vector<Walker> walkers_from(
   return out;
 }
 
-Mount mount_from(const Vec3& p, const Vec3& rpy) {
-  return Mount{p, rpy};
-}
-
 }  // namespace
 
 void define_sensors(py::module_& m) {
@@ -54,56 +50,25 @@ void define_sensors(py::module_& m) {
   m.def(
       "simulate_sensors",
       [](const World& world, const Trajectory& tr, double t0, double t1, uint64_t seed,
-         py::dict cfg,
+         const SensorSuiteParams& sensors,
          const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>>& walkers,
          double dust) {
-        LidarParams lidar;
-        lidar.rate_hz = cfg["lidar_rate_hz"].cast<double>();
-        lidar.beams = cfg["lidar_beams"].cast<int>();
-        lidar.min_range_m = cfg["lidar_min_range_m"].cast<double>();
-        lidar.max_range_m = cfg["lidar_max_range_m"].cast<double>();
-        lidar.noise_fraction = cfg["lidar_noise_fraction"].cast<double>();
-        lidar.dropout_probability = cfg["lidar_dropout_probability"].cast<double>();
-        lidar.mount =
-            mount_from(cfg["lidar_p_body_m"].cast<Vec3>(), cfg["lidar_rpy_rad"].cast<Vec3>());
-        RangefinderParams down, up;
-        for (RangefinderParams* r : {&down, &up}) {
-          r->rate_hz = cfg["range_rate_hz"].cast<double>();
-          r->min_range_m = cfg["range_min_range_m"].cast<double>();
-          r->max_range_m = cfg["range_max_range_m"].cast<double>();
-          r->noise_m = cfg["range_noise_m"].cast<double>();
-        }
-        up.up = true;
-        down.mount.p_body_m = cfg["range_down_p_body_m"].cast<Vec3>();
-        up.mount.p_body_m = cfg["range_up_p_body_m"].cast<Vec3>();
-        ImuParams imu;
-        imu.rate_hz = cfg["imu_rate_hz"].cast<double>();
-        imu.gyro_noise_density = cfg["imu_gyro_noise_density"].cast<double>();
-        imu.accel_noise_density = cfg["imu_accel_noise_density"].cast<double>();
-        imu.gyro_bias_walk = cfg["imu_gyro_bias_walk"].cast<double>();
-        imu.accel_bias_walk = cfg["imu_accel_bias_walk"].cast<double>();
-        imu.misalignment_rad = cfg["imu_misalignment_rad"].cast<double>();
-        const int n_imu = cfg["imu_count"].cast<int>();
-        DepthCameraParams cam;
-        cam.rate_hz = cfg["depth_rate_hz"].cast<double>();
-        cam.width = cfg["depth_width"].cast<int>();
-        cam.height = cfg["depth_height"].cast<int>();
-        cam.max_range_m = cfg["depth_max_range_m"].cast<double>();
         const std::vector<Walker> people = walkers_from(walkers);
         LidarScans scans;
         RangeReadings range_down, range_up;
-        std::vector<ImuReadings> imus(size_t(std::max(n_imu, 0)));
+        std::vector<ImuReadings> imus(size_t(std::max(sensors.imu_count, 0)));
         DepthImages depth;
         {
           py::gil_scoped_release unlocked;
           const Scene scene(world, people, Dust{dust});
-          scans = simulate_lidar(tr, scene, lidar, t0, t1, seed * 8 + 1);
-          range_down = simulate_rangefinder(tr, scene, down, t0, t1, seed * 8 + 2);
-          range_up = simulate_rangefinder(tr, scene, up, t0, t1, seed * 8 + 3);
+          scans = simulate_lidar(tr, scene, sensors.lidar, t0, t1, seed * 8 + 1);
+          range_down = simulate_rangefinder(tr, scene, sensors.range_down, t0, t1, seed * 8 + 2);
+          range_up = simulate_rangefinder(tr, scene, sensors.range_up, t0, t1, seed * 8 + 3);
           std::vector<uint64_t> imu_seeds;
           for (size_t i = 0; i < imus.size(); ++i) imu_seeds.push_back(seed * 8 + 4 + i);
-          if (!imus.empty()) imus = simulate_imus(tr, imu, t0, t1, imu_seeds);
-          if (cam.rate_hz > 0) depth = simulate_depth_camera(tr, scene, cam, t0, t1, seed * 8 + 7);
+          if (!imus.empty()) imus = simulate_imus(tr, sensors.imu, t0, t1, imu_seeds);
+          if (sensors.depth.rate_hz > 0)
+            depth = simulate_depth_camera(tr, scene, sensors.depth, t0, t1, seed * 8 + 7);
         }
         py::dict out;
         out["scan_stamp_s"] = scans.stamp_s;
@@ -132,7 +97,7 @@ void define_sensors(py::module_& m) {
         return out;
       },
       py::arg("world"), py::arg("trajectory"), py::arg("t0_s"), py::arg("t1_s"), py::arg("seed"),
-      py::arg("config"), py::arg("walkers"), py::arg("dust_probability"));
+      py::arg("sensors"), py::arg("walkers"), py::arg("dust_probability"));
 }
 
 }  // namespace dronument::bindings

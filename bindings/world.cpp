@@ -54,17 +54,6 @@ void define_world(py::module_& m) {
       }, py::arg("offset_m"), "The same solid translated by offset_m")
       .def("bounds", [](const Primitive& p) { return to_tuple(p.bounds()); });
 
-  py::class_<ChurchParams>(m, "ChurchParams")
-      .def(py::init<>())
-      .def_readwrite("nave_length_m", &ChurchParams::nave_length_m)
-      .def_readwrite("nave_width_m", &ChurchParams::nave_width_m)
-      .def_readwrite("aisle_width_m", &ChurchParams::aisle_width_m)
-      .def_readwrite("nave_height_m", &ChurchParams::nave_height_m)
-      .def_readwrite("aisle_height_m", &ChurchParams::aisle_height_m)
-      .def_readwrite("bays", &ChurchParams::bays)
-      .def_readwrite("choir_loft", &ChurchParams::choir_loft)
-      .def_readwrite("seed", &ChurchParams::seed);
-
   py::class_<World>(m, "World")
       .def(py::init<std::vector<Primitive>, std::string>(), py::arg("primitives"), py::arg("name") = "world")
       .def_property_readonly("name", &World::name)

@@ -4,7 +4,7 @@ particle-set sizes, on a local cluster of two worker processes. Pass a scheduler
 (run_campaign(spec, scheduler="tcp://host:8786")) to run it on a real cluster. Writes
 campaign/ (campaign.json, results.csv, summary.csv, campaign.png)."""
 
-from dronument.campaign import CampaignSpec, run_campaign
+from dronument.eval.campaign import CampaignSpec, run_campaign
 
 if __name__ == "__main__":  # worker processes import this file: the campaign runs only here
     spec = CampaignSpec(name="starts", kind="global", worlds=(0,), seeds=4,

@@ -3,14 +3,14 @@
 evo-style APE, from the files alone. The bag is simulated here (trial 2 in the default church);
 use your own bag and map in its place. Writes trial2/ (the bag), trial2_*.tum and errors.png."""
 
-from dronument.evaluation import evo_stats, poses_of, write_tum
-from dronument.experiments import church_survey_map, localize_flight
-from dronument.flight import simulate_flight
-from dronument.flightlog import read_flight, write_flight
-from dronument.metrics import Reference, evaluate_tracks, read_estimates, stage_errors, stage_tracks, table_markdown
-from dronument.plotting import errors_figure
-from dronument.trajectory import paper_trial
-from dronument.world import church
+from dronument.eval.evo import evo_stats, poses_of, write_tum
+from dronument.eval.experiments import church_survey_map, localize_flight
+from dronument.sim import simulate_flight
+from dronument.io import read_flight, write_flight
+from dronument.eval.paper_table import Reference, evaluate_tracks, read_estimates, stage_errors, stage_tracks, table_markdown
+from dronument.eval.plotting import errors_figure
+from dronument.sim import paper_trial
+from dronument.sim import church
 
 world = church()
 lmap = church_survey_map(world)

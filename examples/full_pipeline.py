@@ -6,13 +6,13 @@ over. The map comes from a simulated laser survey of the church. Writes full_pip
 import numpy as np
 
 import dronument
-from dronument.flight import simulate_flight
+from dronument.sim import simulate_flight
 from dronument.localization import truth_in_map
-from dronument.pipeline import LOCAL_STATUS, Localizer, pose_errors
-from dronument.plotting import pipeline_figure
-from dronument.prepare import prepare_map
-from dronument.survey import TlsScanner, church_stations, simulate_survey
-from dronument.trajectory import paper_trial
+from dronument.localization import LOCAL_STATUS, Localizer, pose_errors
+from dronument.eval.plotting import pipeline_figure
+from dronument.map import prepare_map
+from dronument.sim import TlsScanner, church_stations, simulate_survey
+from dronument.sim import paper_trial
 
 world = dronument.church()
 survey = simulate_survey(world, church_stations(count=4, loft=True), TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4),

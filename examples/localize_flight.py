@@ -5,12 +5,12 @@ survey -> map -> flight -> global localization -> errors. Writes localize_flight
 import numpy as np
 
 import dronument
-from dronument.flight import simulate_flight
+from dronument.sim import simulate_flight
 from dronument.localization import GlobalLocalizer, truth_in_map
-from dronument.plotting import localization_figure
-from dronument.prepare import prepare_map
-from dronument.survey import TlsScanner, church_stations, simulate_survey
-from dronument.trajectory import plan
+from dronument.eval.plotting import localization_figure
+from dronument.map import prepare_map
+from dronument.sim import TlsScanner, church_stations, simulate_survey
+from dronument.sim import plan
 
 world = dronument.church()
 survey = simulate_survey(world, church_stations(count=4, loft=True), TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4),

@@ -3,10 +3,10 @@
 of the default church, written as PLY, as a scanner's export would be. Writes church.dmap."""
 
 from dronument.io import write_cloud
-from dronument.localization_map import LocalizationMap
-from dronument.prepare import PrepareParams, prepare_map
-from dronument.survey import TlsScanner, church_stations, simulate_survey
-from dronument.world import church
+from dronument.map import LocalizationMap
+from dronument.map import PrepareParams, prepare_map
+from dronument.sim import TlsScanner, church_stations, simulate_survey
+from dronument.sim import church
 
 survey = simulate_survey(church(), church_stations(count=4, loft=True), TlsScanner(azimuth_step_deg=0.4,
                          elevation_step_deg=0.4), seed=1, progress=False)

@@ -21,7 +21,7 @@ def demo(
     """The paper's three trials in the default church, end to end: map from a simulated survey,
     simulated flights, full localization and evaluation; writes DIR/report.md, DIR/metrics.json
     and the figures."""
-    from dronument.demo import run
+    from dronument.eval.demo import run
 
     result = run(output, seed=seed)
     for trial in result.trials:
@@ -42,8 +42,8 @@ def _fail(error: Exception) -> None:
 
 def _load_octree(path: Path):
     """The octree of a .dmap map or of an OctoMap .bt/.ot file."""
-    from dronument.localization_map import LocalizationMap
-    from dronument.map import OccupancyMap
+    from dronument.map.localization_map import LocalizationMap
+    from dronument.map.occupancy import OccupancyMap
 
     try:
         if path.suffix == ".dmap":
@@ -63,7 +63,7 @@ def map_prepare(
     shift: str = typer.Option("auto", help="Local origin: 'auto' (georeferenced clouds), 'none', or 'x,y,z'."),
 ) -> None:
     """Prepare a localization map from a terrestrial laser survey."""
-    from dronument.prepare import PrepareParams, prepare_map
+    from dronument.map.prepare import PrepareParams, prepare_map
 
     if output.suffix != ".dmap":
         _fail(ValueError(f"the map file must end in .dmap, got '{output.name}'"))
@@ -89,7 +89,7 @@ def map_show(
     """Draw a map: top view, horizontal slices and a side view."""
     import matplotlib.pyplot as plt
 
-    from dronument.plotting import map_overview
+    from dronument.eval.plotting import map_overview
 
     octree = _load_octree(path)
     fig = map_overview(octree, title=str(path.name))
@@ -122,11 +122,11 @@ def survey(
     import json
 
     from dronument.io import write_cloud
-    from dronument.survey import TlsScanner, church_stations, simulate_survey
+    from dronument.sim.survey import TlsScanner, church_stations, simulate_survey
 
     try:
         if world == "church":
-            from dronument.world import church
+            from dronument.sim.world import church
 
             target, origins = church(seed=seed), church_stations(count=stations, loft=loft)
         else:
@@ -180,10 +180,10 @@ def simulate(
     config_file: Optional[Path] = typer.Option(None, "--config", help="Settings file (see `dronument config`)."),
 ) -> None:
     """Fly a trajectory through the default church and record every sensor stream."""
-    from dronument.flight import WorldEffects, simulate_flight
-    from dronument.flightlog import write_flight
-    from dronument.trajectory import paper_trial, replay_tum
-    from dronument.world import church
+    from dronument.sim.flight import WorldEffects, simulate_flight
+    from dronument.io.flightlog import write_flight
+    from dronument.sim.trajectory import paper_trial, replay_tum
+    from dronument.sim.world import church
 
     try:
         world = church(seed=seed)
@@ -216,11 +216,11 @@ def localize(
     (in the log) when there is one."""
     import numpy as np
 
-    from dronument.flightlog import read_flight
-    from dronument.localization import GlobalLocalizer, truth_in_map
-    from dronument.localization_map import LocalizationMap
-    from dronument.pipeline import FUSED_STATUS, Localizer, pose_errors
-    from dronument.plotting import localization_figure, pipeline_figure
+    from dronument.io.flightlog import read_flight
+    from dronument.eval.reference import Reference
+    from dronument.localization import FusedStatus, GlobalLocalizer, LocalStatus, Localizer, MclStatus
+    from dronument.map.localization_map import LocalizationMap
+    from dronument.eval.plotting import localization_figure, pipeline_figure
 
     try:
         if stage not in ("full", "global"):
@@ -240,7 +240,7 @@ def localize(
         out = loc.run(flight)
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
-    truth = truth_in_map(flight, lmap.origin_shift_m) if len(flight.truth_stamp_s) else None
+    truth = Reference.from_flight(flight, lmap.origin_shift_m) if len(flight.truth_stamp_s) >= 2 else None
     output.parent.mkdir(parents=True, exist_ok=True)
     if stage == "full":
         fused = out.fused
@@ -253,19 +253,20 @@ def localize(
                    header="t_s,x_m,y_m,z_m,yaw_rad,status,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad", comments="")
         pipeline_figure(lmap.octree, out, truth, title=f"{log.name} in {map_path.name}").savefig(
             output.with_suffix(".png"), dpi=100)
-        from dronument.evaluation import write_tum
-        from dronument.metrics import stage_tracks
+        from dronument.io.tum import write_tum
+        from dronument.eval.paper_table import stage_tracks
 
         for name, (t, p, yaw) in stage_tracks(out).items():
             write_tum(output.with_name(f"{output.stem}_{name}.tum"), t, p, yaw)
         typer.echo(f"{len(fused)} fused estimates written to {output.resolve()} "
                    f"(figure {output.with_suffix('.png').name}; TUM files {output.stem}_global/local/fused.tum); status: "
-                   + ", ".join(f"{name} {np.mean(fused.status == k):.0%}" for k, name in enumerate(FUSED_STATUS)
-                               if (fused.status == k).any()))
-        typer.echo(f"  local refinement accepted {np.mean(out.local.status == 1):.0%} of {len(out.local)} runs")
+                   + ", ".join(f"{s.label} {np.mean(fused.status == s):.0%}" for s in FusedStatus
+                               if (fused.status == s).any()))
+        typer.echo(f"  local refinement accepted {np.mean(out.local.status == LocalStatus.OK):.0%} of "
+                   f"{len(out.local)} runs")
         if truth is not None:
-            dp, dyaw = pose_errors(fused.t_s, fused.p_map, fused.yaw_rad, *truth)
-            err = np.linalg.norm(dp, axis=1)
+            valid, dp, dyaw = truth.errors(fused.t_s, fused.p_map, fused.yaw_rad)
+            err, dyaw = np.linalg.norm(dp[valid], axis=1), dyaw[valid]
             typer.echo(f"  fused: position RMSE {np.sqrt(np.mean(err ** 2)):.3f} m (max {err.max():.3f} m), "
                        f"heading RMSE {np.degrees(np.sqrt(np.mean(dyaw ** 2))):.2f} deg")
         return
@@ -280,13 +281,14 @@ def localize(
                comments="")
     figure = localization_figure(lmap.octree, track, truth, title=f"{log.name} in {map_path.name}")
     figure.savefig(output.with_suffix(".png"), dpi=110)
-    converged = np.flatnonzero(track.status == 2)
+    converged = np.flatnonzero(track.status == MclStatus.CONVERGED)
     typer.echo(f"{len(track)} estimates written to {output.resolve()} (figure {output.with_suffix('.png').name})")
     if len(converged):
         typer.echo(f"  converged {track.t_s[converged[0]] - track.t_s[0]:.1f} s after the first scan")
     if truth is not None:
-        err, yaw_err = track.errors(*truth)
-        done = track.status == 2
+        valid, dp, dyaw = truth.errors(track.t_s, track.p_map, track.yaw_rad)
+        err, yaw_err = np.linalg.norm(dp, axis=1), np.abs(dyaw)
+        done = (track.status == MclStatus.CONVERGED) & valid
         if done.any():
             typer.echo(f"  while converged: position RMSE {np.sqrt(np.mean(err[done] ** 2)):.3f} m, "
                        f"heading RMSE {np.degrees(np.sqrt(np.mean(yaw_err[done] ** 2))):.2f} deg")
@@ -309,22 +311,24 @@ def evaluate(
     the conventions of the evo package."""
     import numpy as np
 
-    from dronument.evaluation import evo_stats, poses_of, read_tum, yaw_of
-    from dronument.metrics import (PAPER_TABLE, Reference, evaluate_tracks, read_estimates, stage_errors,
+    from dronument.eval.evo import evo_stats, poses_of, yaw_of
+    from dronument.io.tum import read_tum_poses
+    from dronument.eval.reference import Reference
+    from dronument.eval.paper_table import (PAPER_TABLE, evaluate_tracks, read_estimates, stage_errors,
                                    stage_name, table_markdown, write_metrics)
 
     try:
         shift = np.zeros(3)
         if map_path is not None:
-            from dronument.localization_map import LocalizationMap
+            from dronument.map.localization_map import LocalizationMap
 
             shift = LocalizationMap.load(map_path).origin_shift_m
         if reference.is_file() and reference.suffix.lower() in (".txt", ".tum"):
-            t_ref, poses_ref = read_tum(reference)
+            t_ref, poses_ref = read_tum_poses(reference)
             poses_ref[:, :3, 3] -= shift
             ref = Reference(t_ref, poses_ref[:, :3, 3], yaw_of(poses_ref), max_gap_s=max_gap)
         else:
-            from dronument.flightlog import read_flight
+            from dronument.io.flightlog import read_flight
 
             flight = read_flight(reference, require=("truth",))
             ref = Reference.from_flight(flight, shift, max_gap_s=max_gap)
@@ -354,7 +358,7 @@ def evaluate(
         rpe = f", RPE ({delta} m) rmse {stats['rpe_m']['rmse']:.4f} m" if stats["rpe_m"] else ""
         typer.echo(f"  {key}: APE (SE(3)-aligned, {stats['pairs']} pairs) rmse {stats['ape_m']['rmse']:.4f} m{rpe}")
     if output is not None:
-        from dronument.plotting import errors_figure
+        from dronument.eval.plotting import errors_figure
 
         output.mkdir(parents=True, exist_ok=True)
         write_metrics(output / "metrics.json", [trial], None, evo=evo, reference=str(reference),
@@ -375,7 +379,7 @@ def campaign(
     workers: int = typer.Option(2, help="Worker processes of the local cluster."),
 ) -> None:
     """Many seeded flights over worlds, trials and settings, in parallel through Dask; one table."""
-    from dronument.campaign import CampaignSpec, run_campaign
+    from dronument.eval.campaign import CampaignSpec, run_campaign
 
     try:
         spec = CampaignSpec.load(spec_file)
@@ -403,7 +407,7 @@ def real_data(
     from tqdm.auto import tqdm
 
     from dronument.io.carmen import read_carmen, split_scans
-    from dronument.real_data import RealLogSettings, localize_log, log_world_map, run_figure, table_markdown
+    from dronument.eval.real_data import RealLogSettings, localize_log, log_world_map, run_figure, table_markdown
 
     try:
         settings = RealLogSettings(split=split)

@@ -5,68 +5,39 @@ with the defaults printed by ``dronument config`` and files loaded back section 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, fields, is_dataclass
+from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import Any, Union
+
+from dronument.core.settings import build_settings, plain
 
 PathLike = Union[str, Path]
 
 
 def _sections() -> dict[str, type]:
-    from dronument.flight import SensorConfig
-    from dronument.localization import LocalizerSettings
-    from dronument.pipeline import PipelineSettings
-    from dronument.prepare import PrepareParams
-    from dronument.refinement import TargetSettings
-    from dronument.survey import TlsScanner
-    from dronument.world import ChurchParams
+    from dronument.localization.settings import LocalizerSettings, PipelineSettings, TargetSettings
+    from dronument.map.prepare import PrepareParams
+    from dronument.sim.flight import SensorConfig
+    from dronument.sim.survey import TlsScanner
+    from dronument.sim.world import ChurchParams
 
     return {"church": ChurchParams, "tls_scanner": TlsScanner, "prepare": PrepareParams, "sensors": SensorConfig,
             "localizer": LocalizerSettings, "target": TargetSettings, "pipeline": PipelineSettings}
 
 
-def _plain(value: Any) -> Any:
-    """Tuples become lists (YAML and JSON have no tuples)."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
-
-
 def defaults() -> dict[str, dict[str, Any]]:
     """The default settings of every section."""
-    return {name: _plain(asdict(cls())) for name, cls in _sections().items()}
+    return {name: plain(asdict(cls())) for name, cls in _sections().items()}
 
 
 def dump(settings: dict[str, Any], fmt: str = "yaml") -> str:
     if fmt == "json":
-        return json.dumps(_plain(settings), indent=2)
+        return json.dumps(plain(settings), indent=2)
     if fmt != "yaml":
         raise ValueError(f"unknown format {fmt!r}: use 'yaml' or 'json'")
     import yaml
 
-    return yaml.safe_dump(_plain(settings), sort_keys=False)
-
-
-def build_settings(cls: type, values: dict[str, Any], where: str) -> Any:
-    """A settings dataclass from a (nested) mapping; unknown keys are errors naming them."""
-    if not isinstance(values, dict):
-        raise ValueError(f"section '{where}' must be a mapping of settings")
-    known = {f.name for f in fields(cls)}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise ValueError(f"unknown setting(s) {unknown} in '{where}'; known: {sorted(known)}")
-    out = {}
-    for key, value in values.items():
-        default = getattr(cls(), key)
-        if is_dataclass(default):
-            out[key] = build_settings(type(default), value, f"{where}.{key}")
-        elif isinstance(default, tuple) and isinstance(value, list):
-            out[key] = tuple(value)
-        else:
-            out[key] = value
-    return cls(**out)
+    return yaml.safe_dump(plain(settings), sort_keys=False)
 
 
 def load(path: PathLike) -> dict[str, Any]:
@@ -97,7 +68,7 @@ def with_overrides(overrides: dict[str, Any], base: Union[dict[str, Any], None] 
     merged: dict[str, dict[str, Any]] = {}
     for name, cls in sections.items():
         value = (base or {}).get(name)
-        merged[name] = _plain(asdict(value)) if is_dataclass(value) else dict(value or {})
+        merged[name] = plain(asdict(value)) if is_dataclass(value) else dict(value or {})
     for dotted, value in overrides.items():
         parts = dotted.split(".")
         if len(parts) < 2 or parts[0] not in sections:
@@ -107,5 +78,5 @@ def with_overrides(overrides: dict[str, Any], base: Union[dict[str, Any], None] 
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
                 raise ValueError(f"setting '{dotted}': '{part}' is a value, not a section")
-        node[parts[-1]] = _plain(value)
+        node[parts[-1]] = plain(value)
     return {name: build_settings(cls, merged[name], name) for name, cls in sections.items()}

@@ -54,7 +54,7 @@ def church_map(church_world):
 @pytest.fixture(scope="session")
 def church_lmap(church_world):
     """The church's localization map from its simulated TLS survey (world != map)."""
-    from dronument.experiments import church_survey_map
+    from dronument.eval.experiments import church_survey_map
 
     return church_survey_map(church_world)
 
@@ -62,7 +62,7 @@ def church_lmap(church_world):
 @pytest.fixture(scope="session")
 def paper_runs(church_world, church_lmap):
     """The paper's three trials localized from the takeoff pose: the demo's very experiment."""
-    from dronument.experiments import tracking_trial
+    from dronument.eval.experiments import tracking_trial
 
     return {n: tracking_trial(church_world, church_lmap, n) for n in (1, 2, 3)}
 

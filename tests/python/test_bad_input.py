@@ -116,4 +116,4 @@ def test_bad_world_input():
     with pytest.raises(ValueError, match="at least one primitive"):
         dronument.World([])
     with pytest.raises(ValueError, match="max > min"):
-        dronument.world.Primitive.box([0, 0, 0], [1, -1, 1])
+        dronument.sim.Primitive.box([0, 0, 0], [1, -1, 1])

@@ -8,7 +8,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from dronument.campaign import CampaignSpec, run_campaign, run_job
+from dronument.eval.campaign import CampaignSpec, run_campaign, run_job
 from dronument.cli import app
 
 

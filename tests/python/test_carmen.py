@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dronument.cloud import Cloud
+from dronument.io import Cloud
 from dronument.io.carmen import CarmenLog, extrude_survey, read_carmen, scan_points, split_scans
 
 HALF_M = 2.0  #: the synthetic room is the square [-2, 2] x [-2, 2]
@@ -465,7 +465,7 @@ def test_free_area_sparse_path_matches_dense(tmp_path):
 
 
 def test_extruded_room_prepares_a_map(tmp_path):
-    from dronument.prepare import PrepareParams, prepare_map
+    from dronument.map import PrepareParams, prepare_map
 
     log = read_carmen(_room_log(tmp_path, 361))
     cloud = extrude_survey(log, floor_z_m=0.0, ceiling_z_m=2.5)

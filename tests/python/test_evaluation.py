@@ -9,7 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from dronument.evaluation import ErrorStats, ape_translation, read_kitti, rpe_translation, umeyama
+from dronument.eval.evo import ErrorStats, ape_translation, read_kitti, rpe_translation, umeyama
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +65,7 @@ def test_umeyama_recovers_a_known_motion_and_metrics_refuse_bad_input():
 
 
 def _reference(n=501, rate_hz=10.0):
-    from dronument.metrics import Reference
+    from dronument.eval.paper_table import Reference
 
     t = np.arange(n) / rate_hz
     p = np.c_[0.5 * t, np.sin(0.2 * t), 1.0 + 0.0 * t]  # 0.5 m/s along x plus a slow sway
@@ -73,7 +73,7 @@ def _reference(n=501, rate_hz=10.0):
 
 
 def test_table_metrics_of_known_errors_and_reference_outages():
-    from dronument.metrics import evaluate_tracks, stage_errors
+    from dronument.eval.paper_table import evaluate_tracks, stage_errors
 
     ref = _reference()
     t = np.arange(0.05, 50.0, 0.01)
@@ -103,7 +103,7 @@ def test_table_metrics_of_known_errors_and_reference_outages():
 
 
 def test_reference_and_estimates_refuse_bad_input():
-    from dronument.metrics import Reference, stage_errors
+    from dronument.eval.paper_table import Reference, stage_errors
 
     t = np.arange(5.0)
     with pytest.raises(ValueError, match="does not increase"):
@@ -122,8 +122,8 @@ def test_reference_and_estimates_refuse_bad_input():
 
 
 def test_tum_files_round_trip_and_associate_like_evo(tmp_path):
-    from dronument.evaluation import associate, read_tum, write_tum, yaw_of
-    from dronument.metrics import read_estimates
+    from dronument.eval.evo import associate, read_tum, write_tum, yaw_of
+    from dronument.eval.paper_table import read_estimates
 
     t = np.linspace(0.0, 10.0, 101)
     p = np.c_[t, -t, 0.1 * t]
@@ -154,7 +154,7 @@ def test_tum_files_round_trip_and_associate_like_evo(tmp_path):
 
 
 def test_nees_of_a_consistent_gaussian_is_its_dimension():
-    from dronument.metrics import nees
+    from dronument.eval.paper_table import nees
 
     rng = np.random.default_rng(0)
     P = np.diag([0.01, 0.04, 0.0025, 0.0001])

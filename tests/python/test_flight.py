@@ -9,10 +9,10 @@ from typer.testing import CliRunner
 
 import dronument
 from dronument.cli import app
-from dronument.flight import SensorConfig, WorldEffects, simulate_flight
-from dronument.flightlog import read_flight, write_flight
-from dronument.trajectory import PAPER_TRIALS, FlightTrajectory, collisions, paper_trial, plan, replay_tum
-from dronument.world import Primitive
+from dronument.sim import SensorConfig, WorldEffects, simulate_flight
+from dronument.io import read_flight, write_flight
+from dronument.sim import PAPER_TRIALS, FlightTrajectory, collisions, paper_trial, plan, replay_tum
+from dronument.sim import Primitive
 
 SUBT = "uav_trajectories/subt_finals/uav21_3/trajectory_groundtruth.txt"
 
@@ -92,7 +92,7 @@ def _room_with_rope() -> dronument.World:
              ([-0.2, -0.2, 0.0], [0.0, 6.2, 4.0]), ([10.0, -0.2, 0.0], [10.2, 6.2, 4.0]),
              ([0.0, -0.2, 0.0], [10.0, 0.0, 4.0]), ([0.0, 6.0, 0.0], [10.0, 6.2, 4.0])]
     prims = [Primitive.box(lo, hi, "wall") for lo, hi in walls]
-    prims.append(Primitive.cylinder([5.0, 3.0, 0.0], 2, 0.01, 0.0, 4.0, "rope").made_of(dronument.world.Material.THIN))
+    prims.append(Primitive.cylinder([5.0, 3.0, 0.0], 2, 0.01, 0.0, 4.0, "rope").made_of(dronument.sim.Material.THIN))
     return dronument.World(prims, "room with a rope")
 
 
@@ -136,7 +136,7 @@ def test_bad_input(church_world, tmp_path):
         FlightTrajectory(np.array([0.0, 1.0, 0.5]), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3))
     through_wall = plan([[15.0, 0.0, 2.0], [15.0, -12.0, 2.0]], hover_s=0.0)
     with pytest.raises(ValueError, match="passes through a solid"):
-        dronument.trajectory._check_free(church_world, through_wall, "flight")
+        dronument.sim._check_free(church_world, through_wall, "flight")
     with pytest.raises(ValueError, match="trial must be"):
         paper_trial(4)
     (tmp_path / "bad.txt").write_text("1 2 3\n")

@@ -8,7 +8,7 @@ import struct
 import numpy as np
 import pytest
 
-from dronument.cloud import Cloud
+from dronument.io import Cloud
 from dronument.io import read_cloud, write_cloud
 
 

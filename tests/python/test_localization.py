@@ -11,13 +11,13 @@ import pytest
 
 import dronument
 from dronument import _core
-from dronument.experiments import random_start_trajectory
-from dronument.flight import simulate_flight
+from dronument.eval.experiments import random_start_trajectory
+from dronument.sim import simulate_flight
 from dronument.localization import GlobalLocalizer, LocalizerSettings, truth_in_map
 from dronument.map import OccupancyMap
-from dronument.prepare import prepare_map
-from dronument.survey import TlsScanner, free_space_stations, simulate_survey
-from dronument.trajectory import paper_trial, plan
+from dronument.map import prepare_map
+from dronument.sim import TlsScanner, free_space_stations, simulate_survey
+from dronument.sim import paper_trial, plan
 
 SCANNER = TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4)
 
@@ -140,7 +140,7 @@ def test_bad_input_is_refused_or_skipped(church_world, church_mcl_map):
 
 
 def test_icp_target_is_the_visible_slab_and_agrees_with_octree_rays(church_mcl_map):
-    from dronument.refinement import TargetSettings, icp_target
+    from dronument.localization import TargetSettings, icp_target
 
     settings = TargetSettings(point_radius_m=0.1)
     for p in ([14.0, 1.0, 2.5], [6.0, -6.5, 2.0], [28.0, 0.0, 5.0]):

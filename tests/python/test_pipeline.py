@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from dronument import _core
-from dronument.experiments import TAKEOFF_SIGMA
-from dronument.flight import WorldEffects, simulate_flight
-from dronument.metrics import PAPER_TABLE, Reference
-from dronument.pipeline import Localizer, PipelineSettings, pose_errors
-from dronument.trajectory import paper_trial
+from dronument.eval.experiments import TAKEOFF_SIGMA
+from dronument.sim import WorldEffects, simulate_flight
+from dronument.eval.paper_table import PAPER_TABLE, Reference
+from dronument.localization import Localizer, PipelineSettings, pose_errors
+from dronument.sim import paper_trial
 
 
 @pytest.fixture(scope="module")
@@ -147,6 +147,6 @@ def test_pipeline_settings_are_checked(church_map):
 
 
 def _church():
-    from dronument.world import church
+    from dronument.sim import church
 
     return church()

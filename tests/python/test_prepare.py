@@ -9,10 +9,10 @@ from typer.testing import CliRunner
 
 import dronument
 from dronument.cli import app
-from dronument.cloud import Cloud
-from dronument.localization_map import LocalizationMap
-from dronument.prepare import PrepareParams, prepare_map
-from dronument.survey import TlsScanner, church_stations, simulate_survey
+from dronument.io import Cloud
+from dronument.map import LocalizationMap
+from dronument.map import PrepareParams, prepare_map
+from dronument.sim import TlsScanner, church_stations, simulate_survey
 
 from conftest import near_solid
 

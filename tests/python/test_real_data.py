@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dronument.io.carmen import read_carmen
-from dronument.real_data import RealLogSettings, localize_log, pose_trajectory, scan_times
+from dronument.eval.real_data import RealLogSettings, localize_log, pose_trajectory, scan_times
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import dronument
-from dronument.world import Primitive
+from dronument.sim import Primitive
 
 from conftest import near_solid
 

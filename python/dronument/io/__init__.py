@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Readers and writers of survey clouds: E57, LAS/LAZ, PCD, PLY, XYZ/CSV text and OctoMap files.
+"""File formats: survey clouds (E57, LAS/LAZ, PCD, PLY, XYZ/CSV text, OctoMap), flight logs
+(ROS bags), trajectory files (TUM, KITTI) and 2-D laser logs (CARMEN, in :mod:`dronument.io.carmen`).
 
-Every reader returns a :class:`dronument.cloud.Cloud` in float64, drops non-finite points and
+Every survey-cloud reader returns a :class:`dronument.io.cloud.Cloud` in float64, drops non-finite points and
 raises FileNotFoundError for a missing file and ValueError for an unreadable one.
 """
 
@@ -12,8 +13,11 @@ from typing import Callable, Union
 
 import numpy as np
 
-from dronument.cloud import Cloud
-from dronument.io import pcd, ply, text
+from dronument.io.cloud import Cloud
+from dronument.io import octree, pcd, ply, text
+from dronument.io.flight import Flight
+from dronument.io.flightlog import read_flight, write_flight
+from dronument.io.tum import read_kitti, read_tum, read_tum_poses, write_tum
 
 PathLike = Union[str, Path]
 
@@ -39,14 +43,7 @@ def _read_las(path: Path) -> Cloud:
     return las.read(path)
 
 
-def _read_octree(path: Path) -> Cloud:
-    from dronument.map import OccupancyMap
-
-    octree = OccupancyMap.load(path)
-    return Cloud(points=octree.occupied_voxel_centers(), source=str(path))
-
-
-_READERS.update({".e57": _read_e57, ".las": _read_las, ".laz": _read_las, ".bt": _read_octree, ".ot": _read_octree})
+_READERS.update({".e57": _read_e57, ".las": _read_las, ".laz": _read_las, ".bt": octree.read, ".ot": octree.read})
 SUPPORTED = tuple(sorted(_READERS))
 
 
@@ -84,4 +81,7 @@ def write_cloud(cloud: Cloud, path: PathLike) -> Path:
     return path
 
 
-__all__ = ["SUPPORTED", "read_cloud", "write_cloud"]
+__all__ = [
+    "SUPPORTED", "Cloud", "Flight", "read_cloud", "read_flight", "read_kitti", "read_tum", "read_tum_poses",
+    "write_cloud", "write_flight", "write_tum",
+]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dronument.cloud import Cloud
+from dronument.io.cloud import Cloud
 
 
 def read(path: Path) -> Cloud:

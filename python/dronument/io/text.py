@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dronument.cloud import Cloud
+from dronument.io.cloud import Cloud
 
 _TOKEN = r"[-+]?((\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|nan|inf)"
 _NUMBER = re.compile(rf"^[\s,;]*{_TOKEN}([\s,;]+{_TOKEN})*[\s,;]*$", re.IGNORECASE)

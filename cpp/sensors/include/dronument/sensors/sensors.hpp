@@ -83,13 +83,27 @@ std::vector<ImuReadings> simulate_imus(const Trajectory& trajectory, const ImuPa
                                        const std::vector<uint64_t>& seeds);
 
 struct DepthCameraParams {
-  double rate_hz = 5.0;
+  double rate_hz = 3.0;  ///< 0: no depth camera
   int width = 64, height = 48;
   double hfov_rad = 87.0 * M_PI / 180.0, vfov_rad = 58.0 * M_PI / 180.0;
   double min_range_m = 0.2, max_range_m = 10.0;
   double noise_fraction = 0.005;
-  Mount mount{Vec3(0.15, 0.0, 0.0), Vec3::Zero()};  ///< looks along body +x
+  Mount mount{Vec3(0.15, 0.0, 0.0), Vec3::Zero()};
+  ///< looks along body +x
 };
+
+/// Every sensor of the vehicle: the lidar, the down and up rangefinders, `imu_count` IMUs of
+/// one model (each its own seed and misalignment) and the front depth camera.
+struct SensorSuiteParams {
+  LidarParams lidar;
+  RangefinderParams range_down;
+  RangefinderParams range_up{100.0, 0.05, 40.0, 0.025, true,
+                             Mount{Vec3(0.0, 0.0, 0.10), Vec3::Zero()}};
+  int imu_count = 3;
+  ImuParams imu;
+  DepthCameraParams depth;
+};
+
 /// Depth images (one row of width * height values, row-major from the top-left) of the depth
 /// along the optical axis; NaN without a return. Thin objects are seen; glass is not.
 struct DepthImages {

@@ -112,8 +112,8 @@ class CampaignSpec:
 
 def world_map(world_seed: int):
     """A world's localization map, from its simulated survey."""
-    from dronument.experiments import church_survey_map
-    from dronument.world import ChurchParams, church
+    from dronument.eval.experiments import church_survey_map
+    from dronument.sim.world import ChurchParams, church
 
     return church_survey_map(church(ChurchParams(seed=world_seed)))
 
@@ -121,8 +121,8 @@ def world_map(world_seed: int):
 def run_job(spec: CampaignSpec, job: dict[str, Any], lmap) -> dict[str, Any]:
     """One job's table row (a job that raises gives a row with its error)."""
     from dronument.config import with_overrides
-    from dronument.experiments import global_start_trial, tracking_trial
-    from dronument.world import ChurchParams, church
+    from dronument.eval.experiments import global_start_trial, tracking_trial
+    from dronument.sim.world import ChurchParams, church
 
     row: dict[str, Any] = {"job": job["job"], "world": job["world"], "seed": job["seed"], **job["settings"]}
     try:

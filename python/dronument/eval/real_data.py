@@ -35,13 +35,15 @@ from typing import Any, Optional, Union
 import numpy as np
 from numpy.typing import NDArray
 
-from dronument.flight import Flight, SensorConfig, simulate_flight
-from dronument.io.carmen import CarmenLog, extrude_survey, read_carmen, split_scans
-from dronument.localization_map import LocalizationMap
-from dronument.localization import LocalizerSettings, MclSettings, MotionNoise
-from dronument.metrics import Reference
-from dronument.pipeline import BundleSettings, PipelineSettings
-from dronument.trajectory import FlightTrajectory
+from dronument.io.flight import Flight
+from dronument.sim.flight import SensorConfig, simulate_flight
+from dronument.eval.reference import Reference
+from dronument.io.carmen import CarmenLog, read_carmen, split_scans
+from dronument.localization.settings import BundleSettings, LocalizerSettings, MclSettings, MotionNoise, PipelineSettings
+from dronument.localization.status import FusedStatus, LocalStatus
+from dronument.map.extrude import extrude_survey
+from dronument.map.localization_map import LocalizationMap
+from dronument.sim.trajectory import FlightTrajectory
 
 FloatArray = NDArray[np.float64]
 PathLike = Union[str, Path]
@@ -175,7 +177,7 @@ def pose_trajectory(t_knots: FloatArray, pose: FloatArray, height_m: float, rate
 
 def log_world_map(log: CarmenLog, indices, settings: RealLogSettings, progress: bool = False) -> LocalizationMap:
     """The localization map of the scans `indices`, extruded and prepared."""
-    from dronument.prepare import PrepareParams, prepare_map
+    from dronument.map.prepare import PrepareParams, prepare_map
 
     cloud = extrude_survey(log, indices, floor_z_m=settings.floor_z_m, ceiling_z_m=settings.ceiling_z_m,
                            spacing_m=settings.spacing_m)
@@ -196,7 +198,7 @@ def real_scan_flight(log: CarmenLog, indices, world_map: LocalizationMap, settin
     """The localized part of a log as a flight: its real scans at their poses' times, odometry
     along a spline through the corrected poses, rangefinders against `world_map`; truth = the
     spline."""
-    from dronument.world import World
+    from dronument.sim.world import World
 
     idx = np.asarray(indices)
     t_all = scan_times(log.pose, settings.speed_mps, settings.yaw_rate_rps, settings.min_scan_interval_s)
@@ -252,7 +254,7 @@ def localize_log(log: Union[CarmenLog, PathLike], settings: RealLogSettings = Re
     errors against the corrected poses at the localized scans. Returns (summary, pipeline
     result, flight). `pipeline` and `global_settings` default to REAL_LOG_PIPELINE and
     REAL_LOG_MCL. `maps` = (localizer's map, rangefinders' world map) skips building them."""
-    from dronument.pipeline import Localizer
+    from dronument.localization.pipeline import Localizer
 
     if pipeline is None:
         pipeline = REAL_LOG_PIPELINE
@@ -271,7 +273,7 @@ def localize_log(log: Union[CarmenLog, PathLike], settings: RealLogSettings = Re
     result = localizer.run(flight, progress=progress)
     seconds = time.perf_counter() - t0
     fused = result.fused
-    live = fused.status != 0
+    live = fused.status != FusedStatus.UNINITIALIZED
     t_scan = flight.scan_stamp_s[-len(loc_idx):]  # the real scans, after the held ones
     pose = log.pose[loc_idx]
     judged = t_scan >= (fused.t_s[live][0] if live.any() else np.inf)
@@ -285,9 +287,9 @@ def localize_log(log: Union[CarmenLog, PathLike], settings: RealLogSettings = Re
     k = np.minimum(np.searchsorted(t_f, t_scan[judged], side="right"), len(t_f) - 1)
     t = t_f[k]
     ref = Reference.from_flight(flight)
-    _, p_ref, yaw_ref = ref.at(t)
-    lateral = np.linalg.norm(p_f[k, :2] - p_ref[:, :2], axis=1)
-    dyaw = np.abs((yaw_f[k] - yaw_ref + np.pi) % (2 * np.pi) - np.pi)
+    _, dp, dyaw = ref.errors(t, p_f[k, :2], yaw_f[k])
+    lateral = np.linalg.norm(dp, axis=1)
+    dyaw = np.abs(dyaw)
     first = int(np.argmax(judged))
     run = RealLogRun(
         name=name, scans_map=len(map_idx), scans_localized=len(loc_idx), duration_s=flight.duration_s,
@@ -295,7 +297,7 @@ def localize_log(log: Union[CarmenLog, PathLike], settings: RealLogSettings = Re
         rmse_lateral_m=float(np.sqrt(np.mean(lateral**2))), rmse_yaw_deg=float(np.degrees(np.sqrt(np.mean(dyaw**2)))),
         max_lateral_error_m=float(lateral.max()), max_yaw_error_deg=float(np.degrees(dyaw.max())),
         median_lateral_error_m=float(np.median(lateral)), scans_over_0p3_m=int(np.sum(lateral > 0.3)),
-        icp_accepted_share=float(np.mean(result.local.status == 1)) if len(result.local) else 0.0,
+        icp_accepted_share=float(np.mean(result.local.status == LocalStatus.OK)) if len(result.local) else 0.0,
         realtime_factor=flight.duration_s / seconds, settings=asdict(settings), t_s=t, lateral_error_m=lateral,
         yaw_error_rad=dyaw)
     return run, result, flight
@@ -326,14 +328,14 @@ def run_figure(lmap: LocalizationMap, run: RealLogRun, result, flight: Flight, t
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from dronument.plotting import _top_view
+    from dronument.eval.plotting import top_view
 
     fig, (ax, ax_e) = plt.subplots(2, 1, figsize=(11, 11), constrained_layout=True,
                                    gridspec_kw={"height_ratios": [2.2, 1]})
-    _top_view(ax, lmap.octree, float(flight.truth_p_world[0, 2]))
+    top_view(ax, lmap.octree, float(flight.truth_p_world[0, 2]))
     ax.plot(flight.truth_p_world[:, 0], flight.truth_p_world[:, 1], c="k", lw=2.5, alpha=0.35,
             label="corrected poses")
-    live = result.fused.status != 0
+    live = result.fused.status != FusedStatus.UNINITIALIZED
     ax.plot(result.fused.p_map[live, 0], result.fused.p_map[live, 1], c="tab:red", lw=0.8, label="fused")
     ax.set_title(f"{run.name}: map from {run.scans_map} scans, {run.scans_localized} other scans localized")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))

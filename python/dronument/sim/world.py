@@ -7,15 +7,16 @@ voxelized world (:meth:`World.voxelize`) is a reference octree for tests and ben
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dronument import _core
-from dronument._arrays import FloatArray, points, positive
-from dronument.map import OccupancyMap, RayHits
+from dronument.core.arrays import FloatArray, points, positive
+from dronument.core.settings import to_native
+from dronument.map.occupancy import OccupancyMap, RayHits
 
 Primitive = _core.Primitive
 HalfSpace = _core.HalfSpace
@@ -40,14 +41,12 @@ class ChurchParams:
     seed: int = 0
 
     def to_native(self) -> _core.ChurchParams:
-        native = _core.ChurchParams()
-        for key, value in asdict(self).items():
-            setattr(native, key, value)
-        return native
+        """The C++ params struct."""
+        return to_native(self, _core.ChurchParams())
 
 
 class World:
-    """An immutable set of analytic solids (boxes, cylinders, clipped shells) with a BVH."""
+    """An immutable set of analytic solids (boxes, cylinders, clipped shells) with a uniform grid of solid lists for exact ray casts."""
 
     def __init__(self, primitives: Sequence[_core.Primitive] | None = None, name: str = "world", *,
                  _native: _core.World | None = None):

@@ -18,10 +18,10 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from dronument.experiments import (FLIGHT_SEED, SURVEY_SEED, TAKEOFF_SIGMA, TrialRun, church_survey_map,
+from dronument.eval.experiments import (FLIGHT_SEED, SURVEY_SEED, TAKEOFF_SIGMA, TrialRun, church_survey_map,
                                    first_global_fix, tracking_trial)
-from dronument.metrics import PAPER_TABLE, TrialMetrics, fused_nees, local_nees, table_markdown, write_metrics
-from dronument.world import ChurchParams, church
+from dronument.eval.paper_table import PAPER_TABLE, TrialMetrics, fused_nees, local_nees, table_markdown, write_metrics
+from dronument.sim.world import ChurchParams, church
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ def _save(fig, path: Path, dpi: int = 100) -> Path:
 def run(output_dir: Path, seed: int = 0, trials: tuple[int, ...] = (1, 2, 3), global_start: bool = True,
         progress: bool = True) -> DemoResult:
     """Run the demo into `output_dir` (created); `seed` is the procedural church's."""
-    from dronument.plotting import nees_figure, pipeline_figure, trials_overview
+    from dronument.eval.plotting import nees_figure, pipeline_figure, trials_overview
 
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
@@ -76,7 +76,7 @@ def run(output_dir: Path, seed: int = 0, trials: tuple[int, ...] = (1, 2, 3), gl
         fix_s = first_global_fix(g)
         after = {}
         if fix_s is not None:
-            from dronument.metrics import evaluate_tracks, stage_tracks
+            from dronument.eval.paper_table import evaluate_tracks, stage_tracks
 
             t_fix = g.flight.scan_stamp_s[0] + fix_s
             tracks = {k: tuple(a[v[0] >= t_fix] for a in v) for k, v in stage_tracks(g.result).items()}

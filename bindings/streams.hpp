@@ -1,10 +1,9 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// Settings dicts read into the C++ parameter structs, and the stream feeder the localizers share.
+// What both localizer bindings share: the stream feeders and the MCL estimate columns.
 #pragma once
 
 #include <algorithm>
 #include <limits>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -15,35 +14,6 @@
 
 namespace dronument::bindings {
 
-// Reads the keys of a settings dict into a struct; a key nobody reads is an error naming it.
-class Settings {
- public:
-  Settings(py::dict d, std::string where) : d_(std::move(d)), where_(std::move(where)) {}
-  template <typename T>
-  void read(const char* key, T& field) {
-    used_.insert(key);
-    if (d_.contains(key)) field = d_[key].cast<T>();
-  }
-  py::dict sub(const char* key) {
-    used_.insert(key);
-    return d_.contains(key) ? d_[key].cast<py::dict>() : py::dict();
-  }
-  void finish() const {
-    for (const auto& item : d_) {
-      const std::string key = py::str(item.first);
-      if (!used_.count(key))
-        throw std::invalid_argument("unknown setting '" + key + "' in " + where_);
-    }
-  }
-
- private:
-  py::dict d_;
-  std::string where_;
-  std::set<std::string> used_;
-};
-
-GlobalLocalizerParams localizer_params(py::dict d);
-TargetParams target_params(py::dict d);
 /// MCL estimates from index `from` on, as arrays.
 py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from);
 

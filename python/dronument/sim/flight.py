@@ -4,72 +4,125 @@ world effects the paper names (people below, dust, glass, thin ropes, moved furn
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+import math
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from typing import Any, Optional
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dronument import _core
-from dronument.trajectory import FlightTrajectory
-from dronument.world import World
+from dronument.core.settings import Mount, build_settings, to_native
+from dronument.io.flight import Flight
+from dronument.sim.trajectory import FlightTrajectory
+from dronument.sim.world import World
 
 FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
+class LidarSettings:
+    """The horizontal 2-D lidar (RPLIDAR A3 class): one revolution per scan, every beam at its
+    own time."""
+
+    rate_hz: float = 20.0
+    beams: int = 800
+    min_range_m: float = 0.15
+    max_range_m: float = 25.0
+    noise_fraction: float = 0.01  #: 1-sigma range noise as a fraction of the range
+    dropout_probability: float = 0.002
+    mount: Mount = Mount((0.0, 0.0, 0.12))
+
+
+@dataclass(frozen=True)
+class RangefinderSettings:
+    """A single-beam rangefinder (LIDAR-Lite v3 class) along -z of the body, or +z when `up`."""
+
+    rate_hz: float = 100.0
+    min_range_m: float = 0.05
+    max_range_m: float = 40.0
+    noise_m: float = 0.025
+    up: bool = False
+    mount: Mount = Mount((0.0, 0.0, -0.08))
+
+
+@dataclass(frozen=True)
+class ImuSettings:
+    """One IMU model (each of the vehicle's IMUs draws its own noise, biases and misalignment)."""
+
+    rate_hz: float = 100.0
+    gyro_noise_density: float = 2.4e-4  #: rad/s/sqrt(Hz)
+    accel_noise_density: float = 2.0e-3  #: m/s^2/sqrt(Hz)
+    gyro_bias_walk: float = 2.0e-5  #: rad/s^2/sqrt(Hz)
+    accel_bias_walk: float = 3.0e-4  #: m/s^3/sqrt(Hz)
+    gyro_bias_initial: float = 2.0e-3  #: 1-sigma turn-on bias, rad/s
+    accel_bias_initial: float = 5.0e-2  #: m/s^2
+    misalignment_rad: float = 0.005  #: 1-sigma of the fixed mounting error per axis
+
+
+@dataclass(frozen=True)
+class DepthCameraSettings:
+    """The front depth camera; `rate_hz` 0 disables it. 64 x 48 pixels over 87 x 58 degrees is
+    1.4 degrees per pixel: a 2 cm rope shows within about 0.8 m."""
+
+    rate_hz: float = 3.0
+    width: int = 64
+    height: int = 48
+    hfov_rad: float = 87.0 * math.pi / 180.0
+    vfov_rad: float = 58.0 * math.pi / 180.0
+    min_range_m: float = 0.2
+    max_range_m: float = 10.0
+    noise_fraction: float = 0.005
+    mount: Mount = Mount((0.15, 0.0, 0.0))
+
+
+#: Settings that must be positive (the others finite and non-negative).
+_POSITIVE = ("lidar.rate_hz", "lidar.beams", "lidar.max_range_m", "range_down.rate_hz", "range_down.max_range_m",
+             "range_up.rate_hz", "range_up.max_range_m", "imu.rate_hz", "ground_truth_rate_hz")
+
+
+@dataclass(frozen=True)
 class SensorConfig:
     """Sensor models and mounts; defaults follow the paper's hardware (RPLIDAR A3, LIDAR-Lite v3,
-    3 IMUs at 100 Hz, a small front depth image)."""
+    3 IMUs at 100 Hz, a small front depth image). Mirrors the C++ SensorSuiteParams."""
 
-    lidar_rate_hz: float = 20.0
-    lidar_beams: int = 800
-    lidar_min_range_m: float = 0.15
-    lidar_max_range_m: float = 25.0
-    lidar_noise_fraction: float = 0.01
-    lidar_dropout_probability: float = 0.002
-    lidar_p_body_m: tuple[float, float, float] = (0.0, 0.0, 0.12)
-    lidar_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    range_rate_hz: float = 100.0
-    range_min_range_m: float = 0.05
-    range_max_range_m: float = 40.0
-    range_noise_m: float = 0.025
-    range_down_p_body_m: tuple[float, float, float] = (0.0, 0.0, -0.08)
-    range_up_p_body_m: tuple[float, float, float] = (0.0, 0.0, 0.10)
+    lidar: LidarSettings = LidarSettings()
+    range_down: RangefinderSettings = RangefinderSettings()
+    range_up: RangefinderSettings = RangefinderSettings(up=True, mount=Mount((0.0, 0.0, 0.10)))
     imu_count: int = 3
-    imu_rate_hz: float = 100.0
-    imu_gyro_noise_density: float = 2.4e-4
-    imu_accel_noise_density: float = 2.0e-3
-    imu_gyro_bias_walk: float = 2.0e-5
-    imu_accel_bias_walk: float = 3.0e-4
-    imu_misalignment_rad: float = 0.005
-    depth_rate_hz: float = 3.0  #: 0 disables the depth camera
-    depth_width: int = 64  #: 1.4 deg per pixel: a 2 cm rope shows within about 0.8 m
-    depth_height: int = 48
-    depth_max_range_m: float = 10.0
-    ground_truth_rate_hz: float = 100.0
+    imu: ImuSettings = ImuSettings()
+    depth: DepthCameraSettings = DepthCameraSettings()
+    ground_truth_rate_hz: float = field(default=100.0, metadata={"native": False})
 
     def __post_init__(self) -> None:
-        for name, value in asdict(self).items():
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                if not np.isfinite(value) or value < 0:
-                    raise ValueError(f"SensorConfig.{name} must be a finite non-negative number, got {value}")
-        for name in ("lidar_rate_hz", "lidar_beams", "range_rate_hz", "imu_rate_hz", "ground_truth_rate_hz",
-                     "lidar_max_range_m", "range_max_range_m"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"SensorConfig.{name} must be positive, got {getattr(self, name)}")
+        for name, value in _numbers(self):
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"SensorConfig.{name} must be a finite non-negative number, got {value}")
+            if name in _POSITIVE and value <= 0:
+                raise ValueError(f"SensorConfig.{name} must be positive, got {value}")
 
-    def native(self) -> dict[str, Any]:
-        return {k: (np.asarray(v, np.float64) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+    def native(self) -> _core.SensorSuiteParams:
+        """The C++ params struct."""
+        return to_native(self, _core.SensorSuiteParams())
 
     @classmethod
     def from_dict(cls, settings: dict[str, Any]) -> "SensorConfig":
         """Defaults overridden by `settings`; an unknown sensor setting is an error naming it."""
-        known = set(cls.__dataclass_fields__)
-        unknown = sorted(set(settings) - known)
-        if unknown:
-            raise ValueError(f"unknown sensor setting(s) {unknown}; known: {sorted(known)}")
-        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in settings.items()})
+        return build_settings(cls, settings, "sensors")
+
+
+def _numbers(settings: Any, prefix: str = "") -> list[tuple[str, float]]:
+    """(dotted name, value) of every scalar number of a settings dataclass (mounts excluded)."""
+    out = []
+    for f in fields(settings):
+        value = getattr(settings, f.name)
+        if isinstance(value, Mount):
+            continue
+        if is_dataclass(value):
+            out += _numbers(value, f"{prefix}{f.name}.")
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            out.append((prefix + f.name, value))
+    return out
 
 
 @dataclass(frozen=True)
@@ -96,38 +149,6 @@ class WorldEffects:
         if not np.isfinite(rows).all():
             raise ValueError("walkers must be finite rows of 9 numbers")
         return rows
-
-
-@dataclass
-class Flight:
-    """All streams of one flight (simulated or recorded), one array per quantity, times in s."""
-
-    scan_stamp_s: FloatArray
-    scan_range_m: NDArray[np.float32]  #: scans x beams; +inf no return, NaN invalid
-    scan_angle_min_rad: float
-    scan_angle_increment_rad: float
-    scan_time_increment_s: float
-    range_down_stamp_s: FloatArray
-    range_down_m: NDArray[np.float32]  #: NaN invalid
-    range_up_stamp_s: FloatArray
-    range_up_m: NDArray[np.float32]
-    imu: list[dict[str, FloatArray]]  #: per IMU: stamp_s, gyro_rps, accel_mps2 (and true biases if simulated)
-    depth_stamp_s: FloatArray
-    depth_m: NDArray[np.float32]  #: images x (height * width)
-    depth_shape: tuple[int, int]
-    truth_stamp_s: FloatArray
-    truth_p_world: FloatArray
-    truth_v_world: FloatArray
-    truth_q_world_body: FloatArray  #: quaternions x y z w
-    truth_omega_body: FloatArray
-    meta: dict[str, Any] = field(default_factory=dict)
-    #: Odometry instead of IMUs (a level vehicle): stamps, and poses x, y, z, yaw in its own frame.
-    odom_stamp_s: FloatArray = field(default_factory=lambda: np.zeros(0))
-    odom_pose: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
-
-    @property
-    def duration_s(self) -> float:
-        return float(self.truth_stamp_s[-1] - self.truth_stamp_s[0]) if len(self.truth_stamp_s) else 0.0
 
 
 def _ns(t: FloatArray) -> FloatArray:
@@ -175,7 +196,7 @@ def simulate_flight(
         range_down_m=np.asarray(out["range_down_m"], np.float32),  # as a sensor_msgs/Range carries it
         range_up_stamp_s=_ns(out["range_up_stamp_s"]), range_up_m=np.asarray(out["range_up_m"], np.float32),
         imu=imus, depth_stamp_s=_ns(out["depth_stamp_s"]), depth_m=np.asarray(out["depth_m"]),
-        depth_shape=(sensors.depth_height, sensors.depth_width),
+        depth_shape=(sensors.depth.height, sensors.depth.width),
         truth_stamp_s=_ns(truth_t), truth_p_world=np.asarray(p), truth_v_world=np.asarray(v),
         truth_q_world_body=_quaternions(np.asarray(R)), truth_omega_body=np.asarray(omega),
         meta={"name": name, "world": flown.name, "seed": int(seed), "sensors": asdict(sensors),

@@ -15,7 +15,7 @@ from typing import Any, Union
 import numpy as np
 from numpy.typing import NDArray
 
-from dronument.map import OccupancyMap
+from dronument.map.occupancy import OccupancyMap
 
 FORMAT = "dronument-map"
 VERSION = 1
@@ -136,3 +136,12 @@ def _npy(array: np.ndarray) -> bytes:
     buffer = io.BytesIO()
     np.save(buffer, array, allow_pickle=False)
     return buffer.getvalue()
+
+
+def octree_of(map_: Union[LocalizationMap, OccupancyMap]) -> OccupancyMap:
+    """The occupancy octree of a prepared map (or the octree itself)."""
+    if isinstance(map_, LocalizationMap):
+        return map_.octree
+    if isinstance(map_, OccupancyMap):
+        return map_
+    raise TypeError(f"map must be a LocalizationMap or an OccupancyMap, got {type(map_).__name__}")

@@ -12,6 +12,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dronument import _core
+from dronument.core.geometry import yaw_of_quaternion
+from dronument.io.tum import read_tum
 
 FloatArray = NDArray[np.float64]
 #: The paper's real church flights (Table): length [m], average and peak speed [m/s].
@@ -188,23 +190,6 @@ def paper_trial(number: int, world=None, takeoff_z_m: float = 0.15, altitude_m: 
     return _check_free(world, trajectory, f"trial {number}")
 
 
-def read_tum(path: str | Path) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """t, positions and quaternions (x, y, z, w) of a TUM trajectory file."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no trajectory file at '{path}'")
-    try:
-        table = np.loadtxt(path, comments="#", ndmin=2)
-    except ValueError as error:
-        raise ValueError(f"'{path}' is not a TUM trajectory (t x y z qx qy qz qw): {error}") from None
-    if table.shape[1] != 8 or len(table) < 2:
-        raise ValueError(f"'{path}' is not a TUM trajectory: expected 8 columns and two or more rows")
-    order = np.argsort(table[:, 0], kind="stable")
-    table = table[order]
-    keep = np.concatenate([[True], np.diff(table[:, 0]) > 0])
-    return table[keep, 0], table[keep, 1:4], table[keep, 4:8]
-
-
 def replay_tum(path: str | Path, world=None, box_min_m: ArrayLike = (3.0, -3.0, 1.5),
                box_max_m: ArrayLike = (27.0, 3.0, 4.0), max_duration_s: Optional[float] = 120.0,
                rate_hz: float = 100.0) -> FlightTrajectory:
@@ -212,6 +197,12 @@ def replay_tum(path: str | Path, world=None, box_min_m: ArrayLike = (3.0, -3.0, 
     translated and uniformly scaled down when larger (speeds scale with it), resampled at
     `rate_hz`, smoothed, and checked collision-free in `world` when given."""
     t, p, q = read_tum(path)
+    order = np.argsort(t, kind="stable")
+    t, p, q = t[order], p[order], q[order]
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    t, p, q = t[keep], p[keep], q[keep]
+    if len(t) < 2:
+        raise ValueError(f"'{path}' holds fewer than two distinct stamps: not a TUM trajectory to replay")
     t = t - t[0]
     if max_duration_s is not None:
         keep = t <= max_duration_s
@@ -220,7 +211,7 @@ def replay_tum(path: str | Path, world=None, box_min_m: ArrayLike = (3.0, -3.0, 
     extent = p.max(axis=0) - p.min(axis=0)
     scale = min(1.0, float(np.min((hi - lo) / np.maximum(extent, 1e-6))))
     p = (p - (p.min(axis=0) + p.max(axis=0)) / 2) * scale + (lo + hi) / 2
-    yaw = np.unwrap(np.arctan2(2 * (q[:, 3] * q[:, 2] + q[:, 0] * q[:, 1]), 1 - 2 * (q[:, 1] ** 2 + q[:, 2] ** 2)))
+    yaw = np.unwrap(yaw_of_quaternion(q))
     grid = np.arange(0.0, t[-1], 1.0 / rate_hz)
     p = np.stack([np.interp(grid, t, p[:, k]) for k in range(3)], axis=1)
     yaw = np.interp(grid, t, yaw)

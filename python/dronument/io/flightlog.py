@@ -13,7 +13,7 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
-from dronument.flight import Flight
+from dronument.io.flight import Flight
 
 PathLike = Union[str, Path]
 TOPICS = {

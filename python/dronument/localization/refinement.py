@@ -3,29 +3,15 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
 from typing import Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dronument import _core
-from dronument._arrays import points
-from dronument.localization_map import LocalizationMap
-
-
-@dataclass(frozen=True)
-class TargetSettings:
-    """The target Q = Q_pla minus Q_occ: the map points within +-d_pla_m of the scan plane, seen
-    from the sensor. The z-buffer's pixels, the disc each point covers in it and the range
-    tolerance decide what counts as seen."""
-
-    d_pla_m: float = 0.3
-    max_range_m: float = 25.0
-    azimuth_step_rad: float = 0.004
-    elevation_step_rad: float = 0.004
-    point_radius_m: float = 0.06
-    tolerance_m: float = 0.15
+from dronument.core.arrays import points
+from dronument.localization.settings import TargetSettings
+from dronument.map.localization_map import LocalizationMap
 
 
 def icp_target(lmap: LocalizationMap, p_sensor_map: ArrayLike, R_map_sensor: ArrayLike,
@@ -41,7 +27,7 @@ def icp_target(lmap: LocalizationMap, p_sensor_map: ArrayLike, R_map_sensor: Arr
         raise ValueError("p_sensor_map must be 3 finite numbers and R_map_sensor a finite 3 x 3 rotation")
     normal = R[:, 2]
     q = points(lmap.points_m, "map points")
-    cfg = asdict(settings)
+    cfg = settings.native()
     if method == "zbuffer":
         index = _core.visible_target(q, origin, normal, cfg)
     elif method == "octomap":

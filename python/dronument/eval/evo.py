@@ -12,6 +12,8 @@ from typing import Optional, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dronument.core.geometry import quat_to_matrix
+
 FloatArray = NDArray[np.float64]
 PathLike = Union[str, Path]
 
@@ -38,22 +40,6 @@ class ErrorStats:
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
-
-
-def read_kitti(path: PathLike) -> FloatArray:
-    """N x 4 x 4 poses from a KITTI file (one row of the 3 x 4 matrix [R | t] per line)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no KITTI pose file at '{path}'")
-    try:
-        rows = np.loadtxt(path, ndmin=2)
-    except ValueError as error:
-        raise ValueError(f"'{path}' is not a KITTI pose file (12 numbers per line): {error}") from None
-    if rows.shape[1] != 12 or not np.isfinite(rows).all():
-        raise ValueError(f"'{path}' is not a KITTI pose file: expected 12 finite numbers per line, got {rows.shape[1]}")
-    poses = np.tile(np.eye(4), (len(rows), 1, 1))
-    poses[:, :3, :] = rows.reshape(-1, 3, 4)
-    return poses
 
 
 def _poses(poses: ArrayLike, name: str) -> FloatArray:
@@ -131,55 +117,6 @@ def rpe_translation(reference: ArrayLike, estimate: ArrayLike, delta_m: float, p
     return np.linalg.norm((np.linalg.inv(d_ref) @ d_est)[:, :3, 3], axis=1)
 
 
-def _quat_to_matrix(q: FloatArray) -> FloatArray:
-    """N x 3 x 3 rotations of N unit quaternions (x, y, z, w)."""
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    x, y, z, w = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=1),
-    ], axis=1)
-
-
-def read_tum(path: PathLike) -> tuple[FloatArray, FloatArray]:
-    """Times (s) and N x 4 x 4 poses from a TUM trajectory file (`t x y z qx qy qz qw` per line;
-    `#` comments)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no TUM trajectory file at '{path}'")
-    try:
-        rows = np.loadtxt(path, ndmin=2, comments="#")
-    except ValueError as error:
-        raise ValueError(f"'{path}' is not a TUM trajectory (t x y z qx qy qz qw per line): {error}") from None
-    if rows.size == 0:
-        raise ValueError(f"'{path}' holds no poses")
-    if rows.shape[1] != 8 or not np.isfinite(rows).all():
-        raise ValueError(f"'{path}' is not a TUM trajectory: expected 8 finite numbers per line, got {rows.shape[1]}")
-    q = rows[:, 4:8]
-    if np.any(np.linalg.norm(q, axis=1) < 1e-9):
-        raise ValueError(f"'{path}' has a zero quaternion (line {int(np.argmin(np.linalg.norm(q, axis=1))) + 1})")
-    poses = np.tile(np.eye(4), (len(rows), 1, 1))
-    poses[:, :3, :3] = _quat_to_matrix(q)
-    poses[:, :3, 3] = rows[:, 1:4]
-    return rows[:, 0], poses
-
-
-def write_tum(path: PathLike, t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike) -> Path:
-    """A TUM trajectory file of positions and headings (roll and pitch zero), atomically."""
-    t = np.asarray(t_s, np.float64)
-    p = np.asarray(p_map, np.float64).reshape(-1, 3)
-    yaw = np.asarray(yaw_rad, np.float64)
-    if not (len(t) == len(p) == len(yaw)):
-        raise ValueError(f"times, positions and headings differ in length ({len(t)}, {len(p)}, {len(yaw)})")
-    q = np.c_[np.zeros((len(t), 2)), np.sin(yaw / 2), np.cos(yaw / 2)]
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    np.savetxt(tmp, np.c_[t, p, q], fmt="%.9f", header="t x y z qx qy qz qw")
-    tmp.replace(path)
-    return path
-
-
 def yaw_of(poses: ArrayLike) -> FloatArray:
     """Headings (rad) of N x 4 x 4 poses: the rotation's z-y-x yaw."""
     p = _poses(poses, "poses")
@@ -215,7 +152,7 @@ def poses_of(p: ArrayLike, yaw_rad: Optional[ArrayLike] = None, q_xyzw: Optional
     p = np.asarray(p, np.float64).reshape(-1, 3)
     out = np.tile(np.eye(4), (len(p), 1, 1))
     if q_xyzw is not None:
-        out[:, :3, :3] = _quat_to_matrix(np.asarray(q_xyzw, np.float64).reshape(-1, 4))
+        out[:, :3, :3] = quat_to_matrix(np.asarray(q_xyzw, np.float64).reshape(-1, 4))
     elif yaw_rad is not None:
         c, s = np.cos(np.asarray(yaw_rad, np.float64)), np.sin(np.asarray(yaw_rad, np.float64))
         out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = c, -s, s, c

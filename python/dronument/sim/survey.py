@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from tqdm.auto import tqdm
 
-from dronument.cloud import Cloud
-from dronument.map import OccupancyMap, RayHits
+from dronument.io.cloud import Cloud
+from dronument.map.occupancy import OccupancyMap, RayHits
 
 
 class RayTarget(Protocol):

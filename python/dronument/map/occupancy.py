@@ -11,7 +11,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dronument import _core
-from dronument._arrays import FloatArray, points, positive
+from dronument.io.octree import read_octree
+from dronument.core.arrays import FloatArray, points, positive
 
 PathLike = Union[str, Path]
 RayMethod = Literal["fast", "octomap"]
@@ -48,15 +49,7 @@ class OccupancyMap:
         Raises FileNotFoundError for a missing file and ValueError for one that is truncated,
         corrupt or not an occupancy octree.
         """
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"no octree file at '{path}'")
-        if path.suffix not in (".bt", ".ot"):
-            raise ValueError(f"'{path}' is not an OctoMap file: expected the extension .bt or .ot")
-        try:
-            native = _core.OccupancyMap.load(str(path))
-        except RuntimeError as error:
-            raise ValueError(str(error)) from None
+        native = read_octree(path)
         return cls(_native=native)
 
     def save(self, path: PathLike) -> Path:

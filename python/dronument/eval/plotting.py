@@ -7,7 +7,8 @@ from typing import Optional
 
 import numpy as np
 
-from dronument.map import OccupancyMap
+from dronument.localization.status import LocalStatus
+from dronument.map.occupancy import OccupancyMap
 
 
 def _slab(center_m: float, origin_m: float, res_m: float, n: int, half_width_m: float = 0.3) -> slice:
@@ -17,7 +18,7 @@ def _slab(center_m: float, origin_m: float, res_m: float, n: int, half_width_m: 
     return slice(max(k - half, 0), min(k + half + 1, n))
 
 
-def _top_view(ax, occupancy_map: OccupancyMap, height_m: Optional[float], half_width_m: float = 0.5) -> float:
+def top_view(ax, occupancy_map: OccupancyMap, height_m: Optional[float], half_width_m: float = 0.5) -> float:
     """Occupied voxels within +-half_width_m of a height, seen from above, on `ax`; returns the
     height used (the map's middle when None)."""
     states, origin = occupancy_map.grid_states()
@@ -160,19 +161,21 @@ def localization_figure(occupancy_map: OccupancyMap, track, truth: Optional[tupl
                              gridspec_kw={"height_ratios": [2, 1][:rows]})
     axes = np.atleast_1d(axes)
     ax = axes[0]
-    height = _top_view(ax, occupancy_map, float(np.median(track.p_map[:, 2])) if len(track) else None)
+    height = top_view(ax, occupancy_map, float(np.median(track.p_map[:, 2])) if len(track) else None)
     colours = {1: ("tab:orange", "searching"), 2: ("tab:green", "converged"), 3: ("tab:red", "lost")}
-    if truth is not None:
-        ax.plot(truth[1][:, 0], truth[1][:, 1], c="tab:blue", lw=1.5, label="reference")
+    reference = _as_reference(truth) if truth is not None else None
+    if reference is not None:
+        ax.plot(reference.p_map[:, 0], reference.p_map[:, 1], c="tab:blue", lw=1.5, label="reference")
     for status, (colour, name) in colours.items():
         sel = track.status == status
         if sel.any():
             ax.scatter(track.p_map[sel, 0], track.p_map[sel, 1], s=6, c=colour, label=f"MCL {name}")
     ax.set_title(f"Estimated track over the map (occupied voxels within ±0.5 m of z = {height:.1f} m)")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    if truth is not None:
-        err, yaw_err = track.errors(*truth)
-        t = track.t_s - track.t_s[0]
+    if reference is not None:
+        valid, dp, dyaw = reference.errors(track.t_s, track.p_map, track.yaw_rad)
+        err, yaw_err = np.linalg.norm(dp, axis=1)[valid], np.abs(dyaw[valid])
+        t = (track.t_s - track.t_s[0])[valid]
         ax_e = axes[1]
         ax_e.plot(t, err, c="tab:purple", label="position error [m]")
         ax_e.set_xlabel("time since the first estimate [s]")
@@ -189,8 +192,8 @@ def localization_figure(occupancy_map: OccupancyMap, track, truth: Optional[tupl
 
 
 def _as_reference(truth):
-    """A :class:`dronument.metrics.Reference` from one, or from a (t_s, p_map, yaw_rad) tuple."""
-    from dronument.metrics import Reference
+    """A :class:`dronument.eval.reference.Reference` from one, or from a (t_s, p_map, yaw_rad) tuple."""
+    from dronument.eval.reference import Reference
 
     return truth if isinstance(truth, Reference) else Reference(*truth, max_gap_s=np.inf)
 
@@ -208,11 +211,11 @@ def pipeline_figure(occupancy_map: OccupancyMap, result, truth=None, title: str 
     if truth is not None:
         ref = _as_reference(truth)
         truth = (ref.t_s, ref.p_map, ref.yaw_rad)
-    ok = local.status == 1
+    ok = local.status == LocalStatus.OK
     fig = plt.figure(figsize=(12, 14), constrained_layout=True)
     grid = fig.add_gridspec(4, 2, height_ratios=[2.2, 1, 1, 1.1])
     ax = fig.add_subplot(grid[0, :])
-    height = _top_view(ax, occupancy_map, float(np.median(fused.p_map[:, 2])) if len(fused) else None)
+    height = top_view(ax, occupancy_map, float(np.median(fused.p_map[:, 2])) if len(fused) else None)
     if truth is not None:
         ax.plot(truth[1][:, 0], truth[1][:, 1], c="k", lw=2.5, alpha=0.35, label="reference")
     ax.plot(fused.p_map[:, 0], fused.p_map[:, 1], c="tab:red", lw=1.0, label="fused")
@@ -271,7 +274,7 @@ def trials_overview(occupancy_map: OccupancyMap, paths: dict[str, np.ndarray], t
 
     fig, ax = plt.subplots(figsize=(12, 6), constrained_layout=True)
     heights = [float(np.median(p[:, 2])) for p in paths.values()]
-    height = _top_view(ax, occupancy_map, float(np.median(heights)) if heights else None)
+    height = top_view(ax, occupancy_map, float(np.median(heights)) if heights else None)
     for (name, p), colour in zip(paths.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")):
         ax.plot(p[:, 0], p[:, 1], c=colour, lw=1.6, label=name)
         ax.plot(p[0, 0], p[0, 1], "o", c=colour, ms=7, mec="k")
@@ -360,7 +363,7 @@ def errors_figure(errors: dict, outages_s: Optional[list] = None, title: str = "
 
 def stages_figure(reference, tracks: dict, title: str = ""):
     """The paper's figure from any estimates: x, y, z and heading over time for the reference
-    (a :class:`dronument.metrics.Reference`) and each stage (name -> (t_s, p_map, yaw_rad))."""
+    (a :class:`dronument.eval.paper_table.Reference`) and each stage (name -> (t_s, p_map, yaw_rad))."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)

@@ -18,6 +18,9 @@ from typing import Any, Optional, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dronument.eval.reference import Reference
+from dronument.localization.status import FusedStatus, LocalStatus, MclStatus
+
 FloatArray = NDArray[np.float64]
 PathLike = Union[str, Path]
 STAGES = ("global", "local", "fused")
@@ -34,90 +37,6 @@ PAPER_TABLE: dict[str, dict[str, float]] = {
                "rmse_translation_m": 0.23026, "rmse_yaw_deg": 2.7468, "max_translation_error_m": 0.5944,
                "max_yaw_error_deg": 11.3023},
 }
-
-
-def _wrap(angle: FloatArray) -> FloatArray:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
-@dataclass(frozen=True)
-class Reference:
-    """A reference trajectory in the map frame: times, positions and headings. Consecutive
-    samples more than `max_gap_s` apart bound an outage, where no estimate is judged."""
-
-    t_s: FloatArray
-    p_map: FloatArray
-    yaw_rad: FloatArray
-    max_gap_s: float = 0.5
-    label: str = "ground truth"
-
-    def __post_init__(self) -> None:
-        t = np.asarray(self.t_s, np.float64)
-        p = np.asarray(self.p_map, np.float64)
-        yaw = np.asarray(self.yaw_rad, np.float64)
-        if t.ndim != 1 or len(t) < 2:
-            raise ValueError(f"a reference needs at least two samples, got {t.size}")
-        if p.shape != (len(t), 3) or yaw.shape != (len(t),):
-            raise ValueError(f"reference positions must be N x 3 and headings N for N = {len(t)} times, "
-                             f"got {p.shape} and {yaw.shape}")
-        if not (np.isfinite(t).all() and np.isfinite(p).all() and np.isfinite(yaw).all()):
-            raise ValueError("the reference has NaN or infinite entries")
-        if np.any(np.diff(t) <= 0):
-            k = int(np.argmax(np.diff(t) <= 0))
-            raise ValueError(f"reference time does not increase: sample {k + 1} at {t[k + 1]:.6f} s "
-                             f"follows {t[k]:.6f} s")
-        if not self.max_gap_s > 0:
-            raise ValueError(f"max_gap_s must be positive, got {self.max_gap_s}")
-        object.__setattr__(self, "t_s", t)
-        object.__setattr__(self, "p_map", p)
-        object.__setattr__(self, "yaw_rad", yaw)
-
-    @classmethod
-    def from_flight(cls, flight, origin_shift_m: ArrayLike = (0.0, 0.0, 0.0), max_gap_s: float = 0.5) -> "Reference":
-        """The ground truth of a flight (simulated, or a log with a reference topic) in a map's frame."""
-        from dronument.localization import truth_in_map
-
-        if len(flight.truth_stamp_s) < 2:
-            raise ValueError("the flight has no ground truth to evaluate against (no pose or odometry topic)")
-        t, p, yaw = truth_in_map(flight, origin_shift_m)
-        return cls(t, p, yaw, max_gap_s=max_gap_s)
-
-    def without(self, outages_s: list[tuple[float, float]]) -> "Reference":
-        """The reference with the samples inside the given (start, end) intervals removed."""
-        keep = np.ones(len(self.t_s), bool)
-        for start, end in outages_s:
-            keep &= ~((self.t_s >= start) & (self.t_s <= end))
-        return Reference(self.t_s[keep], self.p_map[keep], self.yaw_rad[keep], self.max_gap_s, self.label)
-
-    def outages(self) -> list[tuple[float, float]]:
-        """The (start, end) times of the gaps longer than max_gap_s."""
-        gaps = np.flatnonzero(np.diff(self.t_s) > self.max_gap_s)
-        return [(float(self.t_s[k]), float(self.t_s[k + 1])) for k in gaps]
-
-    def at(self, t_s: ArrayLike) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
-        """(valid, positions, headings) at the times `t_s`: valid where the time lies within the
-        reference span and not inside an outage."""
-        t = np.asarray(t_s, np.float64)
-        k = np.searchsorted(self.t_s, t, side="right") - 1
-        inside = (t >= self.t_s[0]) & (t <= self.t_s[-1])
-        k = np.clip(k, 0, len(self.t_s) - 2)
-        valid = inside & (self.t_s[k + 1] - self.t_s[k] <= self.max_gap_s)
-        p = np.stack([np.interp(t, self.t_s, self.p_map[:, i]) for i in range(3)], axis=1)
-        yaw = _wrap(np.interp(t, self.t_s, np.unwrap(self.yaw_rad)))
-        return valid, p, yaw
-
-    def motion(self) -> dict[str, float]:
-        """Length (m), duration (s), average and maximum linear velocity (m/s) of the reference.
-        Steps across an outage count by their straight chord; velocities come from steps within
-        the reference's own sampling."""
-        step = np.linalg.norm(np.diff(self.p_map, axis=0), axis=1)
-        dt = np.diff(self.t_s)
-        within = dt <= self.max_gap_s
-        length = float(step.sum())
-        duration = float(self.t_s[-1] - self.t_s[0])
-        v = step[within] / dt[within]
-        return {"length_m": length, "duration_s": duration, "avg_velocity_mps": length / duration,
-                "max_velocity_mps": float(v.max()) if len(v) else float("nan")}
 
 
 @dataclass(frozen=True)
@@ -179,32 +98,30 @@ def stage_errors(t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike, reference
     """Errors of estimates (times, N x 3 positions, headings; map frame) against the reference,
     at the estimates that fall where the reference is valid."""
     t, p, yaw = _estimate_arrays(t_s, p_map, yaw_rad)
-    valid, p_ref, yaw_ref = reference.at(t)
-    return StageErrors(t[valid], p[valid] - p_ref[valid], _wrap(yaw[valid] - yaw_ref[valid]))
+    valid, dp, dyaw = reference.errors(t, p, yaw)
+    return StageErrors(t[valid], dp[valid], dyaw[valid])
 
 
 def stage_tracks(result) -> dict[str, tuple[FloatArray, FloatArray, FloatArray]]:
-    """(times, positions, headings) of each stage of a :class:`dronument.pipeline.PipelineResult`:
+    """(times, positions, headings) of each stage of a :class:`dronument.localization.pipeline.PipelineResult`:
 
     - global: the converged MCL estimates (3 Hz while the local refinement holds);
     - local: the accepted scan-bundle ICP results (x, y, yaw), with z from the vertical estimate
       at the same time (the local refinement is both, as in the paper);
     - fused: the Kalman filter's state at IMU rate, from its initialization on.
     """
-    from dronument.localization import STATUS
-
     g = result.global_track
-    converged = g.status == STATUS.index("converged")
+    converged = g.status == MclStatus.CONVERGED
     out = {"global": (g.t_s[converged], g.p_map[converged], g.yaw_rad[converged])}
     loc, vert = result.local, result.vertical
-    ok = loc.status == 1
+    ok = loc.status == LocalStatus.OK
     if ok.any() and len(vert):
         z = np.interp(loc.t_s[ok], vert.t_s, vert.z_m)
         out["local"] = (loc.t_s[ok], np.c_[loc.pose[ok, :2], z], loc.pose[ok, 2])
     else:
         out["local"] = (np.zeros(0), np.zeros((0, 3)), np.zeros(0))
     f = result.fused
-    live = f.status != 0
+    live = f.status != FusedStatus.UNINITIALIZED
     out["fused"] = (f.t_s[live], f.p_map[live], f.yaw_rad[live])
     return out
 
@@ -244,7 +161,7 @@ def evaluate_tracks(name: str, tracks: dict[str, tuple[ArrayLike, ArrayLike, Arr
 
 
 def evaluate_result(name: str, result, reference: Reference) -> TrialMetrics:
-    """The table column of one trial from a :class:`dronument.pipeline.PipelineResult`."""
+    """The table column of one trial from a :class:`dronument.localization.pipeline.PipelineResult`."""
     return evaluate_tracks(name, stage_tracks(result), reference)
 
 
@@ -260,7 +177,7 @@ def nees(errors: ArrayLike, covariance: ArrayLike) -> FloatArray:
 def fused_nees(result, reference: Reference) -> tuple[FloatArray, FloatArray]:
     """(times, NEES) of the fused state over (x, y, z, yaw), where the reference is valid."""
     f = result.fused
-    live = f.status != 0
+    live = f.status != FusedStatus.UNINITIALIZED
     errors = stage_errors(f.t_s[live], f.p_map[live], f.yaw_rad[live], reference)
     valid, _, _ = reference.at(f.t_s[live])
     P = f.covariance[live][valid]
@@ -270,10 +187,10 @@ def fused_nees(result, reference: Reference) -> tuple[FloatArray, FloatArray]:
 def local_nees(result, reference: Reference) -> tuple[FloatArray, FloatArray]:
     """(times, NEES) of the accepted ICP results over (x, y, yaw), where the reference is valid."""
     loc = result.local
-    ok = loc.status == 1
+    ok = loc.status == LocalStatus.OK
     t = loc.t_s[ok]
-    valid, p_ref, yaw_ref = reference.at(t)
-    e = np.c_[loc.pose[ok, :2] - p_ref[:, :2], _wrap(loc.pose[ok, 2] - yaw_ref)][valid]
+    valid, dp, dyaw = reference.errors(t, loc.pose[ok, :2], loc.pose[ok, 2])
+    e = np.c_[dp, dyaw][valid]
     return t[valid], nees(e, loc.covariance[ok][valid])
 
 
@@ -330,13 +247,14 @@ def read_estimates(path: PathLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(times, positions, headings) from a TUM file or from a CSV of ``dronument localize``
     (columns t_s, x_m, y_m, z_m, yaw_rad; with a status column, only the estimates that count:
     converged MCL rows of a global CSV, initialized rows of a fused CSV)."""
-    from dronument.evaluation import read_tum, yaw_of
+    from dronument.eval.evo import yaw_of
+    from dronument.io.tum import read_tum_poses
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no estimate file at '{path}'")
     if path.suffix.lower() != ".csv":
-        t, poses = read_tum(path)
+        t, poses = read_tum_poses(path)
         return t, poses[:, :3, 3], yaw_of(poses)
     try:
         table = np.genfromtxt(path, delimiter=",", names=True)

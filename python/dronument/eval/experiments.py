@@ -19,12 +19,16 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
-from dronument.flight import Flight, SensorConfig, WorldEffects, simulate_flight
-from dronument.localization import GlobalLocalizer, LocalizerSettings, truth_in_map
-from dronument.localization_map import LocalizationMap
-from dronument.metrics import Reference, TrialMetrics, evaluate_result
-from dronument.pipeline import Localizer, PipelineResult, PipelineSettings
-from dronument.world import World
+from dronument.io.flight import Flight
+from dronument.sim.flight import SensorConfig, WorldEffects, simulate_flight
+from dronument.localization.mcl import GlobalLocalizer, flight_space
+from dronument.map.localization_map import LocalizationMap
+from dronument.eval.paper_table import TrialMetrics, evaluate_result
+from dronument.eval.reference import Reference
+from dronument.localization.pipeline import Localizer, PipelineResult
+from dronument.localization.settings import LocalizerSettings, PipelineSettings
+from dronument.localization.status import FusedStatus, LocalStatus, MclStatus
+from dronument.sim.world import World
 
 #: Known takeoff pose uncertainty (x, y, z, yaw; m and rad) of a tracking start.
 TAKEOFF_SIGMA = (0.1, 0.1, 0.05, 0.03)
@@ -35,8 +39,8 @@ SURVEY_SEED = 1
 def church_survey_map(world: World, stations: int = 4, loft: bool = True, step_deg: float = 0.4,
                       seed: int = SURVEY_SEED, progress: bool = False) -> LocalizationMap:
     """The localization map of a world from its simulated TLS survey (never the world itself)."""
-    from dronument.prepare import prepare_map
-    from dronument.survey import TlsScanner, church_stations, simulate_survey
+    from dronument.map.prepare import prepare_map
+    from dronument.sim.survey import TlsScanner, church_stations, simulate_survey
 
     scanner = TlsScanner(azimuth_step_deg=step_deg, elevation_step_deg=step_deg)
     survey = simulate_survey(world, church_stations(count=stations, loft=loft), scanner, seed=seed, progress=progress)
@@ -77,7 +81,7 @@ def localize_flight(lmap: LocalizationMap, flight: Flight, name: str = "flight",
     result = localizer.run(flight, progress=progress)
     localize_s = time.perf_counter() - t0
     metrics = evaluate_result(name, result, reference)
-    metrics.extra.update({"start": start, "local_accepted_share": float(np.mean(result.local.status == 1))
+    metrics.extra.update({"start": start, "local_accepted_share": float(np.mean(result.local.status == LocalStatus.OK))
                           if len(result.local) else 0.0})
     return TrialRun(flight, result, reference, metrics, localize_s, setup_s)
 
@@ -89,7 +93,7 @@ def tracking_trial(world: World, lmap: LocalizationMap, trial: int, flight_seed:
                    sensors: SensorConfig = SensorConfig(), effects: WorldEffects = WorldEffects(),
                    progress: bool = False) -> TrialRun:
     """The paper's trial `trial` flown in `world` and localized in `lmap`."""
-    from dronument.trajectory import paper_trial
+    from dronument.sim.trajectory import paper_trial
 
     flight = simulate_flight(world, paper_trial(trial, world), sensors=sensors, effects=effects, seed=flight_seed,
                              name=f"trial{trial}")
@@ -99,10 +103,9 @@ def tracking_trial(world: World, lmap: LocalizationMap, trial: int, flight_seed:
 def random_start_trajectory(world: World, lmap: LocalizationMap, rng: np.random.Generator):
     """A short flight from a uniform start in the map's flight space: hover 1 s, move 1-2.5 m
     while turning up to 45 degrees, hover 3 s; collision-free in the world, at least 6 s long."""
-    from dronument import _core
-    from dronument.trajectory import collisions, plan
+    from dronument.sim.trajectory import collisions, plan
 
-    space = _core.MonteCarloLocalizer(lmap.octree._map, {}, 0).flight_space(0.5, 0.5, 6.0)
+    space = flight_space(lmap, clearance_m=0.5, min_height_m=0.5, max_height_m=6.0)
     for _ in range(1000):
         p0 = space[rng.integers(len(space))]
         yaw0 = rng.uniform(-np.pi, np.pi)
@@ -126,9 +129,10 @@ def global_start_trial(world: World, lmap: LocalizationMap, seed: int,
     t0 = time.perf_counter()
     track = GlobalLocalizer(lmap, settings, seed=seed).run(flight, progress=False)
     seconds = time.perf_counter() - t0
-    err, yaw_err = track.errors(*truth_in_map(flight, lmap.origin_shift_m))
+    _, dp, dyaw = Reference.from_flight(flight, lmap.origin_shift_m).errors(track.t_s, track.p_map, track.yaw_rad)
+    err, yaw_err = np.linalg.norm(dp, axis=1), np.abs(dyaw)
     k = min(int(np.searchsorted(track.t_s, track.t_s[0] + after_s)), len(track) - 1)
-    converged = np.flatnonzero(track.status == 2)
+    converged = np.flatnonzero(track.status == MclStatus.CONVERGED)
     return {"seed": int(seed), "success": bool(err[k] < max_error_m and yaw_err[k] < np.radians(max_yaw_error_deg)),
             "error_m": float(err[k]), "yaw_error_deg": float(np.degrees(yaw_err[k])),
             "converged_after_s": float(track.t_s[converged[0]] - track.t_s[0]) if len(converged) else None,
@@ -147,7 +151,7 @@ def first_global_fix(run: TrialRun, max_error_m: float = 0.3) -> Optional[float]
     for the rest of the flight (None if it never does)."""
     fused = run.result.fused
     valid, p_ref, _ = run.reference.at(fused.t_s)
-    bad = (~valid) | (np.linalg.norm(fused.p_map - p_ref, axis=1) > max_error_m) | (fused.status == 0)
+    bad = (~valid) | (np.linalg.norm(fused.p_map - p_ref, axis=1) > max_error_m) | (fused.status == FusedStatus.UNINITIALIZED)
     if bad[-1]:
         return None
     last_bad = np.flatnonzero(bad)

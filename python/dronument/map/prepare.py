@@ -20,10 +20,10 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from dronument import _core
-from dronument.cloud import Cloud
+from dronument.io.cloud import Cloud
 from dronument.io import read_cloud
-from dronument.localization_map import LocalizationMap
-from dronument.map import OccupancyMap
+from dronument.map.localization_map import LocalizationMap
+from dronument.map.occupancy import OccupancyMap
 
 Source = Union[str, Path, Cloud]
 GEOREFERENCED_M = 1.0e4  #: coordinates beyond this are shifted to a local origin (float32 safety)

@@ -1,0 +1,23 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Simulation: analytic worlds and the procedural church (:func:`church`), simulated laser
+surveys, flight trajectories (the paper's trials, waypoints, replayed TUM flights) and every
+sensor stream of a flight (:func:`simulate_flight`)."""
+
+from dronument.sim.flight import (
+    DepthCameraSettings,
+    ImuSettings,
+    LidarSettings,
+    RangefinderSettings,
+    SensorConfig,
+    WorldEffects,
+    simulate_flight,
+)
+from dronument.sim.survey import TlsScanner, church_stations, free_space_stations, simulate_survey
+from dronument.sim.trajectory import PAPER_TRIALS, FlightTrajectory, collisions, paper_trial, plan, replay_tum
+from dronument.sim.world import ChurchParams, World, church
+
+__all__ = [
+    "PAPER_TRIALS", "ChurchParams", "DepthCameraSettings", "FlightTrajectory", "ImuSettings", "LidarSettings",
+    "RangefinderSettings", "SensorConfig", "TlsScanner", "World", "WorldEffects", "church", "church_stations",
+    "collisions", "free_space_stations", "paper_trial", "plan", "replay_tum", "simulate_flight", "simulate_survey",
+]
