@@ -7,16 +7,16 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMPS := .stamps
 CPP_BUILD := build/cpp
-DEBIAN_PACKAGES := build-essential libeigen3-dev liboctomap-dev libpcl-dev libgtest-dev libnanoflann-dev
+DEBIAN_PACKAGES := build-essential libeigen3-dev liboctomap-dev libpcl-dev libgtest-dev libnanoflann-dev clang-format
 PY_TOOLS := "scikit-build-core>=0.10" "pybind11>=2.12" "cmake>=3.18" ninja
 SOURCES := $(shell find cpp bindings python -type f -not -path '*/__pycache__/*') CMakeLists.txt pyproject.toml
 CPP_TEST_SOURCES := $(shell find tests/cpp -type f)
 
-.PHONY: help setup demo test test-cpp test-python bench format clean
+.PHONY: help setup demo test lint test-cpp test-python bench format clean
 
 help:
 	@echo "make demo   set up, then run the demo on the default church (output in out/demo)"
-	@echo "make test   set up, then run the C++ (ctest) and Python (pytest) tests"
+	@echo "make test   set up, then lint and run the C++ (ctest) and Python (pytest) tests"
 	@echo "make bench  set up, then run the benchmarks into bench/results.json"
 
 $(STAMPS)/debian: Makefile
@@ -61,13 +61,22 @@ test-cpp: $(STAMPS)/cpp
 test-python: setup
 	$(PY) -m pytest
 
-test: setup test-cpp test-python
+CPP_FILES = $$(find cpp bindings tests/cpp -name '*.hpp' -o -name '*.cpp')
+PY_DIRS := python tests examples bench notebooks
+
+lint: $(STAMPS)/venv
+	$(VENV)/bin/ruff check $(PY_DIRS)
+	$(VENV)/bin/ruff format --check $(PY_DIRS)
+	clang-format --dry-run -Werror $(CPP_FILES)
+
+test: setup lint test-cpp test-python
 
 bench: setup
 	$(PY) bench/run.py --output bench/results.json
 
-format:
-	clang-format -i $$(find cpp bindings tests/cpp -name '*.hpp' -o -name '*.cpp')
+format: $(STAMPS)/venv
+	$(VENV)/bin/ruff format $(PY_DIRS)
+	clang-format -i $(CPP_FILES)
 
 clean:
 	rm -rf build $(STAMPS) out

@@ -17,9 +17,8 @@ import time
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
 import dronument
+import numpy as np
 
 BENCHMARKS: dict[str, Callable[[], dict[str, dict]]] = {}
 
@@ -43,7 +42,9 @@ def timed(fn: Callable[[], object], repeats: int, warmup: int = 1) -> dict:
     return {"median_s": float(np.median(times)), "min_s": float(np.min(times)), "n": repeats}
 
 
-def scan_rays(world: dronument.World, n_poses: int, n_beams: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def scan_rays(
+    world: dronument.World, n_poses: int, n_beams: int, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Lidar-like rays: `n_poses` scans of `n_beams` from random free poses at 1-4 m, tilted up to 5 deg."""
     rng = np.random.default_rng(seed)
     lo, hi = world.bounds()
@@ -54,7 +55,14 @@ def scan_rays(world: dronument.World, n_poses: int, n_beams: int, seed: int) -> 
         if world.contains(p[None, :])[0]:
             continue
         yaw, roll, pitch = rng.uniform(-np.pi, np.pi), *np.deg2rad(rng.uniform(-5, 5, 2))
-        cy, sy, cr, sr, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+        cy, sy, cr, sr, cp, sp = (
+            np.cos(yaw),
+            np.sin(yaw),
+            np.cos(roll),
+            np.sin(roll),
+            np.cos(pitch),
+            np.sin(pitch),
+        )
         R = (
             np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
             @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
@@ -79,17 +87,29 @@ def bench_raycast() -> dict[str, dict]:
     ref = octree.cast_rays(origins, dirs, max_range, method="octomap")
     fast = octree.cast_rays(origins, dirs, max_range)
     both = ref.hit & fast.hit
-    agree = float(np.mean(np.linalg.norm(ref.hit_map[both] - fast.hit_map[both], axis=1) <= np.sqrt(3) * 0.10))
+    agree = float(
+        np.mean(np.linalg.norm(ref.hit_map[both] - fast.hit_map[both], axis=1) <= np.sqrt(3) * 0.10)
+    )
     what = f"{n} lidar-like rays (75 scans x 800 beams, max 25 m) in the default church octree at 0.10 m"
     results = {
-        "raycast.octomap": {**timed(lambda: octree.cast_rays(origins, dirs, max_range, method="octomap"), 5),
-                            "rays": n, "what": what + ", OctoMap castRay per ray"},
-        "raycast.fast": {**timed(lambda: octree.cast_rays(origins, dirs, max_range), 21),
-                         "rays": n, "what": what + ", two-level brick walk with empty-box leaps",
-                         "build_s": build_s, "hits_within_one_voxel_of_castray": agree,
-                         "hit_or_miss_agreement": float(np.mean(ref.hit == fast.hit))},
-        "raycast.world_exact": {**timed(lambda: world.cast_rays(origins, dirs, max_range), 5),
-                                "rays": n, "what": "the same rays against the analytic world (uniform grid of primitives)"},
+        "raycast.octomap": {
+            **timed(lambda: octree.cast_rays(origins, dirs, max_range, method="octomap"), 5),
+            "rays": n,
+            "what": what + ", OctoMap castRay per ray",
+        },
+        "raycast.fast": {
+            **timed(lambda: octree.cast_rays(origins, dirs, max_range), 21),
+            "rays": n,
+            "what": what + ", two-level brick walk with empty-box leaps",
+            "build_s": build_s,
+            "hits_within_one_voxel_of_castray": agree,
+            "hit_or_miss_agreement": float(np.mean(ref.hit == fast.hit)),
+        },
+        "raycast.world_exact": {
+            **timed(lambda: world.cast_rays(origins, dirs, max_range), 5),
+            "rays": n,
+            "what": "the same rays against the analytic world (uniform grid of primitives)",
+        },
     }
     for key in results:
         results[key]["us_per_ray"] = results[key]["median_s"] / n * 1e6
@@ -99,19 +119,31 @@ def bench_raycast() -> dict[str, dict]:
 @benchmark("mcl")
 def bench_mcl() -> dict[str, dict]:
     from dronument import _core
+    from dronument.core.settings import to_native
+    from dronument.localization import MclSettings
     from dronument.map import prepare_map
     from dronument.sim import TlsScanner, church_stations, simulate_survey
 
     world = dronument.church()
-    survey = simulate_survey(world, church_stations(count=4, loft=True),
-                             TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4), seed=1, progress=False)
+    survey = simulate_survey(
+        world,
+        church_stations(count=4, loft=True),
+        TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4),
+        seed=1,
+        progress=False,
+    )
     octree = prepare_map([survey], progress=False).octree
     rng = np.random.default_rng(0)
     # One observation: 60 lidar beams and both rangefinders from a pose in the nave, cast into
     # the world (heading frame = world frame at yaw 0).
     pose = np.array([14.0, 1.0, 2.5])
     angles = np.linspace(-np.pi, np.pi, 60, endpoint=False)
-    dirs = np.vstack([np.stack([np.cos(angles), np.sin(angles), np.zeros(60)], axis=1), [[0, 0, 1.0], [0, 0, -1.0]]])
+    dirs = np.vstack(
+        [
+            np.stack([np.cos(angles), np.sin(angles), np.zeros(60)], axis=1),
+            [[0, 0, 1.0], [0, 0, -1.0]],
+        ]
+    )
     ranges = world.cast_rays(pose, dirs, 25.0).range_m
     offsets = np.zeros((62, 3))
     weights = np.r_[np.ones(60), 3.0, 3.0]
@@ -124,12 +156,16 @@ def bench_mcl() -> dict[str, dict]:
         return rows
 
     results = {}
-    for n, model, key in ((1000, "likelihood_field", "mcl.update_1000x60.field"),
-                          (1000, "beam_octomap", "mcl.update_1000x60.raycast"),
-                          (1000, "beam", "mcl.update_1000x60.beam_fast"),
-                          (20000, "likelihood_field", "mcl.update_20000x60.field")):
-        settings = {"model": model, "min_particles": n, "max_particles": n, "search_min_particles": 0}
-        mcl = _core.MonteCarloLocalizer(octree._map, settings, 0)
+    for n, model, key in (
+        (1000, "likelihood_field", "mcl.update_1000x60.field"),
+        (1000, "beam_octomap", "mcl.update_1000x60.raycast"),
+        (1000, "beam", "mcl.update_1000x60.beam_fast"),
+        (20000, "likelihood_field", "mcl.update_20000x60.field"),
+    ):
+        settings = MclSettings(
+            model=model, min_particles=n, max_particles=n, search_min_particles=0
+        )
+        mcl = _core.MonteCarloLocalizer(octree._map, to_native(settings, _core.MclParams()), 0)
         start = particles(n)
 
         def update() -> None:
@@ -137,65 +173,96 @@ def bench_mcl() -> dict[str, dict]:
             mcl.update(offsets, dirs, ranges, weights, float("nan"))
 
         repeats = 3 if model == "beam_octomap" else 21
-        results[key] = {**timed(update, repeats), "particles": n, "beams": 62,
-                        "what": f"one MCL measurement update (weigh, KLD resampling, estimate) of {n} particles "
-                                f"with 60 lidar beams + 2 rangefinders, {model} model, church map from a survey"}
+        results[key] = {
+            **timed(update, repeats),
+            "particles": n,
+            "beams": 62,
+            "what": f"one MCL measurement update (weigh, KLD resampling, estimate) of {n} particles "
+            f"with 60 lidar beams + 2 rangefinders, {model} model, church map from a survey",
+        }
     field_s = results["mcl.update_1000x60.field"]["median_s"]
-    results["mcl.update_1000x60.field"]["speedup_vs_raycast"] = results["mcl.update_1000x60.raycast"]["median_s"] / field_s
-    results["mcl.update_20000x60.field"]["rate_hz"] = 1.0 / results["mcl.update_20000x60.field"]["median_s"]
+    results["mcl.update_1000x60.field"]["speedup_vs_raycast"] = (
+        results["mcl.update_1000x60.raycast"]["median_s"] / field_s
+    )
+    results["mcl.update_20000x60.field"]["rate_hz"] = (
+        1.0 / results["mcl.update_20000x60.field"]["median_s"]
+    )
     return results
 
 
 @benchmark("occlusion")
 def bench_occlusion() -> dict[str, dict]:
     from dronument import _core
-    from dronument.map import PrepareParams, prepare_map
     from dronument.localization import TargetSettings
+    from dronument.map import PrepareParams, prepare_map
     from dronument.sim import TlsScanner, church_stations, simulate_survey
 
     world = dronument.church()
-    survey = simulate_survey(world, church_stations(count=4, loft=True),
-                             TlsScanner(azimuth_step_deg=0.2, elevation_step_deg=0.2), seed=1, progress=False)
+    survey = simulate_survey(
+        world,
+        church_stations(count=4, loft=True),
+        TlsScanner(azimuth_step_deg=0.2, elevation_step_deg=0.2),
+        seed=1,
+        progress=False,
+    )
     lmap = prepare_map([survey], PrepareParams(granularity_m=0.04), progress=False)
-    settings = {**TargetSettings().__dict__, "d_pla_m": 0.5, "point_radius_m": 0.06}
+    settings = TargetSettings(d_pla_m=0.5, point_radius_m=0.06).native()
     origin, normal = np.array([14.0, 1.0, 2.5]), np.array([0.0, 0.0, 1.0])
     q_pla = lmap.points_m[np.asarray(_core.slab_points(lmap.points_m, origin, normal, settings))]
     fast = np.asarray(_core.visible_mask(q_pla, origin, normal, settings))
     ref = np.asarray(_core.visible_mask_octomap(lmap.octree._map, q_pla, origin, settings))
-    what = (f"visibility of the {len(q_pla)} map points within +-0.5 m of the scan plane (Q_pla) from a sensor in "
-            f"the nave, church map at 0.04 m from a survey")
+    what = (
+        f"visibility of the {len(q_pla)} map points within +-0.5 m of the scan plane (Q_pla) from a sensor in "
+        f"the nave, church map at 0.04 m from a survey"
+    )
     results = {
-        "occlusion.target.octomap": {**timed(lambda: _core.visible_mask_octomap(lmap.octree._map, q_pla, origin, settings), 3),
-                                     "points": len(q_pla), "what": what + ", one OctoMap castRay per point"},
-        "occlusion.target.fast": {**timed(lambda: _core.visible_mask(q_pla, origin, normal, settings), 21),
-                                  "points": len(q_pla), "what": what + ", range-image z-buffer of the slab's points",
-                                  "agreement_with_octomap": float(np.mean(fast == ref)),
-                                  "visible_fast": int(fast.sum()), "visible_octomap": int(ref.sum())},
+        "occlusion.target.octomap": {
+            **timed(
+                lambda: _core.visible_mask_octomap(lmap.octree._map, q_pla, origin, settings), 3
+            ),
+            "points": len(q_pla),
+            "what": what + ", one OctoMap castRay per point",
+        },
+        "occlusion.target.fast": {
+            **timed(lambda: _core.visible_mask(q_pla, origin, normal, settings), 21),
+            "points": len(q_pla),
+            "what": what + ", range-image z-buffer of the slab's points",
+            "agreement_with_octomap": float(np.mean(fast == ref)),
+            "visible_fast": int(fast.sum()),
+            "visible_octomap": int(ref.sum()),
+        },
     }
     results["occlusion.target.fast"]["speedup_vs_octomap"] = (
-        results["occlusion.target.octomap"]["median_s"] / results["occlusion.target.fast"]["median_s"])
+        results["occlusion.target.octomap"]["median_s"]
+        / results["occlusion.target.fast"]["median_s"]
+    )
     return results
 
 
 @benchmark("sim")
 def bench_sensors() -> dict[str, dict]:
-    from dronument.sim import simulate_flight
-    from dronument.sim import FlightTrajectory, paper_trial
+    from dronument.sim import FlightTrajectory, paper_trial, simulate_flight
 
     world = dronument.church()
     trial = paper_trial(2, world)
     keep = trial.t_s <= 60.0
-    flight_60s = FlightTrajectory(*(getattr(trial, k)[keep] for k in ("t_s", "p_world", "v_world", "a_world", "yaw_rad")))
+    flight_60s = FlightTrajectory(
+        *(getattr(trial, k)[keep] for k in ("t_s", "p_world", "v_world", "a_world", "yaw_rad"))
+    )
     timing = timed(lambda: simulate_flight(world, flight_60s, seed=0), 5)
     flight = simulate_flight(world, flight_60s, seed=0)
     rays = flight.scan_range_m.size + 2 * len(flight.range_down_m) + flight.depth_m.size
-    return {"sim.sensors_realtime_factor": {
-        **timing, "realtime_factor": flight_60s.duration_s / timing["median_s"], "flight_s": flight_60s.duration_s,
-        "rays": int(rays),
-        "what": "all sensor streams of the first 60 s of trial 2 in the default church: 2-D lidar 20 Hz x 800 "
-                "beams (each beam at its own pose), up/down rangefinders 100 Hz, 3 IMUs 100 Hz, depth camera "
-                "64 x 48 at 3 Hz, ground truth 100 Hz; exact ray casts into the analytic world",
-    }}
+    return {
+        "sim.sensors_realtime_factor": {
+            **timing,
+            "realtime_factor": flight_60s.duration_s / timing["median_s"],
+            "flight_s": flight_60s.duration_s,
+            "rays": int(rays),
+            "what": "all sensor streams of the first 60 s of trial 2 in the default church: 2-D lidar 20 Hz x 800 "
+            "beams (each beam at its own pose), up/down rangefinders 100 Hz, 3 IMUs 100 Hz, depth camera "
+            "64 x 48 at 3 Hz, ground truth 100 Hz; exact ray casts into the analytic world",
+        }
+    }
 
 
 PREPARE_CHILD = """
@@ -225,37 +292,65 @@ def bench_map_prepare() -> dict[str, dict]:
     scanner = TlsScanner(azimuth_step_deg=0.14, elevation_step_deg=0.14)
     survey = simulate_survey(world, church_stations(count=4), scanner, seed=0, progress=False)
     n = 10_000_000
-    keep = np.sort(np.random.default_rng(0).choice(len(survey), n, replace=False)) if len(survey) > n else slice(None)
+    keep = (
+        np.sort(np.random.default_rng(0).choice(len(survey), n, replace=False))
+        if len(survey) > n
+        else slice(None)
+    )
     runs = []
     with tempfile.TemporaryDirectory() as scratch:
         path = f"{scratch}/survey.npz"
-        np.savez(path, points=survey.points[keep], station=survey.station[keep], origins=survey.station_origins_m)
+        np.savez(
+            path,
+            points=survey.points[keep],
+            station=survey.station[keep],
+            origins=survey.station_origins_m,
+        )
         for _ in range(2):  # each run in a fresh process, so its peak memory is its own
-            out = subprocess.run([sys.executable, "-c", PREPARE_CHILD, path], capture_output=True, text=True, check=True)
+            out = subprocess.run(
+                [sys.executable, "-c", PREPARE_CHILD, path],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
     seconds = [r["seconds"] for r in runs]
-    return {"map.prepare_10M": {
-        "median_s": float(np.median(seconds)), "min_s": float(np.min(seconds)), "n": len(runs),
-        "peak_rss_mb": max(r["peak_rss_mb"] for r in runs), "raw_points": runs[0]["stats"]["raw_points"],
-        "map_points": runs[0]["stats"]["map_points"], "stage_seconds": runs[0]["stats"]["seconds"],
-        "what": "simulated 4-station TLS survey of the default church, 10M raw points -> finished 0.10 m map "
-                "(voxel average, median, outliers, uniform sampling, ground, carved octree, ray caster); "
-                "peak_rss_mb includes loading the survey",
-    }}
+    return {
+        "map.prepare_10M": {
+            "median_s": float(np.median(seconds)),
+            "min_s": float(np.min(seconds)),
+            "n": len(runs),
+            "peak_rss_mb": max(r["peak_rss_mb"] for r in runs),
+            "raw_points": runs[0]["stats"]["raw_points"],
+            "map_points": runs[0]["stats"]["map_points"],
+            "stage_seconds": runs[0]["stats"]["seconds"],
+            "what": "simulated 4-station TLS survey of the default church, 10M raw points -> finished 0.10 m map "
+            "(voxel average, median, outliers, uniform sampling, ground, carved octree, ray caster); "
+            "peak_rss_mb includes loading the survey",
+        }
+    }
 
 
 def _church_pipeline_setup():
-    from dronument.localization import truth_in_map
+    from dronument.eval.reference import truth_in_map
     from dronument.map import prepare_map
-    from dronument.sim import TlsScanner, church_stations, simulate_survey
-    from dronument.sim import paper_trial
+    from dronument.sim import (
+        TlsScanner,
+        church_stations,
+        paper_trial,
+        simulate_flight,
+        simulate_survey,
+    )
 
     world = dronument.church()
-    survey = simulate_survey(world, church_stations(count=4, loft=True),
-                             TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4), seed=1, progress=False)
+    survey = simulate_survey(
+        world,
+        church_stations(count=4, loft=True),
+        TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4),
+        seed=1,
+        progress=False,
+    )
     lmap = prepare_map([survey], progress=False)
-    from dronument.sim import simulate_flight
-
     flight = simulate_flight(world, paper_trial(1, world), seed=3)
     return world, lmap, flight, truth_in_map(flight, lmap.origin_shift_m)
 
@@ -274,57 +369,84 @@ def bench_icp() -> dict[str, dict]:
     cases = []
     for cut_s in (12.0, 22.0, 32.0, 42.0, 52.0):
         keep = flight.scan_stamp_s < cut_s
-        part = replace(flight, scan_stamp_s=flight.scan_stamp_s[keep], scan_range_m=flight.scan_range_m[keep])
+        part = replace(
+            flight, scan_stamp_s=flight.scan_stamp_s[keep], scan_range_m=flight.scan_range_m[keep]
+        )
         loc = Localizer(lmap, PipelineSettings(bundle=BundleSettings(scans=5, voxel_m=0.0)), seed=0)
         loc.set_initial_pose(pt[0], yt[0], (0.1, 0.1, 0.05, 0.03))
         res = loc.run(part, progress=False)
         ref, w = loc.last_reference()
         target = loc.target_points()
         t_ref = res.local.t_s[-1]
-        truth = np.array([np.interp(t_ref, tt, pt[:, 0]), np.interp(t_ref, tt, pt[:, 1]),
-                          np.interp(t_ref, tt, np.unwrap(yt))])
+        truth = np.array(
+            [
+                np.interp(t_ref, tt, pt[:, 0]),
+                np.interp(t_ref, tt, pt[:, 1]),
+                np.interp(t_ref, tt, np.unwrap(yt)),
+            ]
+        )
         cases.append((ref, w, target, truth, truth + np.array([0.03, -0.02, np.radians(0.5)])))
 
     def err(r, truth):
-        return float(np.hypot(*(r["pose"][:2] - truth[:2]))), float(abs(np.degrees(r["pose"][2] - truth[2])))
+        return float(np.hypot(*(r["pose"][:2] - truth[:2]))), float(
+            abs(np.degrees(r["pose"][2] - truth[2]))
+        )
 
+    params = _core.IcpParams()  # the defaults, as the empty settings were
     fast_t, pcl_t, build_t, fast_e, pcl_e, fast_it, pcl_it, points = [], [], [], [], [], [], [], []
     for ref, w, target, truth, guess in cases:
         grid = _core.IcpTarget(target, 0.05, 0.15, 0.3)
-        fast_t.append(timed(lambda: _core.icp2d(ref, grid, guess, {}, w), 21)["median_s"])
-        pcl_t.append(timed(lambda: _core.icp2d_pcl(ref, target, guess, {}), 5)["median_s"])
+        fast_t.append(timed(lambda: _core.icp2d(ref, grid, guess, params, w), 21)["median_s"])
+        pcl_t.append(timed(lambda: _core.icp2d_pcl(ref, target, guess, params), 5)["median_s"])
         build_t.append(timed(lambda: _core.IcpTarget(target, 0.05, 0.15, 0.3), 11)["median_s"])
-        f, p = _core.icp2d(ref, grid, guess, {}, w), _core.icp2d_pcl(ref, target, guess, {})
+        f, p = _core.icp2d(ref, grid, guess, params, w), _core.icp2d_pcl(ref, target, guess, params)
         fast_e.append(err(f, truth))
         pcl_e.append(err(p, truth))
         fast_it.append(int(f["iterations"]))
         pcl_it.append(int(p["iterations"]))
         points.append(len(ref))
-    what = (f"point-to-point ICP of bundles of 5 lidar scans ({min(points)}-{max(points)} points) against their "
-            f"visible targets at 5 moments of trial 1 in the church, guess off by 3.6 cm and 0.5 deg, median, "
-            f"one-to-one and RANSAC rejectors, the same stopping rule; per-bundle medians, then the median "
-            f"over bundles")
+    what = (
+        f"point-to-point ICP of bundles of 5 lidar scans ({min(points)}-{max(points)} points) against their "
+        f"visible targets at 5 moments of trial 1 in the church, guess off by 3.6 cm and 0.5 deg, median, "
+        f"one-to-one and RANSAC rejectors, the same stopping rule; per-bundle medians, then the median "
+        f"over bundles"
+    )
     results = {
-        "icp.bundle_4000.pcl": {"median_s": float(np.median(pcl_t)), "min_s": float(np.min(pcl_t)), "n": len(cases),
-                                "points": int(np.median(points)),
-                                "what": what + "; PCL IterativeClosestPoint (its k-d tree built per call)",
-                                "error_m": float(np.median([e[0] for e in pcl_e])),
-                                "error_yaw_deg": float(np.median([e[1] for e in pcl_e])), "iterations": pcl_it},
-        "icp.bundle_4000.fast": {"median_s": float(np.median(fast_t)), "min_s": float(np.min(fast_t)),
-                                 "n": len(cases), "points": int(np.median(points)),
-                                 "what": what + "; ours, nearest-point raster built beforehand (once per 0.5 m "
-                                 "of motion in the pipeline)",
-                                 "error_m": float(np.median([e[0] for e in fast_e])),
-                                 "error_yaw_deg": float(np.median([e[1] for e in fast_e])), "iterations": fast_it,
-                                 "speedup_per_bundle": [float(p / f) for p, f in zip(pcl_t, fast_t)]},
-        "icp.target_raster_build": {"median_s": float(np.median(build_t)), "min_s": float(np.min(build_t)),
-                                    "n": len(cases), "what": "building the nearest-point raster and normals of "
-                                    "those targets"},
+        "icp.bundle_4000.pcl": {
+            "median_s": float(np.median(pcl_t)),
+            "min_s": float(np.min(pcl_t)),
+            "n": len(cases),
+            "points": int(np.median(points)),
+            "what": what + "; PCL IterativeClosestPoint (its k-d tree built per call)",
+            "error_m": float(np.median([e[0] for e in pcl_e])),
+            "error_yaw_deg": float(np.median([e[1] for e in pcl_e])),
+            "iterations": pcl_it,
+        },
+        "icp.bundle_4000.fast": {
+            "median_s": float(np.median(fast_t)),
+            "min_s": float(np.min(fast_t)),
+            "n": len(cases),
+            "points": int(np.median(points)),
+            "what": what + "; ours, nearest-point raster built beforehand (once per 0.5 m "
+            "of motion in the pipeline)",
+            "error_m": float(np.median([e[0] for e in fast_e])),
+            "error_yaw_deg": float(np.median([e[1] for e in fast_e])),
+            "iterations": fast_it,
+            "speedup_per_bundle": [float(p / f) for p, f in zip(pcl_t, fast_t)],
+        },
+        "icp.target_raster_build": {
+            "median_s": float(np.median(build_t)),
+            "min_s": float(np.min(build_t)),
+            "n": len(cases),
+            "what": "building the nearest-point raster and normals of those targets",
+        },
     }
-    results["icp.bundle_4000.fast"]["speedup_vs_pcl"] = float(np.median(results["icp.bundle_4000.fast"]
-                                                                        ["speedup_per_bundle"]))
-    results["icp.bundle_4000.fast"]["speedup_vs_pcl_with_build"] = float(np.median(
-        [p / (f + b) for p, f, b in zip(pcl_t, fast_t, build_t)]))
+    results["icp.bundle_4000.fast"]["speedup_vs_pcl"] = float(
+        np.median(results["icp.bundle_4000.fast"]["speedup_per_bundle"])
+    )
+    results["icp.bundle_4000.fast"]["speedup_vs_pcl_with_build"] = float(
+        np.median([p / (f + b) for p, f, b in zip(pcl_t, fast_t, build_t)])
+    )
     return results
 
 
@@ -336,26 +458,36 @@ def bench_pipeline() -> dict[str, dict]:
     runs, setups = [], []
     for _ in range(3):
         t0 = time.perf_counter()
-        loc = Localizer(lmap, seed=0)  # per-map set-up: likelihood field, flight space, sorted points
+        loc = Localizer(
+            lmap, seed=0
+        )  # per-map set-up: likelihood field, flight space, sorted points
         loc.set_initial_pose(pt[0], yt[0], (0.1, 0.1, 0.05, 0.03))
         t1 = time.perf_counter()
         loc.run(flight, progress=False)
         setups.append(t1 - t0)
         runs.append(time.perf_counter() - t1)
-    entry = {"median_s": float(np.median(runs)), "min_s": float(np.min(runs)), "n": len(runs),
-             "setup_median_s": float(np.median(setups))}
+    entry = {
+        "median_s": float(np.median(runs)),
+        "min_s": float(np.min(runs)),
+        "n": len(runs),
+        "setup_median_s": float(np.median(setups)),
+    }
     entry["realtime_factor"] = flight.duration_s / entry["median_s"]
     entry["flight_s"] = flight.duration_s
-    entry["what"] = ("paper trial 1 in the church (67 s) through MCL (3 Hz while ICP holds, 10 Hz otherwise), "
-                     "scan-bundle ICP (10 Hz), vertical estimate (50 Hz) and Kalman filter (100 Hz), one thread, "
-                     "from the takeoff pose; the per-map set-up of the localizer is timed apart (setup_median_s)")
+    entry["what"] = (
+        "paper trial 1 in the church (67 s) through MCL (3 Hz while ICP holds, 10 Hz otherwise), "
+        "scan-bundle ICP (10 Hz), vertical estimate (50 Hz) and Kalman filter (100 Hz), one thread, "
+        "from the takeoff pose; the per-map set-up of the localizer is timed apart (setup_median_s)"
+    )
     return {"pipeline.realtime_factor": entry}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--output", type=Path, default=Path("bench/results.json"))
-    parser.add_argument("--only", nargs="*", default=None, help=f"groups to run: {sorted(BENCHMARKS)}")
+    parser.add_argument(
+        "--only", nargs="*", default=None, help=f"groups to run: {sorted(BENCHMARKS)}"
+    )
     args = parser.parse_args()
     results = json.loads(args.output.read_text()) if args.output.exists() else {}
     for group, fn in BENCHMARKS.items():
@@ -366,11 +498,18 @@ def main() -> None:
             results[name] = entry
             print(f"  {name:<28} median {entry['median_s'] * 1e3:10.3f} ms  (n={entry['n']})")
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+        ).stdout.strip()
     except OSError:
         commit = ""
-    results["meta"] = {"date": time.strftime("%Y-%m-%d %H:%M:%S"), "machine": platform.processor() or platform.machine(),
-                       "python": platform.python_version(), "commit": commit, "threads": 1}
+    results["meta"] = {
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "machine": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "commit": commit,
+        "threads": 1,
+    }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
     print(f"wrote {args.output}")

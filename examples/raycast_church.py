@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Cast a lidar scan in the default church: exact world, fast octree caster, OctoMap castRay.
 
-    python examples/raycast_church.py [--seed 0] [--resolution 0.1]
+python examples/raycast_church.py [--seed 0] [--resolution 0.1]
 """
 
 from __future__ import annotations
@@ -10,13 +10,14 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
-
 import dronument
+import numpy as np
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--resolution", type=float, default=0.1)
     args = parser.parse_args()
@@ -37,8 +38,10 @@ def main() -> None:
         t0 = time.perf_counter()
         hits = cast()
         elapsed = time.perf_counter() - t0
-        print(f"{label:<16} {hits.hit.sum():4d} returns, median range {np.median(hits.range_m[hits.hit]):6.3f} m, "
-              f"{elapsed * 1e3:7.2f} ms")
+        print(
+            f"{label:<16} {hits.hit.sum():4d} returns, median range {np.median(hits.range_m[hits.hit]):6.3f} m, "
+            f"{elapsed * 1e3:7.2f} ms"
+        )
 
 
 if __name__ == "__main__":

@@ -25,8 +25,22 @@ from dronument.map import LocalizationMap, OccupancyMap, RayHits, prepare_map
 from dronument.sim import ChurchParams, SensorConfig, World, church, paper_trial, simulate_flight
 
 __all__ = [
-    "ChurchParams", "GlobalLocalizer", "LocalizationMap", "Localizer", "LocalizerSettings", "OccupancyMap",
-    "PipelineSettings", "RayHits", "Reference", "SensorConfig", "World", "church", "paper_trial", "prepare_map",
-    "read_flight", "simulate_flight", "write_flight",
+    "ChurchParams",
+    "GlobalLocalizer",
+    "LocalizationMap",
+    "Localizer",
+    "LocalizerSettings",
+    "OccupancyMap",
+    "PipelineSettings",
+    "RayHits",
+    "Reference",
+    "SensorConfig",
+    "World",
+    "church",
+    "paper_trial",
+    "prepare_map",
+    "read_flight",
+    "simulate_flight",
+    "write_flight",
 ]
 __version__ = "0.1.0"

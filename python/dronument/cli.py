@@ -8,14 +8,20 @@ from typing import Optional
 
 import typer
 
-app = typer.Typer(help="Dronument: localize micro aerial vehicles in historical monuments.", no_args_is_help=True)
-map_app = typer.Typer(help="Maps: prepare them from laser surveys, inspect and draw them.", no_args_is_help=True)
+app = typer.Typer(
+    help="Dronument: localize micro aerial vehicles in historical monuments.", no_args_is_help=True
+)
+map_app = typer.Typer(
+    help="Maps: prepare them from laser surveys, inspect and draw them.", no_args_is_help=True
+)
 app.add_typer(map_app, name="map")
 
 
 @app.command()
 def demo(
-    output: Path = typer.Option(Path("out/demo"), "-o", "--output", help="Folder for report.md, metrics.json and figures."),
+    output: Path = typer.Option(
+        Path("out/demo"), "-o", "--output", help="Folder for report.md, metrics.json and figures."
+    ),
     seed: int = typer.Option(0, help="Seed of the procedural church."),
 ) -> None:
     """The paper's three trials in the default church, end to end: map from a simulated survey,
@@ -27,9 +33,11 @@ def demo(
     for trial in result.trials:
         fused = trial.stages.get("fused")
         if fused is not None:
-            typer.echo(f"  {trial.name}: {trial.length_m:.2f} m, fused RMSE {fused.rmse_translation_m:.3f} m / "
-                       f"{fused.rmse_yaw_deg:.2f} deg, max {fused.max_translation_error_m:.3f} m / "
-                       f"{fused.max_yaw_error_deg:.2f} deg")
+            typer.echo(
+                f"  {trial.name}: {trial.length_m:.2f} m, fused RMSE "
+                f"{fused.rmse_translation_m:.3f} m / {fused.rmse_yaw_deg:.2f} deg, max "
+                f"{fused.max_translation_error_m:.3f} m / {fused.max_yaw_error_deg:.2f} deg"
+            )
     typer.echo(f"  localization {result.realtime_factor:.0f}x real time")
     typer.echo(f"report: {result.report.resolve()}")
     typer.echo(f"metrics: {result.metrics.resolve()}")
@@ -55,12 +63,20 @@ def _load_octree(path: Path):
 
 @map_app.command("prepare")
 def map_prepare(
-    inputs: list[Path] = typer.Argument(..., help="Survey files: E57, LAS/LAZ, PCD, PLY, XYZ/CSV/TXT/PTS, BT/OT."),
+    inputs: list[Path] = typer.Argument(
+        ..., help="Survey files: E57, LAS/LAZ, PCD, PLY, XYZ/CSV/TXT/PTS, BT/OT."
+    ),
     output: Path = typer.Option(..., "-o", "--output", help="The map file to write (.dmap)."),
     granularity: float = typer.Option(0.10, help="Map voxel size in metres."),
-    outlier_std: float = typer.Option(2.0, help="Statistical outlier threshold in standard deviations."),
-    ground: bool = typer.Option(True, help="Inject the fitted floor plane where the floor has holes."),
-    shift: str = typer.Option("auto", help="Local origin: 'auto' (georeferenced clouds), 'none', or 'x,y,z'."),
+    outlier_std: float = typer.Option(
+        2.0, help="Statistical outlier threshold in standard deviations."
+    ),
+    ground: bool = typer.Option(
+        True, help="Inject the fitted floor plane where the floor has holes."
+    ),
+    shift: str = typer.Option(
+        "auto", help="Local origin: 'auto' (georeferenced clouds), 'none', or 'x,y,z'."
+    ),
 ) -> None:
     """Prepare a localization map from a terrestrial laser survey."""
     from dronument.map.prepare import PrepareParams, prepare_map
@@ -68,17 +84,25 @@ def map_prepare(
     if output.suffix != ".dmap":
         _fail(ValueError(f"the map file must end in .dmap, got '{output.name}'"))
     try:
-        origin_shift = shift if shift in ("auto", "none") else tuple(float(v) for v in shift.split(","))
-        params = PrepareParams(granularity_m=granularity, outlier_std=outlier_std, ground_injection=ground,
-                               origin_shift=origin_shift)
+        origin_shift = (
+            shift if shift in ("auto", "none") else tuple(float(v) for v in shift.split(","))
+        )
+        params = PrepareParams(
+            granularity_m=granularity,
+            outlier_std=outlier_std,
+            ground_injection=ground,
+            origin_shift=origin_shift,
+        )
         prepared = prepare_map(inputs, params)
         prepared.save(output)
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
     stats = prepared.stats
     typer.echo(f"map written to {output.resolve()}")
-    typer.echo(f"  {stats['raw_points']:,} raw points -> {stats['map_points']:,} map points "
-               f"+ {stats['ground_points']:,} injected ground points at {granularity:g} m")
+    typer.echo(
+        f"  {stats['raw_points']:,} raw points -> {stats['map_points']:,} map points "
+        f"+ {stats['ground_points']:,} injected ground points at {granularity:g} m"
+    )
 
 
 @map_app.command("show")
@@ -99,7 +123,9 @@ def map_show(
 
 
 @map_app.command("info")
-def map_info(path: Path = typer.Argument(..., help="A .dmap map or an OctoMap .bt/.ot file.")) -> None:
+def map_info(
+    path: Path = typer.Argument(..., help="A .dmap map or an OctoMap .bt/.ot file."),
+) -> None:
     """Print resolution, bounds and leaf counts of a map."""
     import numpy as np
 
@@ -109,16 +135,22 @@ def map_info(path: Path = typer.Argument(..., help="A .dmap map or an OctoMap .b
     typer.echo(f"  bounds min {np.round(lo, 3).tolist()} max {np.round(hi, 3).tolist()} m")
     typer.echo(f"  leaves {occupancy_map.num_leaves}, occupied {occupancy_map.num_occupied_leaves}")
 
+
 @app.command()
 def survey(
     output: Path = typer.Option(..., "-o", "--output", help="Cloud file to write (.ply or .pcd)."),
-    world: str = typer.Option("church", help="'church' (the procedural default) or an OctoMap .bt/.ot file."),
+    world: str = typer.Option(
+        "church", help="'church' (the procedural default) or an OctoMap .bt/.ot file."
+    ),
     stations: int = typer.Option(4, help="Scanner stations (church: along the nave)."),
     step: float = typer.Option(0.2, help="Angular step of the scanner in degrees."),
     seed: int = typer.Option(0, help="Seed of the church and of the scanner noise."),
     loft: bool = typer.Option(True, help="Church: one more station on the choir loft."),
 ) -> None:
-    """Simulate a terrestrial laser survey of a world (its cloud, stations in the file name's .json)."""
+    """Simulate a terrestrial laser survey of a world.
+
+    Writes its cloud, and the stations in a .json file of the same name.
+    """
     import json
 
     from dronument.io import write_cloud
@@ -136,12 +168,16 @@ def survey(
             lo, hi = target.bounds()
             origins = np.linspace(lo + 0.25 * (hi - lo), hi - 0.25 * (hi - lo), stations)
             origins[:, 2] = lo[2] + 0.5 * (hi[2] - lo[2])
-        cloud = simulate_survey(target, origins, TlsScanner(azimuth_step_deg=step, elevation_step_deg=step), seed=seed)
+        cloud = simulate_survey(
+            target, origins, TlsScanner(azimuth_step_deg=step, elevation_step_deg=step), seed=seed
+        )
         write_cloud(cloud, output)
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
     sidecar = output.with_suffix(".stations.json")
-    sidecar.write_text(json.dumps({"station_origins_m": cloud.station_origins_m.tolist()}, indent=2))
+    sidecar.write_text(
+        json.dumps({"station_origins_m": cloud.station_origins_m.tolist()}, indent=2)
+    )
     typer.echo(f"{len(cloud):,} points written to {output.resolve()} (stations in {sidecar.name})")
 
 
@@ -170,57 +206,92 @@ def _load_config(path: Optional[Path]) -> dict:
 
 @app.command()
 def simulate(
-    output: Path = typer.Option(..., "-o", "--output", help="Flight log to write: a ROS 2 bag folder (MCAP)."),
+    output: Path = typer.Option(
+        ..., "-o", "--output", help="Flight log to write: a ROS 2 bag folder (MCAP)."
+    ),
     trial: int = typer.Option(1, help="The paper's church trial 1, 2 or 3 (ignored with --tum)."),
-    tum: Path = typer.Option(None, help="Replay a real UAV flight shape from a TUM trajectory file instead."),
+    tum: Path = typer.Option(
+        None, help="Replay a real UAV flight shape from a TUM trajectory file instead."
+    ),
     seed: int = typer.Option(0, help="Seed of the church and of every sensor's noise."),
     people: int = typer.Option(0, help="People walking in the nave under the flight."),
     dust: float = typer.Option(0.0, help="Probability per beam of an early return from dust."),
     moved: bool = typer.Option(False, help="Move the pews 0.3 m since the survey."),
-    config_file: Optional[Path] = typer.Option(None, "--config", help="Settings file (see `dronument config`)."),
+    config_file: Optional[Path] = typer.Option(
+        None, "--config", help="Settings file (see `dronument config`)."
+    ),
 ) -> None:
     """Fly a trajectory through the default church and record every sensor stream."""
-    from dronument.sim.flight import WorldEffects, simulate_flight
     from dronument.io.flightlog import write_flight
+    from dronument.sim.flight import WorldEffects, simulate_flight
     from dronument.sim.trajectory import paper_trial, replay_tum
     from dronument.sim.world import church
 
     try:
         world = church(seed=seed)
         trajectory = replay_tum(tum, world) if tum else paper_trial(trial, world)
-        walkers = tuple((6.0 + 4 * i, -0.3, 0.0, 24.0 - 3 * i, 0.3, 0.0, 1.1, 0.25, 1.75) for i in range(people))
-        effects = WorldEffects(walkers=walkers, dust_probability=dust, moved_labels=("pew",) if moved else (),
-                               moved_offset_m=(0.3, 0.0, 0.0))
+        walkers = tuple(
+            (6.0 + 4 * i, -0.3, 0.0, 24.0 - 3 * i, 0.3, 0.0, 1.1, 0.25, 1.75) for i in range(people)
+        )
+        effects = WorldEffects(
+            walkers=walkers,
+            dust_probability=dust,
+            moved_labels=("pew",) if moved else (),
+            moved_offset_m=(0.3, 0.0, 0.0),
+        )
         name = tum.stem if tum else f"trial{trial}"
         sensors = _load_config(config_file)["sensors"]
-        flight = simulate_flight(world, trajectory, sensors=sensors, effects=effects, seed=seed, name=name)
+        flight = simulate_flight(
+            world, trajectory, sensors=sensors, effects=effects, seed=seed, name=name
+        )
         write_flight(flight, output)
     except (FileNotFoundError, FileExistsError, ValueError) as error:
         _fail(error)
-    typer.echo(f"{flight.duration_s:.1f} s flight ({trajectory.length_m:.2f} m) written to {output.resolve()}")
+    typer.echo(
+        f"{flight.duration_s:.1f} s flight ({trajectory.length_m:.2f} m) written to "
+        f"{output.resolve()}"
+    )
 
 
 @app.command()
 def localize(
     map_path: Path = typer.Argument(..., help="The prepared map (.dmap) to localize in."),
-    log: Path = typer.Argument(..., help="Flight log: a ROS 2 bag folder (MCAP or SQLite) or a ROS 1 .bag."),
-    output: Path = typer.Option(..., "-o", "--output",
-                                help="CSV of the estimates to write (a PNG figure and, for the full pipeline, "
-                                     "one TUM file per stage beside it)."),
-    initial: str = typer.Option("", help="Track from 'x,y,z,yaw' (map frame) instead of a global start."),
+    log: Path = typer.Argument(
+        ..., help="Flight log: a ROS 2 bag folder (MCAP or SQLite) or a ROS 1 .bag."
+    ),
+    output: Path = typer.Option(
+        ...,
+        "-o",
+        "--output",
+        help="CSV of the estimates to write (a PNG figure and, for the full pipeline, "
+        "one TUM file per stage beside it).",
+    ),
+    initial: str = typer.Option(
+        "", help="Track from 'x,y,z,yaw' (map frame) instead of a global start."
+    ),
     seed: int = typer.Option(0, help="Seed of the particle filter."),
-    config_file: Optional[Path] = typer.Option(None, "--config", help="Settings file (see `dronument config`)."),
-    stage: str = typer.Option("full", help="'full': MCL, local refinement and Kalman filter; 'global': MCL alone."),
+    config_file: Optional[Path] = typer.Option(
+        None, "--config", help="Settings file (see `dronument config`)."
+    ),
+    stage: str = typer.Option(
+        "full", help="'full': MCL, local refinement and Kalman filter; 'global': MCL alone."
+    ),
 ) -> None:
     """Localize a flight in a map (the full pipeline, or MCL alone); compare with its ground truth
     (in the log) when there is one."""
     import numpy as np
 
-    from dronument.io.flightlog import read_flight
-    from dronument.eval.reference import Reference
-    from dronument.localization import FusedStatus, GlobalLocalizer, LocalStatus, Localizer, MclStatus
-    from dronument.map.localization_map import LocalizationMap
     from dronument.eval.plotting import localization_figure, pipeline_figure
+    from dronument.eval.reference import Reference
+    from dronument.io.flightlog import read_flight
+    from dronument.localization import (
+        FusedStatus,
+        GlobalLocalizer,
+        Localizer,
+        LocalStatus,
+        MclStatus,
+    )
+    from dronument.map.localization_map import LocalizationMap
 
     try:
         if stage not in ("full", "global"):
@@ -229,7 +300,9 @@ def localize(
         flight = read_flight(log, require=("scan", "imu"))
         config = _load_config(config_file)
         if stage == "full":
-            loc = Localizer(lmap, config["pipeline"], config["localizer"], config["target"], seed=seed)
+            loc = Localizer(
+                lmap, config["pipeline"], config["localizer"], config["target"], seed=seed
+            )
         else:
             loc = GlobalLocalizer(lmap, config["localizer"], seed=seed)
         if initial:
@@ -240,71 +313,138 @@ def localize(
         out = loc.run(flight)
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
-    truth = Reference.from_flight(flight, lmap.origin_shift_m) if len(flight.truth_stamp_s) >= 2 else None
+    truth = (
+        Reference.from_flight(flight, lmap.origin_shift_m)
+        if len(flight.truth_stamp_s) >= 2
+        else None
+    )
     output.parent.mkdir(parents=True, exist_ok=True)
     if stage == "full":
         fused = out.fused
         if len(fused) == 0:
-            _fail(ValueError("MCL never converged: no fused estimate (try --initial or a longer log)"))
+            _fail(
+                ValueError("MCL never converged: no fused estimate (try --initial or a longer log)")
+            )
         cov = fused.covariance
-        table = np.column_stack([fused.t_s, fused.p_map, fused.yaw_rad, fused.status,
-                                 np.sqrt(cov[:, [0, 1, 2, 3], [0, 1, 2, 3]])])
-        np.savetxt(output, table, delimiter=",", fmt="%.6f",
-                   header="t_s,x_m,y_m,z_m,yaw_rad,status,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad", comments="")
+        table = np.column_stack(
+            [
+                fused.t_s,
+                fused.p_map,
+                fused.yaw_rad,
+                fused.status,
+                np.sqrt(cov[:, [0, 1, 2, 3], [0, 1, 2, 3]]),
+            ]
+        )
+        np.savetxt(
+            output,
+            table,
+            delimiter=",",
+            fmt="%.6f",
+            header="t_s,x_m,y_m,z_m,yaw_rad,status,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad",
+            comments="",
+        )
         pipeline_figure(lmap.octree, out, truth, title=f"{log.name} in {map_path.name}").savefig(
-            output.with_suffix(".png"), dpi=100)
-        from dronument.io.tum import write_tum
+            output.with_suffix(".png"), dpi=100
+        )
         from dronument.eval.paper_table import stage_tracks
+        from dronument.io.tum import write_tum
 
         for name, (t, p, yaw) in stage_tracks(out).items():
             write_tum(output.with_name(f"{output.stem}_{name}.tum"), t, p, yaw)
-        typer.echo(f"{len(fused)} fused estimates written to {output.resolve()} "
-                   f"(figure {output.with_suffix('.png').name}; TUM files {output.stem}_global/local/fused.tum); status: "
-                   + ", ".join(f"{s.label} {np.mean(fused.status == s):.0%}" for s in FusedStatus
-                               if (fused.status == s).any()))
-        typer.echo(f"  local refinement accepted {np.mean(out.local.status == LocalStatus.OK):.0%} of "
-                   f"{len(out.local)} runs")
+        typer.echo(
+            f"{len(fused)} fused estimates written to {output.resolve()} (figure "
+            f"{output.with_suffix('.png').name}; TUM files {output.stem}_global/local/fused.tum); "
+            "status: "
+            + ", ".join(
+                f"{s.label} {np.mean(fused.status == s):.0%}"
+                for s in FusedStatus
+                if (fused.status == s).any()
+            )
+        )
+        typer.echo(
+            f"  local refinement accepted {np.mean(out.local.status == LocalStatus.OK):.0%} of "
+            f"{len(out.local)} runs"
+        )
         if truth is not None:
             valid, dp, dyaw = truth.errors(fused.t_s, fused.p_map, fused.yaw_rad)
             err, dyaw = np.linalg.norm(dp[valid], axis=1), dyaw[valid]
-            typer.echo(f"  fused: position RMSE {np.sqrt(np.mean(err ** 2)):.3f} m (max {err.max():.3f} m), "
-                       f"heading RMSE {np.degrees(np.sqrt(np.mean(dyaw ** 2))):.2f} deg")
+            typer.echo(
+                f"  fused: position RMSE {np.sqrt(np.mean(err**2)):.3f} m (max {err.max():.3f} m), "
+                f"heading RMSE {np.degrees(np.sqrt(np.mean(dyaw**2))):.2f} deg"
+            )
         return
     track = out
     if len(track) == 0:
-        _fail(ValueError("no MCL update happened: the log has no usable scans after its first IMU reading"))
+        _fail(
+            ValueError(
+                "no MCL update happened: the log has no usable scans after its first IMU reading"
+            )
+        )
     cov = track.covariance
-    table = np.column_stack([track.t_s, track.p_map, track.yaw_rad, track.status, track.particles,
-                             np.sqrt(cov[:, [0, 1, 2, 3], [0, 1, 2, 3]])])
-    np.savetxt(output, table, delimiter=",", fmt="%.6f",
-               header="t_s,x_m,y_m,z_m,yaw_rad,status,particles,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad",
-               comments="")
+    table = np.column_stack(
+        [
+            track.t_s,
+            track.p_map,
+            track.yaw_rad,
+            track.status,
+            track.particles,
+            np.sqrt(cov[:, [0, 1, 2, 3], [0, 1, 2, 3]]),
+        ]
+    )
+    np.savetxt(
+        output,
+        table,
+        delimiter=",",
+        fmt="%.6f",
+        header="t_s,x_m,y_m,z_m,yaw_rad,status,particles,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad",
+        comments="",
+    )
     figure = localization_figure(lmap.octree, track, truth, title=f"{log.name} in {map_path.name}")
     figure.savefig(output.with_suffix(".png"), dpi=110)
     converged = np.flatnonzero(track.status == MclStatus.CONVERGED)
-    typer.echo(f"{len(track)} estimates written to {output.resolve()} (figure {output.with_suffix('.png').name})")
+    typer.echo(
+        f"{len(track)} estimates written to {output.resolve()} (figure "
+        f"{output.with_suffix('.png').name})"
+    )
     if len(converged):
-        typer.echo(f"  converged {track.t_s[converged[0]] - track.t_s[0]:.1f} s after the first scan")
+        typer.echo(
+            f"  converged {track.t_s[converged[0]] - track.t_s[0]:.1f} s after the first scan"
+        )
     if truth is not None:
         valid, dp, dyaw = truth.errors(track.t_s, track.p_map, track.yaw_rad)
         err, yaw_err = np.linalg.norm(dp, axis=1), np.abs(dyaw)
         done = (track.status == MclStatus.CONVERGED) & valid
         if done.any():
-            typer.echo(f"  while converged: position RMSE {np.sqrt(np.mean(err[done] ** 2)):.3f} m, "
-                       f"heading RMSE {np.degrees(np.sqrt(np.mean(yaw_err[done] ** 2))):.2f} deg")
+            typer.echo(
+                f"  while converged: position RMSE {np.sqrt(np.mean(err[done] ** 2)):.3f} m, "
+                f"heading RMSE {np.degrees(np.sqrt(np.mean(yaw_err[done] ** 2))):.2f} deg"
+            )
 
 
 @app.command()
 def evaluate(
-    reference: Path = typer.Argument(..., help="Ground truth: a flight log (ROS 2 bag folder or ROS 1 .bag) or a TUM file."),
-    estimates: list[Path] = typer.Argument(..., help="Estimates: TUM files or CSVs of `dronument localize`; a name "
-                                                    "ending in _global, _local or _fused gives the stage."),
-    map_path: Optional[Path] = typer.Option(None, "--map", help="The map (.dmap) the estimates are in: its origin "
-                                                                "shift moves a log's ground truth into the map frame."),
-    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Folder for metrics.json and errors.png."),
+    reference: Path = typer.Argument(
+        ..., help="Ground truth: a flight log (ROS 2 bag folder or ROS 1 .bag) or a TUM file."
+    ),
+    estimates: list[Path] = typer.Argument(
+        ...,
+        help="Estimates: TUM files or CSVs of `dronument localize`; a name "
+        "ending in _global, _local or _fused gives the stage.",
+    ),
+    map_path: Optional[Path] = typer.Option(
+        None,
+        "--map",
+        help="The map (.dmap) the estimates are in: its origin "
+        "shift moves a log's ground truth into the map frame.",
+    ),
+    output: Optional[Path] = typer.Option(
+        None, "-o", "--output", help="Folder for metrics.json and errors.png."
+    ),
     name: str = typer.Option("", help="Trial name in the table (default: the reference's stem)."),
     max_gap: float = typer.Option(0.5, help="Reference samples farther apart (s) bound an outage."),
-    max_diff: float = typer.Option(0.01, help="APE/RPE: stamps match within this many seconds (evo's default)."),
+    max_diff: float = typer.Option(
+        0.01, help="APE/RPE: stamps match within this many seconds (evo's default)."
+    ),
     delta: float = typer.Option(1.0, help="RPE: path-length delta in metres."),
 ) -> None:
     """The paper's table for estimates against a reference, plus APE (SE(3)-aligned) and RPE with
@@ -312,10 +452,17 @@ def evaluate(
     import numpy as np
 
     from dronument.eval.evo import evo_stats, poses_of, yaw_of
-    from dronument.io.tum import read_tum_poses
+    from dronument.eval.paper_table import (
+        PAPER_TABLE,
+        evaluate_tracks,
+        read_estimates,
+        stage_errors,
+        stage_name,
+        table_markdown,
+        write_metrics,
+    )
     from dronument.eval.reference import Reference
-    from dronument.eval.paper_table import (PAPER_TABLE, evaluate_tracks, read_estimates, stage_errors,
-                                   stage_name, table_markdown, write_metrics)
+    from dronument.io.tum import read_tum_poses
 
     try:
         shift = np.zeros(3)
@@ -342,7 +489,9 @@ def evaluate(
             tracks[key] = read_estimates(path)
         trial = evaluate_tracks(name or reference.stem, tracks, ref)
         if not trial.stages:
-            raise ValueError("no estimate falls within the reference's time span: are both on the same clock?")
+            raise ValueError(
+                "no estimate falls within the reference's time span: are both on the same clock?"
+            )
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
     paper = PAPER_TABLE if trial.name in PAPER_TABLE else None
@@ -356,26 +505,44 @@ def evaluate(
             continue
         evo[key] = stats
         rpe = f", RPE ({delta} m) rmse {stats['rpe_m']['rmse']:.4f} m" if stats["rpe_m"] else ""
-        typer.echo(f"  {key}: APE (SE(3)-aligned, {stats['pairs']} pairs) rmse {stats['ape_m']['rmse']:.4f} m{rpe}")
+        typer.echo(
+            f"  {key}: APE (SE(3)-aligned, {stats['pairs']} pairs) rmse "
+            f"{stats['ape_m']['rmse']:.4f} m{rpe}"
+        )
     if output is not None:
         from dronument.eval.plotting import errors_figure
 
         output.mkdir(parents=True, exist_ok=True)
-        write_metrics(output / "metrics.json", [trial], None, evo=evo, reference=str(reference),
-                      estimates=[str(p) for p in estimates])
+        write_metrics(
+            output / "metrics.json",
+            [trial],
+            None,
+            evo=evo,
+            reference=str(reference),
+            estimates=[str(p) for p in estimates],
+        )
         errors = {k: stage_errors(*v, ref) for k, v in tracks.items()}
-        fig = errors_figure(errors, ref.outages(), title=f"{trial.name}: errors against the reference")
+        fig = errors_figure(
+            errors, ref.outages(), title=f"{trial.name}: errors against the reference"
+        )
         fig.savefig(output / "errors.png", dpi=100)
         typer.echo(f"metrics and figure written to {output.resolve()}")
 
 
 @app.command()
 def campaign(
-    spec_file: Path = typer.Argument(..., help="Campaign spec (YAML): name, kind, worlds, trials, seeds, grid."),
-    output: Path = typer.Option(..., "-o", "--output", help="Folder for campaign.json, results.csv, summary.csv "
-                                                            "and campaign.png."),
-    scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address (tcp://host:8786); default: a local "
-                                                       "cluster."),
+    spec_file: Path = typer.Argument(
+        ..., help="Campaign spec (YAML): name, kind, worlds, trials, seeds, grid."
+    ),
+    output: Path = typer.Option(
+        ...,
+        "-o",
+        "--output",
+        help="Folder for campaign.json, results.csv, summary.csv and campaign.png.",
+    ),
+    scheduler: Optional[str] = typer.Option(
+        None, help="Dask scheduler address (tcp://host:8786); default: a local cluster."
+    ),
     workers: int = typer.Option(2, help="Worker processes of the local cluster."),
 ) -> None:
     """Many seeded flights over worlds, trials and settings, in parallel through Dask; one table."""
@@ -387,7 +554,12 @@ def campaign(
     except (FileNotFoundError, ValueError, ImportError) as error:
         _fail(error)
     for entry in result.summary():
-        typer.echo("  " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in entry.items()))
+        typer.echo(
+            "  "
+            + ", ".join(
+                f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in entry.items()
+            )
+        )
     if result.failed:
         typer.echo(f"  {len(result.failed)} run(s) failed, first: {result.failed[0]['error']}")
     typer.echo(f"{len(result.rows)} runs written to {output.resolve()}")
@@ -395,10 +567,18 @@ def campaign(
 
 @app.command("real-data")
 def real_data(
-    logs: list[Path] = typer.Argument(..., help="CARMEN logs (.log or .log.gz) with corrected poses."),
-    output: Path = typer.Option(..., "-o", "--output", help="Folder for real_data.md, real_data.json and figures."),
-    split: str = typer.Option("alternate", help="'alternate' scans or 'halves': one part maps, the other is localized."),
-    seed: int = typer.Option(0, help="Seed of the odometry noise, the rangefinders and the filters."),
+    logs: list[Path] = typer.Argument(
+        ..., help="CARMEN logs (.log or .log.gz) with corrected poses."
+    ),
+    output: Path = typer.Option(
+        ..., "-o", "--output", help="Folder for real_data.md, real_data.json and figures."
+    ),
+    split: str = typer.Option(
+        "alternate", help="'alternate' scans or 'halves': one part maps, the other is localized."
+    ),
+    seed: int = typer.Option(
+        0, help="Seed of the odometry noise, the rangefinders and the filters."
+    ),
 ) -> None:
     """Localize real 2-D laser logs from an unknown start in maps extruded from their other half;
     errors against the logs' SLAM-corrected poses (not ground truth)."""
@@ -406,8 +586,14 @@ def real_data(
 
     from tqdm.auto import tqdm
 
+    from dronument.eval.real_data import (
+        RealLogSettings,
+        localize_log,
+        log_world_map,
+        run_figure,
+        table_markdown,
+    )
     from dronument.io.carmen import read_carmen, split_scans
-    from dronument.eval.real_data import RealLogSettings, localize_log, log_world_map, run_figure, table_markdown
 
     try:
         settings = RealLogSettings(split=split)
@@ -416,7 +602,9 @@ def real_data(
         for path in tqdm(logs, desc="logs", unit="log"):
             log = read_carmen(path)
             lmap = log_world_map(log, split_scans(log, split)[1 - settings.localize_part], settings)
-            run, result, flight = localize_log(log, settings, seed=seed, maps=(lmap, log_world_map(log, None, settings)))
+            run, result, flight = localize_log(
+                log, settings, seed=seed, maps=(lmap, log_world_map(log, None, settings))
+            )
             runs.append(run)
             run_figure(lmap, run, result, flight).savefig(output / f"{run.name}.png", dpi=90)
     except (FileNotFoundError, ValueError) as error:
@@ -425,17 +613,25 @@ def real_data(
     noise = settings.odometry
     about = (
         "Real scans, localized from an unknown start in a map extruded from the log's other scans "
-        f"({split} split). The reference is each log's SLAM-corrected poses, not ground truth. The logs "
-        "carry no raw odometry: the odometry is made from the corrected poses (a spline through them, "
-        f"timed at {settings.speed_mps} m/s and {settings.yaw_rate_rps} rad/s) with stated noise: a "
-        f"{noise.scale_error:.0%} scale error, {noise.xy_per_sqrt_m} m/sqrt(m) of position random walk, "
-        f"{noise.yaw_per_sqrt_m} rad/sqrt(m) and {noise.yaw_per_sqrt_rad} rad/sqrt(rad) of heading random "
-        f"walk and a {noise.yaw_drift_rps} rad/s heading drift. The up and down rangefinders are simulated "
-        "against the extrusion of the whole log. Errors: the fused state just after each localized scan, "
-        "from the filter's start (MCL's first convergence) to the end of the log.")
+        f"({split} split). The reference is each log's SLAM-corrected poses, not ground truth. The "
+        "logs carry no raw odometry: the odometry is made from the corrected poses (a spline "
+        f"through them, timed at {settings.speed_mps} m/s and {settings.yaw_rate_rps} rad/s) with "
+        f"stated noise: a {noise.scale_error:.0%} scale error, {noise.xy_per_sqrt_m} m/sqrt(m) of "
+        f"position random walk, {noise.yaw_per_sqrt_m} rad/sqrt(m) and {noise.yaw_per_sqrt_rad} "
+        f"rad/sqrt(rad) of heading random walk and a {noise.yaw_drift_rps} rad/s heading drift. "
+        "The up and down rangefinders are simulated against the extrusion of the whole log. "
+        "Errors: the fused state just after each localized scan, from the filter's start (MCL's "
+        "first convergence) to the end of the log."
+    )
     (output / "real_data.md").write_text(
-        "# Real 2-D laser logs\n\nMade by `dronument real-data " + " ".join(p.name for p in logs)
-        + f" -o {output.name} --split {split} --seed {seed}`.\n\n" + about + "\n\n" + table + "\n")
+        "# Real 2-D laser logs\n\nMade by `dronument real-data "
+        + " ".join(p.name for p in logs)
+        + f" -o {output.name} --split {split} --seed {seed}`.\n\n"
+        + about
+        + "\n\n"
+        + table
+        + "\n"
+    )
     (output / "real_data.json").write_text(json.dumps([r.row() for r in runs], indent=2))
     typer.echo(table)
     typer.echo(f"written to {output.resolve()}")

@@ -21,8 +21,15 @@ def _sections() -> dict[str, type]:
     from dronument.sim.survey import TlsScanner
     from dronument.sim.world import ChurchParams
 
-    return {"church": ChurchParams, "tls_scanner": TlsScanner, "prepare": PrepareParams, "sensors": SensorConfig,
-            "localizer": LocalizerSettings, "target": TargetSettings, "pipeline": PipelineSettings}
+    return {
+        "church": ChurchParams,
+        "tls_scanner": TlsScanner,
+        "prepare": PrepareParams,
+        "sensors": SensorConfig,
+        "localizer": LocalizerSettings,
+        "target": TargetSettings,
+        "pipeline": PipelineSettings,
+    }
 
 
 def defaults() -> dict[str, dict[str, Any]]:
@@ -61,7 +68,9 @@ def load(path: PathLike) -> dict[str, Any]:
     return {name: build_settings(cls, data.get(name, {}), name) for name, cls in sections.items()}
 
 
-def with_overrides(overrides: dict[str, Any], base: Union[dict[str, Any], None] = None) -> dict[str, Any]:
+def with_overrides(
+    overrides: dict[str, Any], base: Union[dict[str, Any], None] = None
+) -> dict[str, Any]:
     """Section objects from dotted overrides ("localizer.mcl.min_particles": 500, ...) on top of
     `base` (a mapping of section name -> settings object or dict; defaults when None)."""
     sections = _sections()
@@ -72,7 +81,10 @@ def with_overrides(overrides: dict[str, Any], base: Union[dict[str, Any], None] 
     for dotted, value in overrides.items():
         parts = dotted.split(".")
         if len(parts) < 2 or parts[0] not in sections:
-            raise ValueError(f"setting '{dotted}' must be 'section.key[.key]' with a section of {sorted(sections)}")
+            raise ValueError(
+                f"setting '{dotted}' must be 'section.key[.key]' with a section of "
+                f"{sorted(sections)}"
+            )
         node = merged[parts[0]]
         for part in parts[1:-1]:
             node = node.setdefault(part, {})

@@ -68,10 +68,13 @@ def paper_runs(church_world, church_lmap):
 
 
 def near_solid(world, points, reach_m: float):
-    """True where some point of the 3 x 3 x 3 lattice of step `reach_m` around a point lies in a solid."""
+    """True where some point of the 3 x 3 x 3 lattice of step `reach_m` around a point lies in a
+    solid."""
     import numpy as np
 
-    offsets = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)]) * reach_m
+    offsets = (
+        np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)]) * reach_m
+    )
     near = np.zeros(len(points), bool)
     for offset in offsets:
         near |= world.contains(points + offset)

@@ -3,10 +3,9 @@
 
 from __future__ import annotations
 
+import dronument
 import numpy as np
 import pytest
-
-import dronument
 from dronument import OccupancyMap
 
 
@@ -27,7 +26,9 @@ def test_wrong_extension(tmp_path):
         OccupancyMap.load(path)
 
 
-@pytest.mark.parametrize("content", [b"", b"hello world\n", b"# Octomap OcTree binary file\nid OcTree\n"])
+@pytest.mark.parametrize(
+    "content", [b"", b"hello world\n", b"# Octomap OcTree binary file\nid OcTree\n"]
+)
 def test_not_an_octree(tmp_path, content):
     path = tmp_path / "junk.bt"
     path.write_bytes(content)

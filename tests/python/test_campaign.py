@@ -6,20 +6,31 @@ from __future__ import annotations
 import json
 
 import pytest
-from typer.testing import CliRunner
-
-from dronument.eval.campaign import CampaignSpec, run_campaign, run_job
 from dronument.cli import app
+from dronument.eval.campaign import CampaignSpec, run_campaign, run_job
+from typer.testing import CliRunner
 
 
 def test_a_campaign_on_a_local_cluster_matches_the_runs_in_process(tmp_path, church_lmap):
-    spec = CampaignSpec(name="small", kind="tracking", trials=(3,), seeds=(3, 4),
-                        grid={"pipeline.bundle.scans": [3]})
+    spec = CampaignSpec(
+        name="small",
+        kind="tracking",
+        trials=(3,),
+        seeds=(3, 4),
+        grid={"pipeline.bundle.scans": [3]},
+    )
     result = run_campaign(spec, workers=2, progress=False, output=tmp_path / "tracking")
     assert not result.failed and [r["job"] for r in result.rows] == [0, 1]
     for row, job in zip(result.rows, spec.jobs()):
-        here = run_job(spec, job, church_lmap)  # same world seed 0: the map the workers prepared themselves
-        for key in ("fused.rmse_translation_m", "fused.max_yaw_error_deg", "global.rmse_translation_m", "length_m"):
+        here = run_job(
+            spec, job, church_lmap
+        )  # same world seed 0: the map the workers prepared themselves
+        for key in (
+            "fused.rmse_translation_m",
+            "fused.max_yaw_error_deg",
+            "global.rmse_translation_m",
+            "length_m",
+        ):
             assert row[key] == pytest.approx(here[key], rel=1e-12), key
         assert row["fused.rmse_translation_m"] < 0.05 and row["pipeline.bundle.scans"] == 3
     saved = json.loads((tmp_path / "tracking" / "campaign.json").read_text())
@@ -31,7 +42,9 @@ def test_a_campaign_on_a_local_cluster_matches_the_runs_in_process(tmp_path, chu
 def test_global_start_campaign_from_the_command_line(tmp_path, church_lmap):
     spec_file = tmp_path / "spec.yaml"
     spec_file.write_text("name: starts\nkind: global\nseeds: [1, 2, 3]\n")
-    result = CliRunner().invoke(app, ["campaign", str(spec_file), "-o", str(tmp_path / "out"), "--workers", "2"])
+    result = CliRunner().invoke(
+        app, ["campaign", str(spec_file), "-o", str(tmp_path / "out"), "--workers", "2"]
+    )
     assert result.exit_code == 0, result.output
     saved = json.loads((tmp_path / "out" / "campaign.json").read_text())
     spec = CampaignSpec.load(spec_file)
@@ -62,4 +75,11 @@ def test_campaign_specs_are_checked(tmp_path):
     (tmp_path / "bad.yaml").write_text("[1, 2]\n")
     with pytest.raises(ValueError, match="mapping"):
         CampaignSpec.load(tmp_path / "bad.yaml")
-    assert len(CampaignSpec(worlds=(0, 1), trials=(1, 2), seeds=3, grid={"pipeline.bundle.scans": [3, 5]}).jobs()) == 24
+    assert (
+        len(
+            CampaignSpec(
+                worlds=(0, 1), trials=(1, 2), seeds=3, grid={"pipeline.bundle.scans": [3, 5]}
+            ).jobs()
+        )
+        == 24
+    )

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from dronument.io import Cloud
-from dronument.io.carmen import CarmenLog, extrude_survey, read_carmen, scan_points, split_scans
+from dronument.io.carmen import CarmenLog, read_carmen, scan_points, split_scans
+from dronument.map import extrude_survey
 
 HALF_M = 2.0  #: the synthetic room is the square [-2, 2] x [-2, 2]
 POSES = [(0.0, 0.0, 0.0), (0.5, -0.3, 0.7), (-1.0, 1.0, -2.0), (0.2, 0.9, 3.0), (1.2, 1.1, -0.4)]
@@ -49,10 +49,14 @@ def _write(path: Path, lines: list[str], gz: bool = False, newline_at_end: bool 
     return path
 
 
-def _room_log(tmp_path: Path, n: int = 361, name: str = "room.log", gz: bool = False, extra=()) -> Path:
+def _room_log(
+    tmp_path: Path, n: int = 361, name: str = "room.log", gz: bool = False, extra=()
+) -> Path:
     lines = ["# CARMEN test log", "PARAM robot_frontlaser_offset 0.0 testhost 0"]
     for i, pose in enumerate(POSES):
-        lines.append(f"ODOM {pose[0]!r} {pose[1]!r} {pose[2]!r} 0 0 0 {i + 0.5!r} testhost {i + 0.5!r}")
+        lines.append(
+            f"ODOM {pose[0]!r} {pose[1]!r} {pose[2]!r} 0 0 0 {i + 0.5!r} testhost {i + 0.5!r}"
+        )
         lines.append(_flaser(n, pose, float(i + 1)))
     return _write(tmp_path / name, lines + list(extra), gz=gz)
 
@@ -75,11 +79,13 @@ def _expected_points(log: CarmenLog) -> np.ndarray:
     return np.array(out)
 
 
-# ------------------------------------------------------------------------------------ synthetic logs
+# ----------------------------------------------------------------------------------- synthetic logs
 
 
-@pytest.mark.parametrize("n, increment", [(361, math.pi / 360), (181, math.pi / 180), (180, math.pi / 180),
-                                          (360, math.pi / 360)])
+@pytest.mark.parametrize(
+    "n, increment",
+    [(361, math.pi / 360), (181, math.pi / 180), (180, math.pi / 180), (360, math.pi / 360)],
+)
 def test_scan_points_reproduce_the_room(tmp_path, n, increment):
     log = read_carmen(_room_log(tmp_path, n))
     assert len(log) == len(POSES) and log.n_beams == n
@@ -106,8 +112,12 @@ def test_robot_and_laser_frames(tmp_path):
     log = read_carmen(_room_log(tmp_path, 181), laser_offset_m=0.25)
     local = scan_points(log, [0], frame="laser")
     r = log.range_m[0].astype(np.float64)
-    np.testing.assert_allclose(local, np.stack([r * np.cos(log.angles_rad), r * np.sin(log.angles_rad)], 1), atol=1e-12)
-    np.testing.assert_allclose(scan_points(log, [0], frame="robot"), local + [0.25, 0.0], atol=1e-12)
+    np.testing.assert_allclose(
+        local, np.stack([r * np.cos(log.angles_rad), r * np.sin(log.angles_rad)], 1), atol=1e-12
+    )
+    np.testing.assert_allclose(
+        scan_points(log, [0], frame="robot"), local + [0.25, 0.0], atol=1e-12
+    )
     np.testing.assert_allclose(log.laser_positions([0]), [[0.25, 0.0]], atol=1e-12)
     with pytest.raises(ValueError, match="frame"):
         scan_points(log, frame="map")
@@ -138,8 +148,16 @@ def test_truncated_last_line_is_counted_not_fatal(tmp_path):
 
 
 def test_unknown_and_ignored_records_are_counted(tmp_path):
-    extra = ["FOO 1 2 3", "FOO", "SYNC tag", "NEFF 12.5", "RAWLASER1 0 -1.57 3.14 0.0087 81.9 0.01 0 1 1.0 0 1 h 1",
-             "TRUEPOS 0 0 0 0 0 0 1 h 1", "", "   "]
+    extra = [
+        "FOO 1 2 3",
+        "FOO",
+        "SYNC tag",
+        "NEFF 12.5",
+        "RAWLASER1 0 -1.57 3.14 0.0087 81.9 0.01 0 1 1.0 0 1 h 1",
+        "TRUEPOS 0 0 0 0 0 0 1 h 1",
+        "",
+        "   ",
+    ]
     log = read_carmen(_room_log(tmp_path, 361, extra=extra))
     assert len(log) == len(POSES)
     assert log.stats["unknown"] == {"FOO": 2}
@@ -186,7 +204,12 @@ def test_beams_beyond_max_range_and_non_positive(tmp_path):
     assert len(scan_points(log)) == n - beyond - 2
     # Without the PARAM: the SICK default; an explicit maximum overrides both.
     assert read_carmen(_write(tmp_path / "nomax.log", lines[1:])).max_range_m == pytest.approx(81.9)
-    assert read_carmen(_write(tmp_path / "nomax.log", lines), max_range_m=2.0).stats["beams_beyond_max"] > beyond
+    assert (
+        read_carmen(_write(tmp_path / "nomax.log", lines), max_range_m=2.0).stats[
+            "beams_beyond_max"
+        ]
+        > beyond
+    )
 
 
 def test_repeated_saturation_value_means_no_return(tmp_path):
@@ -198,7 +221,10 @@ def test_repeated_saturation_value_means_no_return(tmp_path):
         lines.append(_flaser(n, pose, float(i), ranges=ranges))
     log = read_carmen(_write(tmp_path / "sat.log", lines))
     assert log.max_range_m == pytest.approx(81.83)
-    assert log.stats["beams_beyond_max"] == len(POSES) * 45 and "saturation" in log.stats["max_range_source"]
+    assert (
+        log.stats["beams_beyond_max"] == len(POSES) * 45
+        and "saturation" in log.stats["max_range_source"]
+    )
     assert _on_walls(scan_points(log), 1e-6)
 
 
@@ -208,7 +234,9 @@ def test_missing_file_empty_and_scanless_logs(tmp_path):
         read_carmen(missing)
     with pytest.raises(ValueError, match="no usable front laser scan"):
         read_carmen(_write(tmp_path / "empty.log", [], newline_at_end=False))
-    only_odom = _write(tmp_path / "odom.log", ["PARAM a 1 h 0", "ODOM 0 0 0 0 0 0 1 h 1", "RAWLASER1 junk"])
+    only_odom = _write(
+        tmp_path / "odom.log", ["PARAM a 1 h 0", "ODOM 0 0 0 0 0 0 1 h 1", "RAWLASER1 junk"]
+    )
     with pytest.raises(ValueError, match=r"odom\.log.*RAWLASER"):
         read_carmen(only_odom)
     with pytest.raises(ValueError, match="no usable rear laser"):
@@ -240,10 +268,15 @@ def test_time_going_backwards_is_sorted_stably(tmp_path):
 
 
 def test_other_beam_counts_are_skipped(tmp_path):
-    lines = [_flaser(361, pose, float(i)) for i, pose in enumerate(POSES)] + [_flaser(180, POSES[0], 9.0)]
+    lines = [_flaser(361, pose, float(i)) for i, pose in enumerate(POSES)] + [
+        _flaser(180, POSES[0], 9.0)
+    ]
     log = read_carmen(_write(tmp_path / "mixed.log", lines))
     assert len(log) == len(POSES) and log.n_beams == 361
-    assert log.stats["skipped_other_beam_count"] == 1 and log.stats["beam_counts"] == {361: 5, 180: 1}
+    assert log.stats["skipped_other_beam_count"] == 1 and log.stats["beam_counts"] == {
+        361: 5,
+        180: 1,
+    }
 
 
 def _robotlaser(tag: str, pose, t: float, n: int, forward_m: float) -> str:
@@ -252,8 +285,10 @@ def _robotlaser(tag: str, pose, t: float, n: int, forward_m: float) -> str:
     start, step = -math.pi / 2, math.pi / (n - 1)
     ranges = _room_ranges(lx, ly, th + start + step * np.arange(n))
     values = " ".join(repr(float(r)) for r in ranges)
-    return (f"{tag} 0 {start!r} {math.pi!r} {step!r} 81.9 0.01 0 {n} {values} 2 10 20 "
-            f"{lx!r} {ly!r} {th!r} {x!r} {y!r} {th!r} 0.1 0.0 0.5 0.2 0.3 {t!r} h {t!r}")
+    return (
+        f"{tag} 0 {start!r} {math.pi!r} {step!r} 81.9 0.01 0 {n} {values} 2 10 20 "
+        f"{lx!r} {ly!r} {th!r} {x!r} {y!r} {th!r} 0.1 0.0 0.5 0.2 0.3 {t!r} h {t!r}"
+    )
 
 
 def test_robotlaser_garbage_counts(tmp_path):
@@ -261,18 +296,29 @@ def test_robotlaser_garbage_counts(tmp_path):
     tokens = good.split()
     bad_remissions = " ".join(tokens[:190] + ["inf"] + tokens[191:])
     bad_beams = " ".join(tokens[:8] + ["-3"] + tokens[9:])
-    log = read_carmen(_write(tmp_path / "g.log", [good, bad_remissions, bad_beams, "ROBOTLASER1 0 1"]))
+    log = read_carmen(
+        _write(tmp_path / "g.log", [good, bad_remissions, bad_beams, "ROBOTLASER1 0 1"])
+    )
     assert len(log) == 1 and log.stats["malformed"] == 3
     reasons = dict(log.stats["malformed_lines"])
-    assert "remission count 'inf'" in reasons[2] and "beam count '-3'" in reasons[3] and "truncated" in reasons[4]
+    assert (
+        "remission count 'inf'" in reasons[2]
+        and "beam count '-3'" in reasons[3]
+        and "truncated" in reasons[4]
+    )
 
 
 def test_robotlaser1_logs(tmp_path):
     lines = ["PARAM robot_front_laser_max 81.9 h 0"] + [
-        _robotlaser("ROBOTLASER1", pose, float(i), 181, 0.1) for i, pose in enumerate(POSES)]
+        _robotlaser("ROBOTLASER1", pose, float(i), 181, 0.1) for i, pose in enumerate(POSES)
+    ]
     lines.append(_robotlaser("ROBOTLASER1", POSES[0], 9.0, 181, 0.1)[:300])
     log = read_carmen(_write(tmp_path / "new.log", lines))
-    assert log.stats["laser_record"] == "ROBOTLASER1" and len(log) == len(POSES) and log.stats["malformed"] == 1
+    assert (
+        log.stats["laser_record"] == "ROBOTLASER1"
+        and len(log) == len(POSES)
+        and log.stats["malformed"] == 1
+    )
     assert log.laser_offset_m == pytest.approx(0.1, abs=1e-12)
     np.testing.assert_allclose(log.pose, np.array(POSES), atol=1e-15)
     assert np.isnan(log.odom_pose).all()
@@ -333,7 +379,9 @@ def test_extruded_room(tmp_path):
     assert len(floor) >= 0.95 * 40 * 40
     # Stations: scan positions at mid-height; every point has one.
     assert cloud.station.min() >= 0 and cloud.station.max() < len(log)
-    np.testing.assert_allclose(cloud.station_origins_m, np.column_stack([log.pose[:, :2], np.ones(len(log))]))
+    np.testing.assert_allclose(
+        cloud.station_origins_m, np.column_stack([log.pose[:, :2], np.ones(len(log))])
+    )
     assert len(extrude_survey(log, stations="none").station_origins_m) == 0
 
 
@@ -348,7 +396,9 @@ def test_no_return_beams_open_floor_up_to_free_range(tmp_path):
     n = 181
     ranges = np.full(n, 100.0)
     ranges[90] = 1.0  # one return straight ahead
-    log = read_carmen(_write(tmp_path / "open.log", [_flaser(n, (0.0, 0.0, 0.0), 0.0, ranges=ranges)]))
+    log = read_carmen(
+        _write(tmp_path / "open.log", [_flaser(n, (0.0, 0.0, 0.0), 0.0, ranges=ranges)])
+    )
     cloud = extrude_survey(log, spacing_m=0.1, plane_spacing_m=0.1, free_range_m=1.5)
     plane = cloud.points[cloud.points[:, 2] == 0.0]
     reach = np.hypot(plane[:, 0], plane[:, 1])
@@ -390,7 +440,9 @@ def _nearest_median_m(reference: np.ndarray, query: np.ndarray, cell_m: float = 
     keys = np.floor(reference / cell_m).astype(np.int64)
     packed = keys[:, 0] * 100_000_000 + keys[:, 1]
     unique, inverse, counts = np.unique(packed, return_inverse=True, return_counts=True)
-    sums = np.stack([np.bincount(inverse, reference[:, 0]), np.bincount(inverse, reference[:, 1])], 1)
+    sums = np.stack(
+        [np.bincount(inverse, reference[:, 0]), np.bincount(inverse, reference[:, 1])], 1
+    )
     centroid = sums / counts[:, None]
     q = np.floor(query / cell_m).astype(np.int64)
     best = np.full(len(query), np.inf)
@@ -420,11 +472,19 @@ def test_real_logs_parse(shared_data, name):
     scans, beams, increment, max_range, reversals = REAL[name]
     log = read_carmen(path)
     assert (len(log), log.n_beams) == (scans, beams)
-    assert log.angle_increment_rad == pytest.approx(increment) and log.angle_min_rad == pytest.approx(-math.pi / 2)
+    assert log.angle_increment_rad == pytest.approx(
+        increment
+    ) and log.angle_min_rad == pytest.approx(-math.pi / 2)
     assert log.max_range_m == pytest.approx(max_range)
-    assert log.stats["malformed"] == 0 and log.stats["unknown"] == {} and log.stats["skipped_other_beam_count"] == 0
+    assert (
+        log.stats["malformed"] == 0
+        and log.stats["unknown"] == {}
+        and log.stats["skipped_other_beam_count"] == 0
+    )
     assert log.stats["records"]["FLASER"] == scans and log.stats["time_reversals"] == reversals
-    assert np.isfinite(log.pose).all() and np.isfinite(log.t_s).all() and np.all(np.diff(log.t_s) >= 0)
+    assert (
+        np.isfinite(log.pose).all() and np.isfinite(log.t_s).all() and np.all(np.diff(log.t_s) >= 0)
+    )
     assert log.laser_offset_m == 0.0
     finite = np.isfinite(log.range_m)
     assert 0.9 < finite.mean() < 1.0 and log.range_m[finite].max() < max_range
@@ -449,17 +509,21 @@ def test_belgioioso_extruded_survey(shared_data):
     z = cloud.points[:, 2]
     assert 200_000 < len(cloud) < 1_000_000 and z.min() == 0.0 and z.max() == 3.0
     assert np.isfinite(cloud.points).all() and cloud.station.min() >= 0
-    walls = extrude_survey(log, spacing_m=0.1, plane_spacing_m=0.2, indices=np.arange(0, len(log), 2))
+    walls = extrude_survey(
+        log, spacing_m=0.1, plane_spacing_m=0.2, indices=np.arange(0, len(log), 2)
+    )
     assert len(walls) < len(cloud)
 
 
 def test_free_area_sparse_path_matches_dense(tmp_path):
-    from dronument.io import carmen
+    from dronument.map import extrude
 
     log = read_carmen(_room_log(tmp_path, 181))
     origin = log.laser_positions()
-    dense_keys, dense_scan = carmen._free_cells(log, np.arange(len(log)), origin, 0.1, 10.0)
-    sparse_keys, sparse_scan = carmen._free_cells(log, np.arange(len(log)), origin, 0.1, 10.0, dense_limit=0)
+    dense_keys, dense_scan = extrude._free_cells(log, np.arange(len(log)), origin, 0.1, 10.0)
+    sparse_keys, sparse_scan = extrude._free_cells(
+        log, np.arange(len(log)), origin, 0.1, 10.0, dense_limit=0
+    )
     np.testing.assert_array_equal(dense_keys, sparse_keys)
     assert np.mean(dense_scan == sparse_scan) > 0.95  # equal but for ties between scans
 
@@ -474,10 +538,18 @@ def test_extruded_room_prepares_a_map(tmp_path):
     assert prepared.ground_offset_m == pytest.approx(0.0, abs=0.05)
     octree = prepared.octree
     # Free space carved along the station-to-point segments; walls occupied.
-    assert list(octree.occupancy([[0.0, 0.0, 1.2], [1.0, -1.0, 0.5], [-1.2, 1.3, 2.0]])) == [0, 0, 0]
+    assert list(octree.occupancy([[0.0, 0.0, 1.2], [1.0, -1.0, 0.5], [-1.2, 1.3, 2.0]])) == [
+        0,
+        0,
+        0,
+    ]
     east = [[HALF_M - 0.05, 0.3, 1.2], [HALF_M + 0.05, 0.3, 1.2]]
     south = [[0.5, -HALF_M - 0.05, 2.2], [0.5, -HALF_M + 0.05, 2.2]]
     for across in (east, south):
-        assert octree.occupancy(across).max() == 1  # the wall's voxel, on one side of the exact wall
-    hits = octree.cast_rays([0.0, 0.0, 1.2], [[1, 0, 0], [0, -1, 0], [-1, 0, 0.2]], max_range_m=10.0)
+        assert (
+            octree.occupancy(across).max() == 1
+        )  # the wall's voxel, on one side of the exact wall
+    hits = octree.cast_rays(
+        [0.0, 0.0, 1.2], [[1, 0, 0], [0, -1, 0], [-1, 0, 0.2]], max_range_m=10.0
+    )
     assert hits.hit.all() and np.all(np.abs(hits.range_m[:2] - HALF_M) < 0.15)

@@ -8,8 +8,8 @@ import zipfile
 
 import numpy as np
 import pytest
-
-from dronument.eval.evo import ErrorStats, ape_translation, read_kitti, rpe_translation, umeyama
+from dronument.eval.evo import ErrorStats, ape_translation, rpe_translation, umeyama
+from dronument.io.tum import read_kitti
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +37,10 @@ def test_ape_and_rpe_match_evo_to_1e_6(kitti, estimate, prefix):
     # to 1e-6 relative, the smallest single errors to 1e-4.
     for key, value in saved_stats(kitti, f"{prefix}_rpe").items():
         assert rpe[key] == pytest.approx(value, rel=1e-4 if key in ("min", "median") else 1e-6), key
-    expected = {"ORB": (1.3034497145650266, 0.22626134329310163), "SPTAM": (3.738487907582613, 0.27607109043606004)}
+    expected = {
+        "ORB": (1.3034497145650266, 0.22626134329310163),
+        "SPTAM": (3.738487907582613, 0.27607109043606004),
+    }
     assert ape["rmse"] == pytest.approx(expected[estimate][0], rel=1e-6)
     assert rpe["rmse"] == pytest.approx(expected[estimate][1], rel=1e-6)
 
@@ -65,7 +68,7 @@ def test_umeyama_recovers_a_known_motion_and_metrics_refuse_bad_input():
 
 
 def _reference(n=501, rate_hz=10.0):
-    from dronument.eval.paper_table import Reference
+    from dronument.eval.reference import Reference
 
     t = np.arange(n) / rate_hz
     p = np.c_[0.5 * t, np.sin(0.2 * t), 1.0 + 0.0 * t]  # 0.5 m/s along x plus a slow sway
@@ -80,7 +83,9 @@ def test_table_metrics_of_known_errors_and_reference_outages():
     valid, p, yaw = ref.at(t)
     assert valid.all()
     # A constant 3-4-0 cm offset and a 2-degree heading error: RMSE and max are exactly those.
-    trial = evaluate_tracks("run", {"fused": (t, p + [0.03, 0.04, 0.0], yaw + np.radians(2.0))}, ref)
+    trial = evaluate_tracks(
+        "run", {"fused": (t, p + [0.03, 0.04, 0.0], yaw + np.radians(2.0))}, ref
+    )
     fused = trial.stages["fused"]
     assert fused.rmse_translation_m == pytest.approx(0.05, rel=1e-9)
     assert fused.max_translation_error_m == pytest.approx(0.05, rel=1e-9)
@@ -97,13 +102,16 @@ def test_table_metrics_of_known_errors_and_reference_outages():
     wrong[inside] += 5.0
     errors = stage_errors(t, wrong, yaw, gap)
     assert len(errors.t_s) == len(t) - inside.sum() and np.abs(errors.error_m).max() < 1e-9
-    assert gap.motion()["length_m"] == pytest.approx(ref.motion()["length_m"], rel=1e-3)  # chord across the gap
+    assert gap.motion()["length_m"] == pytest.approx(
+        ref.motion()["length_m"], rel=1e-3
+    )  # chord across the gap
     # Estimates before or after the reference are left out too.
     assert len(stage_errors(t + 100.0, p, yaw, ref).t_s) == 0
 
 
 def test_reference_and_estimates_refuse_bad_input():
-    from dronument.eval.paper_table import Reference, stage_errors
+    from dronument.eval.paper_table import stage_errors
+    from dronument.eval.reference import Reference
 
     t = np.arange(5.0)
     with pytest.raises(ValueError, match="does not increase"):
@@ -122,8 +130,10 @@ def test_reference_and_estimates_refuse_bad_input():
 
 
 def test_tum_files_round_trip_and_associate_like_evo(tmp_path):
-    from dronument.eval.evo import associate, read_tum, write_tum, yaw_of
+    from dronument.eval.evo import associate, yaw_of
     from dronument.eval.paper_table import read_estimates
+    from dronument.io.tum import read_tum_poses as read_tum
+    from dronument.io.tum import write_tum
 
     t = np.linspace(0.0, 10.0, 101)
     p = np.c_[t, -t, 0.1 * t]

@@ -7,16 +7,17 @@ import struct
 
 import numpy as np
 import pytest
-
-from dronument.io import Cloud
-from dronument.io import read_cloud, write_cloud
+from dronument.io import Cloud, read_cloud, write_cloud
 
 
 @pytest.fixture()
 def cloud() -> Cloud:
     rng = np.random.default_rng(0)
-    return Cloud(points=rng.uniform(-5, 5, (500, 3)), intensity=rng.uniform(0, 1, 500).astype(np.float32),
-                 colour=rng.integers(0, 255, (500, 3)).astype(np.uint8))
+    return Cloud(
+        points=rng.uniform(-5, 5, (500, 3)),
+        intensity=rng.uniform(0, 1, 500).astype(np.float32),
+        colour=rng.integers(0, 255, (500, 3)).astype(np.uint8),
+    )
 
 
 @pytest.mark.parametrize("suffix", [".ply", ".pcd"])
@@ -31,21 +32,26 @@ def test_binary_round_trip(cloud, tmp_path, suffix):
 
 def test_ascii_ply_and_big_endian(tmp_path):
     (tmp_path / "a.ply").write_text(
-        "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
-        "property uchar red\nproperty uchar green\nproperty uchar blue\nelement face 0\n"
+        "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty "
+        "float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nelement face 0\n"
         "property list uchar int vertex_indices\nend_header\n1 2 3 10 20 30\n4 5 6 40 50 60\n"
     )
     a = read_cloud(tmp_path / "a.ply")
     np.testing.assert_allclose(a.points, [[1, 2, 3], [4, 5, 6]])
     np.testing.assert_array_equal(a.colour, [[10, 20, 30], [40, 50, 60]])
-    header = b"ply\nformat binary_big_endian 1.0\nelement vertex 2\nproperty double x\nproperty double y\nproperty double z\nend_header\n"
+    header = (
+        b"ply\nformat binary_big_endian 1.0\nelement vertex 2\n"
+        b"property double x\nproperty double y\nproperty double z\nend_header\n"
+    )
     (tmp_path / "b.ply").write_bytes(header + np.array([[1, 2, 3], [4, 5, 6]], ">f8").tobytes())
     np.testing.assert_allclose(read_cloud(tmp_path / "b.ply").points, [[1, 2, 3], [4, 5, 6]])
 
 
 def _pcd_header(kind: str, n: int) -> bytes:
-    return (f"VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH {n}\n"
-            f"HEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {kind}\n").encode()
+    return (
+        "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH "
+        f"{n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {kind}\n"
+    ).encode()
 
 
 def _lzf_literals(data: bytes) -> bytes:
@@ -58,14 +64,24 @@ def _lzf_literals(data: bytes) -> bytes:
 
 
 def test_pcd_ascii_binary_and_compressed(tmp_path):
-    table = np.array([[1.0, 2.0, 3.0, 0.5], [4.0, 5.0, 6.0, 0.25], [np.nan, np.nan, np.nan, 0.0]], np.float32)
-    (tmp_path / "a.pcd").write_bytes(_pcd_header("ascii", 3) + b"\n".join(b" ".join(b"%g" % v for v in r) for r in table))
+    table = np.array(
+        [[1.0, 2.0, 3.0, 0.5], [4.0, 5.0, 6.0, 0.25], [np.nan, np.nan, np.nan, 0.0]], np.float32
+    )
+    (tmp_path / "a.pcd").write_bytes(
+        _pcd_header("ascii", 3) + b"\n".join(b" ".join(b"%g" % v for v in r) for r in table)
+    )
     (tmp_path / "b.pcd").write_bytes(_pcd_header("binary", 3) + table.tobytes())
     soa = table.T.copy().tobytes()  # compressed PCD stores field after field
-    (tmp_path / "c.pcd").write_bytes(_pcd_header("binary_compressed", 3) + struct.pack("<II", len(_lzf_literals(soa)), len(soa)) + _lzf_literals(soa))
+    (tmp_path / "c.pcd").write_bytes(
+        _pcd_header("binary_compressed", 3)
+        + struct.pack("<II", len(_lzf_literals(soa)), len(soa))
+        + _lzf_literals(soa)
+    )
     for name in ("a.pcd", "b.pcd", "c.pcd"):
         c = read_cloud(tmp_path / name)
-        np.testing.assert_allclose(c.points, table[:2, :3], err_msg=name)  # the NaN point is dropped
+        np.testing.assert_allclose(
+            c.points, table[:2, :3], err_msg=name
+        )  # the NaN point is dropped
         np.testing.assert_allclose(c.intensity, table[:2, 3], err_msg=name)
 
 
@@ -79,11 +95,14 @@ def test_lzf_back_references():
         _core.lzf_decompress(bytes([31]) + b"ab", 33)
 
 
-@pytest.mark.parametrize("text, columns", [
-    ("1 2 3\n4 5 6\n", 3),
-    ("x,y,z,intensity\n1,2,3,0.5\n4,5,6,0.7\n", 4),
-    ("2\n1;2;3;10;20;30\n4;5;6;40;50;60\n", 6),
-])
+@pytest.mark.parametrize(
+    "text, columns",
+    [
+        ("1 2 3\n4 5 6\n", 3),
+        ("x,y,z,intensity\n1,2,3,0.5\n4,5,6,0.7\n", 4),
+        ("2\n1;2;3;10;20;30\n4;5;6;40;50;60\n", 6),
+    ],
+)
 def test_text_clouds(tmp_path, text, columns):
     (tmp_path / "c.xyz").write_text(text)
     c = read_cloud(tmp_path / "c.xyz")
@@ -105,7 +124,9 @@ def test_las_round_trip(tmp_path):
     for suffix in (".las", ".laz"):
         las.write(tmp_path / f"c{suffix}")
         c = read_cloud(tmp_path / f"c{suffix}")
-        np.testing.assert_allclose(c.points, [[500001.5, 5500003.25, 201.0], [500002.5, 5500004.0, 202.5]])
+        np.testing.assert_allclose(
+            c.points, [[500001.5, 5500003.25, 201.0], [500002.5, 5500004.0, 202.5]]
+        )
         np.testing.assert_allclose(c.intensity, [100, 200])
 
 
@@ -123,18 +144,26 @@ def test_octree_as_cloud(geb079_path):
     assert len(c) >= 143_729
 
 
-@pytest.mark.parametrize("name, content, message", [
-    ("e.ply", b"", "empty"),
-    ("x.ply", b"not a ply", "not a PLY"),
-    ("t.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty double x\nproperty double y\nproperty double z\nend_header\n\0\0", "truncated"),
-    ("n.xyz", b"nan nan nan\nnan nan nan\n", "no finite points"),
-    ("w.xyz", b"1 2 3\n4 five 6\n", "non-numbers"),
-    ("h.pcd", b"VERSION 0.7\nFIELDS x y\n", "no DATA line"),
-    ("t.pcd", _pcd_header("binary", 10) + b"\0" * 8, "truncated"),
-    ("f.e57", b"this is not an e57 file at all" * 100, "not a readable E57"),
-    ("f.las", b"this is not a las file" * 100, "not a readable LAS"),
-    ("f.bt", b"garbage\n", "not an OctoMap file"),
-])
+@pytest.mark.parametrize(
+    "name, content, message",
+    [
+        ("e.ply", b"", "empty"),
+        ("x.ply", b"not a ply", "not a PLY"),
+        (
+            "t.ply",
+            b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty double x\nproperty "
+            b"double y\nproperty double z\nend_header\n\0\0",
+            "truncated",
+        ),
+        ("n.xyz", b"nan nan nan\nnan nan nan\n", "no finite points"),
+        ("w.xyz", b"1 2 3\n4 five 6\n", "non-numbers"),
+        ("h.pcd", b"VERSION 0.7\nFIELDS x y\n", "no DATA line"),
+        ("t.pcd", _pcd_header("binary", 10) + b"\0" * 8, "truncated"),
+        ("f.e57", b"this is not an e57 file at all" * 100, "not a readable E57"),
+        ("f.las", b"this is not a las file" * 100, "not a readable LAS"),
+        ("f.bt", b"garbage\n", "not an OctoMap file"),
+    ],
+)
 def test_bad_files(tmp_path, name, content, message):
     (tmp_path / name).write_bytes(content)
     with pytest.raises(ValueError, match=message):

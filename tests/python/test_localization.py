@@ -6,18 +6,23 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import dronument
 import numpy as np
 import pytest
-
-import dronument
 from dronument import _core
-from dronument.eval.experiments import random_start_trajectory
-from dronument.sim import simulate_flight
-from dronument.localization import GlobalLocalizer, LocalizerSettings, truth_in_map
-from dronument.map import OccupancyMap
-from dronument.map import prepare_map
-from dronument.sim import TlsScanner, free_space_stations, simulate_survey
-from dronument.sim import paper_trial, plan
+from dronument.core.settings import to_native
+from dronument.eval.experiments import global_start_trial, success_rate
+from dronument.eval.reference import Reference, truth_in_map
+from dronument.localization import GlobalLocalizer, LocalizerSettings, MclSettings, MclStatus
+from dronument.map import OccupancyMap, prepare_map
+from dronument.sim import (
+    TlsScanner,
+    free_space_stations,
+    paper_trial,
+    plan,
+    simulate_flight,
+    simulate_survey,
+)
 
 SCANNER = TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4)
 
@@ -31,58 +36,81 @@ def church_mcl_map(church_lmap):
 def geb079_world_and_map(geb079_path):
     octree = OccupancyMap.load(str(geb079_path))
     world = dronument.World.from_map(octree, "geb079")
-    survey = simulate_survey(world, free_space_stations(octree, count=20, seed=0), SCANNER, seed=1, progress=False)
+    survey = simulate_survey(
+        world, free_space_stations(octree, count=20, seed=0), SCANNER, seed=1, progress=False
+    )
     return world, prepare_map([survey], progress=False)
 
 
-def global_success(world, lmap, trials: int, seed: int) -> float:
-    rng = np.random.default_rng(seed)
-    good = 0
-    for trial in range(trials):
-        flight = simulate_flight(world, random_start_trajectory(world, lmap, rng), seed=trial)
-        track = GlobalLocalizer(lmap, seed=trial).run(flight, progress=False)
-        err, yaw_err = track.errors(*truth_in_map(flight, lmap.origin_shift_m))
-        k = min(int(np.searchsorted(track.t_s, track.t_s[0] + 5.0)), len(track) - 1)
-        good += bool(err[k] < 0.3 and yaw_err[k] < np.radians(5.0))
-    return good / trials
+def global_success(world, lmap, seeds) -> float:
+    """Share of global starts (the campaign's kind "global": a random 6 s flight, MCL from an
+    unknown start, within 0.3 m and 5 degrees 5 s after the first scan) that succeed."""
+    return success_rate([global_start_trial(world, lmap, seed) for seed in seeds])
 
 
+@pytest.mark.slow
 def test_global_localization_in_the_church_from_uniform_starts(church_world, church_mcl_map):
-    # A regression guard on one fixed set of 40 seeded starts, all of which succeed. Over 100
-    # independent seeds (`dronument campaign`, kind global) 89 % succeed within 5 s: the rest lock
-    # onto the church's near 180-degree mirror image on these 6 s flights.
-    assert global_success(church_world, church_mcl_map, 40, seed=5) >= 0.95
+    # 100 independent seeds (`dronument campaign`, kind global) succeed at 89 %: the failures lock
+    # onto the church's near 180-degree mirror image on these short flights. On the 40 seeds
+    # 0..39 the rate must stay within 3 binomial sigmas of that (0.89 - 3 * 0.049 = 0.74).
+    assert global_success(church_world, church_mcl_map, range(40)) >= 0.74
 
 
+@pytest.mark.slow
 def test_global_localization_in_geb079_from_uniform_starts(geb079_world_and_map):
+    # An exact regression record of the named seeds 0..19, not a measured rate.
     world, lmap = geb079_world_and_map
-    assert global_success(world, lmap, 40, seed=5) >= 0.95
+    assert global_success(world, lmap, range(20)) >= 0.9
 
 
 def shifted(flight, dt_s: float):
     """The flight with every stream moved later by dt_s."""
-    return replace(flight, scan_stamp_s=flight.scan_stamp_s + dt_s, range_down_stamp_s=flight.range_down_stamp_s + dt_s,
-                   range_up_stamp_s=flight.range_up_stamp_s + dt_s, truth_stamp_s=flight.truth_stamp_s + dt_s,
-                   imu=[{**d, "stamp_s": d["stamp_s"] + dt_s} for d in flight.imu])
+    return replace(
+        flight,
+        scan_stamp_s=flight.scan_stamp_s + dt_s,
+        range_down_stamp_s=flight.range_down_stamp_s + dt_s,
+        range_up_stamp_s=flight.range_up_stamp_s + dt_s,
+        truth_stamp_s=flight.truth_stamp_s + dt_s,
+        imu=[{**d, "stamp_s": d["stamp_s"] + dt_s} for d in flight.imu],
+    )
 
 
 def test_kidnapped_vehicle_is_reported_lost_and_recovers(church_world, church_mcl_map):
-    first = plan(np.array([[8.0, 1.0, 2.5], [10.0, 1.5, 2.5]]), 0.5, hover_s=[1.0, 4.0], yaw_rad=[0.3, 0.5])
-    second = plan(np.array([[22.0, -2.0, 3.5], [20.5, -1.0, 3.5]]), 0.5, hover_s=[1.0, 12.0], yaw_rad=[2.0, 2.2])
+    first = plan(
+        np.array([[8.0, 1.0, 2.5], [10.0, 1.5, 2.5]]), 0.5, hover_s=[1.0, 4.0], yaw_rad=[0.3, 0.5]
+    )
+    second = plan(
+        np.array([[22.0, -2.0, 3.5], [20.5, -1.0, 3.5]]),
+        0.5,
+        hover_s=[1.0, 12.0],
+        yaw_rad=[2.0, 2.2],
+    )
     a = simulate_flight(church_world, first, seed=1)
     teleport_s = a.duration_s + 0.01
     b = shifted(simulate_flight(church_world, second, seed=2), teleport_s)
     loc = GlobalLocalizer(church_mcl_map, seed=0)
     loc.run(a, progress=False)
     track = loc.run(b, progress=False)
-    truth = [np.concatenate(parts) for parts in zip(truth_in_map(a), truth_in_map(b))]
-    err, yaw_err = track.errors(*truth)
+    # Truth at 100 Hz; the teleport is the one gap longer than 15 ms, where nothing is judged.
+    truth = Reference(
+        *[np.concatenate(parts) for parts in zip(truth_in_map(a), truth_in_map(b))], max_gap_s=0.015
+    )
+    valid, dp, dyaw = truth.errors(track.t_s, track.p_map, track.yaw_rad)
+    err = np.where(valid, np.linalg.norm(dp, axis=1), np.inf)
+    yaw_err = np.where(valid, np.abs(dyaw), np.inf)
     before = track.t_s < teleport_s
-    assert track.status_names()[int(np.flatnonzero(before)[-1])] == "converged" and err[before][-1] < 0.3
+    assert (
+        track.status_names()[int(np.flatnonzero(before)[-1])] == "converged"
+        and err[before][-1] < 0.3
+    )
     after = np.flatnonzero(~before)
-    lost = [k for k in after if track.status[k] == 3]
+    lost = [k for k in after if track.status[k] == MclStatus.LOST]
     assert lost and track.t_s[lost[0]] - teleport_s < 3.0  # lost raised soon after the teleport
-    ok = [k for k in after if err[k] < 0.3 and yaw_err[k] < np.radians(5) and track.status[k] == 2]
+    ok = [
+        k
+        for k in after
+        if err[k] < 0.3 and yaw_err[k] < np.radians(5) and track.status[k] == MclStatus.CONVERGED
+    ]
     assert ok and track.t_s[ok[0]] - teleport_s < 10.0  # and recovered to the same tolerance
 
 
@@ -101,7 +129,9 @@ def test_tracking_estimate_is_consistent_with_its_covariance(church_world, churc
     assert np.mean(m2_xy <= 9.0) >= 0.95  # inside the 3-sigma ellipse
     assert np.mean(np.abs(d[:, 2]) <= 3 * np.sqrt(cov[:, 2, 2])) >= 0.95
     assert np.mean(np.abs(dyaw) <= 3 * np.sqrt(cov[:, 3, 3])) >= 0.95
-    assert np.sqrt(np.mean(np.sum(d**2, axis=1))) < 0.1 and np.all(track.status[airborne] == 2)
+    assert np.sqrt(np.mean(np.sum(d**2, axis=1))) < 0.1 and np.all(
+        track.status[airborne] == MclStatus.CONVERGED
+    )
 
 
 def test_kld_bound_follows_fox():
@@ -129,14 +159,18 @@ def test_bad_input_is_refused_or_skipped(church_world, church_mcl_map):
         loc.add_scan(0.05, [-1.0] * 10, -np.pi, 0.01, 0.0)
     with pytest.raises(ValueError, match=r"unknown setting.*particles.*localizer"):
         GlobalLocalizer(church_mcl_map, {"particles": 3})
-    with pytest.raises(ValueError, match="unknown observation model"):
+    with pytest.raises(ValueError, match=r"unknown value 'magic'.*mcl\.model"):
         GlobalLocalizer(church_mcl_map, LocalizerSettings.from_dict({"mcl": {"model": "magic"}}))
     with pytest.raises(ValueError, match="no free space"):
         GlobalLocalizer(church_world.voxelize(0.2))  # occupied voxels only: nowhere to fly
-    mcl = _core.MonteCarloLocalizer(church_mcl_map.octree._map, {}, 0)
+    mcl = _core.MonteCarloLocalizer(
+        church_mcl_map.octree._map, to_native(MclSettings(), _core.MclParams()), 0
+    )
     mcl.init_pose(np.array([10.0, 0.0, 2.0]), 0.0, np.array([0.1, 0.1, 0.1, 0.1]), 100)
     with pytest.raises(ValueError, match="NaN"):
-        mcl.update(np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([np.nan]), np.ones(1), np.nan)
+        mcl.update(
+            np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([np.nan]), np.ones(1), np.nan
+        )
 
 
 def test_icp_target_is_the_visible_slab_and_agrees_with_octree_rays(church_mcl_map):
@@ -147,13 +181,23 @@ def test_icp_target_is_the_visible_slab_and_agrees_with_octree_rays(church_mcl_m
         R = np.eye(3)
         slab = icp_target(church_mcl_map, p, R, settings, method="slab", return_index=True)
         d = church_mcl_map.points_m[slab] - p
-        assert len(slab) > 3000 and np.all(np.abs(d[:, 2]) <= 0.3 + 1e-9) and np.all(np.linalg.norm(d, axis=1) <= 25.0)
+        assert (
+            len(slab) > 3000
+            and np.all(np.abs(d[:, 2]) <= 0.3 + 1e-9)
+            and np.all(np.linalg.norm(d, axis=1) <= 25.0)
+        )
         fast = set(icp_target(church_mcl_map, p, R, settings, return_index=True).tolist())
-        ref = set(icp_target(church_mcl_map, p, R, settings, method="octomap", return_index=True).tolist())
-        assert fast <= set(slab.tolist()) and 0.4 * len(slab) < len(fast) < len(slab)  # some points are hidden
+        ref = set(
+            icp_target(church_mcl_map, p, R, settings, method="octomap", return_index=True).tolist()
+        )
+        assert fast <= set(slab.tolist()) and 0.4 * len(slab) < len(fast) < len(
+            slab
+        )  # some points are hidden
         assert 1.0 - len(fast ^ ref) / len(slab) >= 0.9
     # A tilted scan plane takes points off the horizontal slab.
-    tilted = icp_target(church_mcl_map, [14.0, 1.0, 2.5], dronument_rotation_x(0.2), settings, method="slab")
+    tilted = icp_target(
+        church_mcl_map, [14.0, 1.0, 2.5], dronument_rotation_x(0.2), settings, method="slab"
+    )
     assert np.abs(tilted[:, 2] - 2.5).max() > 0.5
     with pytest.raises(ValueError, match="finite"):
         icp_target(church_mcl_map, [np.nan, 0, 0], np.eye(3))

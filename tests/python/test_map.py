@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from dronument import OccupancyMap
 
 
@@ -47,12 +46,17 @@ def test_insert_scan_clears_free_space():
 
 
 def _agreement(octree, origins, seed, max_range_m):
-    """Fast caster vs castRay on random directions: (both-hit fraction, hit/miss mismatch, hit gaps)."""
+    """Fast caster vs castRay on random directions: (both-hit fraction, hit/miss mismatch, hit
+    gaps)."""
     dirs = np.random.default_rng(seed).normal(size=(len(origins), 3))
     fast = octree.cast_rays(origins, dirs, max_range_m)
     ref = octree.cast_rays(origins, dirs, max_range_m, method="octomap")
     both = fast.hit & ref.hit
-    return both.mean(), np.mean(fast.hit != ref.hit), np.linalg.norm(fast.hit_map[both] - ref.hit_map[both], axis=1)
+    return (
+        both.mean(),
+        np.mean(fast.hit != ref.hit),
+        np.linalg.norm(fast.hit_map[both] - ref.hit_map[both], axis=1),
+    )
 
 
 def test_fast_caster_agrees_with_castray_in_church(church_world, church_map):

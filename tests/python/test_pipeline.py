@@ -9,13 +9,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from dronument import _core
 from dronument.eval.experiments import TAKEOFF_SIGMA
-from dronument.sim import WorldEffects, simulate_flight
-from dronument.eval.paper_table import PAPER_TABLE, Reference
-from dronument.localization import Localizer, PipelineSettings, pose_errors
-from dronument.sim import paper_trial
+from dronument.eval.paper_table import PAPER_TABLE
+from dronument.eval.reference import Reference
+from dronument.localization import FusedStatus, IcpStatus, Localizer, LocalStatus, PipelineSettings
+from dronument.sim import WorldEffects, paper_trial, simulate_flight
 
 
 @pytest.fixture(scope="module")
@@ -27,13 +26,12 @@ def localize(lmap, flight, settings=None, seed=0):
     ref = Reference.from_flight(flight, lmap.origin_shift_m)
     loc = Localizer(lmap, settings, seed=seed)
     loc.set_initial_pose(ref.p_map[0], ref.yaw_rad[0], TAKEOFF_SIGMA)
-    return loc, loc.run(flight, progress=False), (ref.t_s, ref.p_map, ref.yaw_rad)
+    return loc, loc.run(flight, progress=False), ref
 
 
 @pytest.fixture(scope="module")
 def trials(paper_runs):
-    return {n: (r.flight, r.result, (r.reference.t_s, r.reference.p_map, r.reference.yaw_rad))
-            for n, r in paper_runs.items()}
+    return {n: (r.flight, r.result, r.reference) for n, r in paper_runs.items()}
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
@@ -42,37 +40,39 @@ def test_fused_accuracy_on_the_paper_trials(paper_runs, n):
     res, ref = run.result, run.reference
     f = res.fused
     assert np.isfinite(f.p_map).all() and np.isfinite(f.covariance).all()
-    assert f.t_s[0] - ref.t_s[0] < 1.0 and ref.t_s[-1] - f.t_s[-1] < 0.1  # the whole flight, takeoff included
+    assert (
+        f.t_s[0] - ref.t_s[0] < 1.0 and ref.t_s[-1] - f.t_s[-1] < 0.1
+    )  # the whole flight, takeoff included
     fused = run.metrics.stages["fused"]  # the numbers the demo's report and metrics.json quote
     assert fused.samples > 0.95 * run.flight.duration_s * 100
     assert fused.rmse_translation_m <= 0.05 and fused.rmse_yaw_deg <= 0.75
     assert fused.max_translation_error_m <= 0.20 and fused.max_yaw_error_deg <= 3.0
     # Cross-check the table's numbers against errors computed directly.
-    dp, dyaw = pose_errors(f.t_s, f.p_map, f.yaw_rad, ref.t_s, ref.p_map, ref.yaw_rad)
-    err = np.linalg.norm(dp, axis=1)
-    assert fused.rmse_translation_m == pytest.approx(np.sqrt(np.mean(err ** 2)), rel=1e-6)
+    valid, dp, dyaw = ref.errors(f.t_s, f.p_map, f.yaw_rad)
+    live = valid & (f.status != FusedStatus.UNINITIALIZED)
+    err, dyaw = np.linalg.norm(dp[live], axis=1), dyaw[live]
+    assert fused.rmse_translation_m == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-6)
     assert fused.max_yaw_error_deg == pytest.approx(np.degrees(np.abs(dyaw).max()), rel=1e-6)
     # The trial matches the paper's length and speeds (5 %).
     paper = PAPER_TABLE[f"trial{n}"]
     for key in ("length_m", "avg_velocity_mps", "max_velocity_mps"):
         assert getattr(run.metrics, key) == pytest.approx(paper[key], rel=0.05), key
     # The local refinement holds most of the flight and beats MCL alone laterally.
-    assert np.mean(res.local.status == 1) > 0.8
+    assert np.mean(res.local.status == LocalStatus.OK) > 0.8
     stages = run.metrics.stages
     assert stages["local"].rmse_lateral_m < stages["global"].rmse_lateral_m
     assert fused.rmse_lateral_m < stages["global"].rmse_lateral_m
-    assert run.realtime_factor > 20  # far from the benchmark's figure; only guards against a pathology
 
 
 def test_icp_covariance_is_consistent(trials):
     # Normalized estimation error squared of the accepted ICP results over the three trials (3 DoF).
     nees = []
-    for flight, res, (tt, pt, yt) in trials.values():
+    for flight, res, ref in trials.values():
         loc = res.local
-        ok = loc.status == 1
-        dp, dyaw = pose_errors(loc.t_s[ok], loc.pose[ok, :2], loc.pose[ok, 2], tt, pt, yt)
-        e = np.c_[dp[:, :2], dyaw]
-        nees.append(np.einsum("ni,nij,nj->n", e, np.linalg.inv(loc.covariance[ok]), e))
+        ok = loc.status == LocalStatus.OK
+        valid, dp, dyaw = ref.errors(loc.t_s[ok], loc.pose[ok, :2], loc.pose[ok, 2])
+        e = np.c_[dp, dyaw][valid]
+        nees.append(np.einsum("ni,nij,nj->n", e, np.linalg.inv(loc.covariance[ok][valid]), e))
     nees = np.concatenate(nees)
     assert len(nees) > 1000
     assert 1.0 <= nees.mean() <= 6.0
@@ -83,14 +83,17 @@ def test_people_below_and_no_ceiling_keep_z(church_world, church_map):
     traj = paper_trial(1, church_world)
     t, p = traj.t_s - traj.t_s[0], traj.p_world
     a, b = p[np.searchsorted(t, 20.0)], p[np.searchsorted(t, 35.0)]
-    walkers = ((a[0], a[1], 0.0, b[0], b[1], 0.0, 0.6, 0.3, 1.8), (b[0], b[1], 0.0, a[0], a[1], 0.0, 0.4, 0.3, 1.7))
+    walkers = (
+        (a[0], a[1], 0.0, b[0], b[1], 0.0, 0.6, 0.3, 1.8),
+        (b[0], b[1], 0.0, a[0], a[1], 0.0, 0.4, 0.3, 1.7),
+    )
     flight = simulate_flight(church_world, traj, effects=WorldEffects(walkers=walkers), seed=4)
     no_ceiling = (flight.range_up_stamp_s > 40.0) & (flight.range_up_stamp_s < 50.0)
     flight = replace(flight, range_up_m=np.where(no_ceiling, np.inf, flight.range_up_m))
-    _, res, (tt, pt, yt) = localize(church_map, flight)
+    _, res, ref = localize(church_map, flight)
     f = res.fused
-    dp, _ = pose_errors(f.t_s, f.p_map, f.yaw_rad, tt, pt, yt)
-    assert np.abs(dp[:, 2]).max() < 0.1
+    valid, dp, _ = ref.errors(f.t_s, f.p_map, f.yaw_rad)
+    assert np.abs(dp[valid, 2]).max() < 0.1
     assert res.vertical.obstacle_below.any()  # the people were seen, and not taken for the floor
 
 
@@ -102,36 +105,46 @@ def test_bad_input_reports_invalid_and_carries_on(church_world, church_map):
     down = flight.range_down_m.copy()
     down[1500:2500] = down[1500]  # a stuck rangefinder
     keep = [(d["stamp_s"] < 25.0) | (d["stamp_s"] > 25.5) for d in flight.imu]  # an IMU gap
-    imu = [{k: (v[m] if isinstance(v, np.ndarray) and len(v) == len(m) else v) for k, v in d.items()}
-           for d, m in zip(flight.imu, keep)]
+    imu = [
+        {k: (v[m] if isinstance(v, np.ndarray) and len(v) == len(m) else v) for k, v in d.items()}
+        for d, m in zip(flight.imu, keep)
+    ]
     bad = replace(flight, scan_range_m=ranges, range_down_m=down, imu=imu)
-    _, res, (tt, pt, yt) = localize(church_map, bad)
+    _, res, ref = localize(church_map, bad)
     f = res.fused
-    assert np.isfinite(f.p_map).all() and np.isfinite(f.yaw_rad).all() and np.isfinite(f.covariance).all()
+    assert (
+        np.isfinite(f.p_map).all()
+        and np.isfinite(f.yaw_rad).all()
+        and np.isfinite(f.covariance).all()
+    )
     assert res.vertical.down_stuck.any()
     few = (res.local.t_s > flight.scan_stamp_s[100]) & (res.local.t_s < flight.scan_stamp_s[129])
-    assert (res.local.status[few] != 1).any()
-    dp, _ = pose_errors(f.t_s, f.p_map, f.yaw_rad, tt, pt, yt)
-    assert np.linalg.norm(dp, axis=1).max() < 0.5
+    assert (res.local.status[few] != LocalStatus.OK).any()
+    valid, dp, _ = ref.errors(f.t_s, f.p_map, f.yaw_rad)
+    assert np.linalg.norm(dp[valid], axis=1).max() < 0.5
 
 
 def test_fast_icp_matches_pcl_on_a_bundle(church_world, church_map):
     flight = simulate_flight(church_world, paper_trial(2, church_world), seed=6)
     cut = flight.duration_s * 0.5
-    part = replace(flight, scan_range_m=flight.scan_range_m[flight.scan_stamp_s < cut],
-                   scan_stamp_s=flight.scan_stamp_s[flight.scan_stamp_s < cut])
-    loc, res, (tt, pt, yt) = localize(church_map, part)
+    part = replace(
+        flight,
+        scan_range_m=flight.scan_range_m[flight.scan_stamp_s < cut],
+        scan_stamp_s=flight.scan_stamp_s[flight.scan_stamp_s < cut],
+    )
+    loc, res, reference = localize(church_map, part)
+    tt, pt, yt = reference.t_s, reference.p_map, reference.yaw_rad
     ref, w = loc.last_reference()
     target = loc.target_points()
     t_ref = res.local.t_s[-1]
     truth_p, truth_yaw = np.interp(t_ref, tt, pt[:, 0]), np.interp(t_ref, tt, pt[:, 1])
     truth = np.array([truth_p, truth_yaw, np.interp(t_ref, tt, np.unwrap(yt))])
     guess = truth + [0.04, -0.03, 0.01]
-    fast = _core.icp2d(ref, _core.IcpTarget(target, 0.05, 0.15, 0.3), guess, {}, w)
-    pcl = _core.icp2d_pcl(ref, target, guess, {})
+    fast = _core.icp2d(ref, _core.IcpTarget(target, 0.05, 0.15, 0.3), guess, _core.IcpParams(), w)
+    pcl = _core.icp2d_pcl(ref, target, guess, _core.IcpParams())
     e_fast = np.hypot(*(fast["pose"][:2] - truth[:2]))
     e_pcl = np.hypot(*(pcl["pose"][:2] - truth[:2]))
-    assert fast["status"] in (0, 3) and e_fast < 0.03
+    assert fast["status"] in (IcpStatus.OK, IcpStatus.NOT_CONVERGED) and e_fast < 0.03
     assert e_fast <= e_pcl + 0.005
     assert abs(fast["pose"][2] - truth[2]) < np.radians(0.3)
 
@@ -141,7 +154,8 @@ def test_pipeline_settings_are_checked(church_map):
         PipelineSettings.from_dict({"icp": {"iterations": 3}})
     with pytest.raises(ValueError, match="ICP settings"):
         Localizer(church_map, PipelineSettings.from_dict({"icp": {"max_iterations": 0}})).run(
-            simulate_flight(_church(), paper_trial(3, _church()), seed=1), progress=False)
+            simulate_flight(_church(), paper_trial(3, _church()), seed=1), progress=False
+        )
     with pytest.raises(ValueError, match="LocalizationMap"):
         Localizer(church_map.octree)
 

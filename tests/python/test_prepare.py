@@ -5,16 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
-
-import dronument
+from conftest import near_solid
 from dronument.cli import app
 from dronument.io import Cloud
-from dronument.map import LocalizationMap
-from dronument.map import PrepareParams, prepare_map
+from dronument.map import LocalizationMap, PrepareParams, prepare_map
 from dronument.sim import TlsScanner, church_stations, simulate_survey
-
-from conftest import near_solid
+from typer.testing import CliRunner
 
 SCANNER = TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4)
 
@@ -66,20 +62,29 @@ def test_church_survey_map_lies_on_the_world(church_world, church_prepared):
 
 
 def _pew_seat_center(world) -> np.ndarray:
-    seats = [p for p in world.primitives if p.label == "pew" and abs(p.bounds()[0][2] - 0.40) < 1e-9
-             and abs(p.bounds()[1][2] - 0.47) < 1e-9]
+    seats = [
+        p
+        for p in world.primitives
+        if p.label == "pew"
+        and abs(p.bounds()[0][2] - 0.40) < 1e-9
+        and abs(p.bounds()[1][2] - 0.47) < 1e-9
+    ]
     lo, hi = seats[len(seats) // 2].bounds()
     return 0.5 * (np.asarray(lo) + np.asarray(hi))
 
 
-def test_shadows_stay_unknown_until_ground_injection_fills_the_floor(church_world, church_survey, church_prepared):
+def test_shadows_stay_unknown_until_ground_injection_fills_the_floor(
+    church_world, church_survey, church_prepared
+):
     x, y, _ = _pew_seat_center(church_world)
     under_pew = [x, y, church_prepared.ground_z(x, y)]  # the floor voxel under a seat
     pillar_core = np.array([[5.0, 5.3, 3.0]])
     bare = prepare_map([church_survey], PrepareParams(ground_injection=False), progress=False)
     assert bare.octree.occupancy([under_pew])[0] == -1  # shadowed by the seat: never seen
     assert church_prepared.octree.occupancy([under_pew])[0] == 1  # the injected floor
-    assert church_prepared.octree.occupancy(pillar_core)[0] == -1  # inside a pillar: unknown, not free
+    assert (
+        church_prepared.octree.occupancy(pillar_core)[0] == -1
+    )  # inside a pillar: unknown, not free
     assert church_prepared.octree.occupancy([[15.0, 0.0, 3.0]])[0] == 0  # the open nave: free
 
 
@@ -97,8 +102,20 @@ def test_georeferenced_surveys_are_shifted(church_survey):
 
 
 def test_survey_is_deterministic(church_world):
-    a = simulate_survey(church_world, church_stations(count=1), TlsScanner(azimuth_step_deg=2, elevation_step_deg=2), seed=3, progress=False)
-    b = simulate_survey(church_world, church_stations(count=1), TlsScanner(azimuth_step_deg=2, elevation_step_deg=2), seed=3, progress=False)
+    a = simulate_survey(
+        church_world,
+        church_stations(count=1),
+        TlsScanner(azimuth_step_deg=2, elevation_step_deg=2),
+        seed=3,
+        progress=False,
+    )
+    b = simulate_survey(
+        church_world,
+        church_stations(count=1),
+        TlsScanner(azimuth_step_deg=2, elevation_step_deg=2),
+        seed=3,
+        progress=False,
+    )
     np.testing.assert_array_equal(a.points, b.points)
     ranges = np.linalg.norm(a.points - a.station_origins_m[0], axis=1)
     assert ranges.min() >= 0.0 and ranges.max() <= 120.0
@@ -133,16 +150,24 @@ def test_bad_map_files(tmp_path):
 
 def test_cli_survey_prepare_show(tmp_path):
     runner = CliRunner()
-    result = runner.invoke(app, ["survey", "-o", str(tmp_path / "s.ply"), "--step", "1.0", "--stations", "3"])
+    result = runner.invoke(
+        app, ["survey", "-o", str(tmp_path / "s.ply"), "--step", "1.0", "--stations", "3"]
+    )
     assert result.exit_code == 0, result.output
-    result = runner.invoke(app, ["map", "prepare", str(tmp_path / "s.ply"), "-o", str(tmp_path / "m.dmap")])
+    result = runner.invoke(
+        app, ["map", "prepare", str(tmp_path / "s.ply"), "-o", str(tmp_path / "m.dmap")]
+    )
     assert result.exit_code == 0, result.output
     assert "map written" in result.output
-    result = runner.invoke(app, ["map", "show", str(tmp_path / "m.dmap"), "-o", str(tmp_path / "m.png")])
+    result = runner.invoke(
+        app, ["map", "show", str(tmp_path / "m.dmap"), "-o", str(tmp_path / "m.png")]
+    )
     assert result.exit_code == 0, result.output
     assert (tmp_path / "m.png").read_bytes()[:4] == b"\x89PNG"
     # A failing preparation writes nothing.
     (tmp_path / "bad.xyz").write_text("nan nan nan\n")
-    result = runner.invoke(app, ["map", "prepare", str(tmp_path / "bad.xyz"), "-o", str(tmp_path / "bad.dmap")])
+    result = runner.invoke(
+        app, ["map", "prepare", str(tmp_path / "bad.xyz"), "-o", str(tmp_path / "bad.dmap")]
+    )
     assert result.exit_code == 2
     assert not (tmp_path / "bad.dmap").exists() and not list(tmp_path.glob("*.tmp"))

@@ -3,13 +3,11 @@
 
 from __future__ import annotations
 
+import dronument
 import numpy as np
 import pytest
-
-import dronument
-from dronument.sim import Primitive
-
 from conftest import near_solid
+from dronument.sim import Primitive
 
 
 def box_room() -> dronument.World:
@@ -48,7 +46,17 @@ def test_church_is_deterministic_and_seeded():
 
 def test_church_parts_and_size(church_world):
     labels = church_world.labels()
-    for part in ("vault", "apse", "apse dome", "pillar", "pew", "altar", "choir loft", "facade", "wall"):
+    for part in (
+        "vault",
+        "apse",
+        "apse dome",
+        "pillar",
+        "pew",
+        "altar",
+        "choir loft",
+        "facade",
+        "wall",
+    ):
         assert part in labels, part
     lo, hi = church_world.bounds()
     assert 10.0 <= hi[2] <= 20.0
@@ -70,7 +78,9 @@ def test_contains_and_voxelize(church_world, church_map):
     assert church_world.contains(pillar_base).all()
     assert church_map.occupancy(pillar_base)[0] == 1
     assert not church_world.contains([[15.0, 0.0, 3.0]]).any()
-    assert church_map.occupancy([[15.0, 0.0, 3.0]])[0] == -1  # the voxelized world knows no free space
+    assert (
+        church_map.occupancy([[15.0, 0.0, 3.0]])[0] == -1
+    )  # the voxelized world knows no free space
     # Surface voxels never lie farther than a voxel diagonal from a solid.
     centers = church_map.occupied_voxel_centers()
     sample = centers[np.random.default_rng(0).choice(len(centers), 3000, replace=False)]

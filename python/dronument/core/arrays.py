@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Checks at the NumPy boundary: shapes, dtypes and finiteness, with messages naming the argument."""
+"""Checks at the NumPy boundary: shapes, dtypes and finiteness, with messages naming the
+argument."""
 
 from __future__ import annotations
 

@@ -10,7 +10,8 @@ from typing import Any
 
 @dataclass(frozen=True)
 class Mount:
-    """Where a sensor sits on the body: position (m) and roll, pitch, yaw (rad) in the body frame."""
+    """Where a sensor sits on the body: position (m) and roll, pitch, yaw (rad), in the body
+    frame."""
 
     p_body_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -65,7 +66,9 @@ def to_native(settings: Any, native: Any, where: str = "") -> Any:
         if hasattr(type(current), "__members__"):  # a bound C++ enum, set by its name
             members = type(current).__members__
             if value not in members:
-                raise ValueError(f"setting '{name}' is {value!r}; choose one of {sorted(members)}")
+                raise ValueError(
+                    f"unknown value {value!r} for setting '{name}'; choose one of {sorted(members)}"
+                )
             value = members[value]
         try:
             setattr(native, f.name, value)

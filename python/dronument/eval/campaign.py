@@ -10,7 +10,8 @@ A campaign is a spec (YAML or a dict)::
     worlds: [0, 1]          # procedural church seeds; each world's map comes from its own survey
     trials: [1, 2, 3]       # tracking only
     seeds: 20               # a count (0..19) or a list of seeds
-    grid:                   # settings to vary (dotted names of `dronument config`); every combination runs
+    grid:                   # settings to vary (dotted names of `dronument config`);
+                            # every combination runs
       localizer.global_particles: [20000, 100000]
 
 Jobs run on a local cluster of worker processes by default, or on the Dask scheduler at an
@@ -61,17 +62,23 @@ class CampaignSpec:
             try:
                 values = tuple(int(v) for v in values)
             except (TypeError, ValueError):
-                raise ValueError(f"'{name}' must be a count or a list of integers, got {values!r}") from None
+                raise ValueError(
+                    f"'{name}' must be a count or a list of integers, got {values!r}"
+                ) from None
             if not values:
                 raise ValueError(f"'{name}' is empty: a campaign needs at least one")
             object.__setattr__(self, name, values)
         if self.kind == "tracking" and any(t not in (1, 2, 3) for t in self.trials):
             raise ValueError(f"trials must be among 1, 2, 3, got {list(self.trials)}")
-        if not isinstance(self.grid, dict) or any(not isinstance(v, (list, tuple)) or not v for v in self.grid.values()):
+        if not isinstance(self.grid, dict) or any(
+            not isinstance(v, (list, tuple)) or not v for v in self.grid.values()
+        ):
             raise ValueError("grid must map setting names to non-empty lists of values")
         from dronument.config import with_overrides
 
-        for combo in self.combinations():  # every combination must be valid settings before anything runs
+        for (
+            combo
+        ) in self.combinations():  # every combination must be valid settings before anything runs
             with_overrides(combo)
 
     @classmethod
@@ -95,19 +102,26 @@ class CampaignSpec:
         except yaml.YAMLError as error:
             raise ValueError(f"'{path}' is not valid YAML or JSON: {error}") from None
         if not isinstance(data, dict):
-            raise ValueError(f"'{path}' must hold a mapping (name, kind, worlds, trials, seeds, grid)")
+            raise ValueError(
+                f"'{path}' must hold a mapping (name, kind, worlds, trials, seeds, grid)"
+            )
         return cls.from_dict(data)
 
     def combinations(self) -> list[dict[str, Any]]:
         """Every combination of the grid's values (one empty combination without a grid)."""
         keys = sorted(self.grid)
-        return [dict(zip(keys, values)) for values in itertools.product(*(self.grid[k] for k in keys))]
+        return [
+            dict(zip(keys, values)) for values in itertools.product(*(self.grid[k] for k in keys))
+        ]
 
     def jobs(self) -> list[dict[str, Any]]:
         trials = self.trials if self.kind == "tracking" else (0,)
-        return [{"job": i, "world": w, "trial": t, "seed": s, "settings": combo}
-                for i, (w, t, s, combo) in enumerate(itertools.product(self.worlds, trials, self.seeds,
-                                                                        self.combinations()))]
+        return [
+            {"job": i, "world": w, "trial": t, "seed": s, "settings": combo}
+            for i, (w, t, s, combo) in enumerate(
+                itertools.product(self.worlds, trials, self.seeds, self.combinations())
+            )
+        ]
 
 
 def world_map(world_seed: int):
@@ -124,19 +138,39 @@ def run_job(spec: CampaignSpec, job: dict[str, Any], lmap) -> dict[str, Any]:
     from dronument.eval.experiments import global_start_trial, tracking_trial
     from dronument.sim.world import ChurchParams, church
 
-    row: dict[str, Any] = {"job": job["job"], "world": job["world"], "seed": job["seed"], **job["settings"]}
+    row: dict[str, Any] = {
+        "job": job["job"],
+        "world": job["world"],
+        "seed": job["seed"],
+        **job["settings"],
+    }
     try:
         settings = with_overrides(job["settings"])
         world = church(ChurchParams(seed=job["world"]))
         if spec.kind == "global":
             row.update(global_start_trial(world, lmap, job["seed"], settings["localizer"]))
             return row
-        run = tracking_trial(world, lmap, job["trial"], flight_seed=job["seed"], localizer_seed=job["seed"],
-                             start=spec.start, settings=settings["pipeline"], global_settings=settings["localizer"],
-                             sensors=settings["sensors"])
+        run = tracking_trial(
+            world,
+            lmap,
+            job["trial"],
+            flight_seed=job["seed"],
+            localizer_seed=job["seed"],
+            start=spec.start,
+            settings=settings["pipeline"],
+            global_settings=settings["localizer"],
+            sensors=settings["sensors"],
+        )
         m = run.metrics
-        row.update({"trial": job["trial"], "length_m": m.length_m, "duration_s": m.duration_s,
-                    "local_accepted_share": m.extra["local_accepted_share"], "realtime_factor": run.realtime_factor})
+        row.update(
+            {
+                "trial": job["trial"],
+                "length_m": m.length_m,
+                "duration_s": m.duration_s,
+                "local_accepted_share": m.extra["local_accepted_share"],
+                "realtime_factor": run.realtime_factor,
+            }
+        )
         for stage, s in m.stages.items():
             for key, value in s.table_dict().items():
                 row[f"{stage}.{key}"] = value
@@ -171,24 +205,40 @@ class CampaignResult:
                 times = [r["converged_after_s"] for r in rows if r["converged_after_s"] is not None]
                 entry["median_converged_after_s"] = float(np.median(times)) if times else None
             else:
-                for key in ("fused.rmse_translation_m", "fused.rmse_yaw_deg", "fused.max_translation_error_m",
-                            "fused.max_yaw_error_deg"):
+                for key in (
+                    "fused.rmse_translation_m",
+                    "fused.rmse_yaw_deg",
+                    "fused.max_translation_error_m",
+                    "fused.max_yaw_error_deg",
+                ):
                     values = [r[key] for r in rows if key in r]
                     if values:
                         entry[f"median {key}"] = float(np.median(values))
                         entry[f"worst {key}"] = float(np.max(values))
-                entry["median realtime_factor"] = float(np.median([r["realtime_factor"] for r in rows]))
+                entry["median realtime_factor"] = float(
+                    np.median([r["realtime_factor"] for r in rows])
+                )
             out.append(entry)
         return out
 
     def save(self, folder: PathLike) -> dict[str, Path]:
-        """campaign.json (spec, rows, summary), results.csv (one row per job), summary.csv and a figure."""
+        """campaign.json (spec, rows, summary), results.csv (one row per job), summary.csv and a
+        figure."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        paths = {"json": folder / "campaign.json", "csv": folder / "results.csv", "summary": folder / "summary.csv",
-                 "figure": folder / "campaign.png"}
-        paths["json"].write_text(json.dumps({"spec": asdict(self.spec), "rows": self.rows, "summary": self.summary()},
-                                            indent=2, default=_json_default))
+        paths = {
+            "json": folder / "campaign.json",
+            "csv": folder / "results.csv",
+            "summary": folder / "summary.csv",
+            "figure": folder / "campaign.png",
+        }
+        paths["json"].write_text(
+            json.dumps(
+                {"spec": asdict(self.spec), "rows": self.rows, "summary": self.summary()},
+                indent=2,
+                default=_json_default,
+            )
+        )
         _write_csv(paths["csv"], self.rows)
         _write_csv(paths["summary"], self.summary())
         import matplotlib.pyplot as plt
@@ -207,29 +257,48 @@ class CampaignResult:
         import matplotlib.pyplot as plt
 
         summary = self.summary()
-        labels = [", ".join(f"{k.split('.')[-1]}={e[k]}" for k in sorted(self.spec.grid)) or "defaults"
-                  for e in summary]
-        fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(summary) + 3), 4.5), constrained_layout=True)
+        labels = [
+            ", ".join(f"{k.split('.')[-1]}={e[k]}" for k in sorted(self.spec.grid)) or "defaults"
+            for e in summary
+        ]
+        fig, ax = plt.subplots(
+            figsize=(max(6.0, 1.2 * len(summary) + 3), 4.5), constrained_layout=True
+        )
         x = np.arange(len(summary))
         if self.spec.kind == "global":
             rates = [e["success_rate"] for e in summary]
             ax.bar(x, rates, color="tab:green")
             for xi, e in zip(x, summary):
-                ax.text(xi, e["success_rate"] + 0.02, f"{e['success_rate']:.0%} of {e['runs']}", ha="center", fontsize=9)
+                ax.text(
+                    xi,
+                    e["success_rate"] + 0.02,
+                    f"{e['success_rate']:.0%} of {e['runs']}",
+                    ha="center",
+                    fontsize=9,
+                )
             ax.set_ylim(0, 1.1)
             ax.set_ylabel("global localization success rate")
         else:
-            labels = [f"trial {e['trial']}" + (f"\n{lab}" if self.spec.grid else "") for e, lab in zip(summary, labels)]
+            labels = [
+                f"trial {e['trial']}" + (f"\n{lab}" if self.spec.grid else "")
+                for e, lab in zip(summary, labels)
+            ]
             for xi, e in zip(x, summary):
-                values = [r["fused.rmse_translation_m"] for r in self.rows if "error" not in r and
-                          all(r.get(k) == e[k] for k in sorted(self.spec.grid) + ["trial"])]
+                values = [
+                    r["fused.rmse_translation_m"]
+                    for r in self.rows
+                    if "error" not in r
+                    and all(r.get(k) == e[k] for k in sorted(self.spec.grid) + ["trial"])
+                ]
                 ax.bar(xi, np.median(values), color="tab:red", alpha=0.4)
                 ax.plot(np.full(len(values), xi), values, "k.", ms=5)
             ax.set_ylabel("fused RMSE translation [m]")
         ax.set_xticks(x)
         ax.set_xticklabels(labels, fontsize=8)
-        ax.set_title(f"Campaign '{self.spec.name}': {len(self.rows)} runs over {len(self.spec.worlds)} world(s)"
-                     + (f", {len(self.failed)} failed" if self.failed else ""))
+        ax.set_title(
+            f"Campaign '{self.spec.name}': {len(self.rows)} runs over {len(self.spec.worlds)} "
+            "world(s)" + (f", {len(self.failed)} failed" if self.failed else "")
+        )
         ax.grid(True, axis="y", alpha=0.3)
         return fig
 
@@ -248,12 +317,21 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
         writer = csv.DictWriter(f, fieldnames=columns)
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
-                             for k, v in row.items()})
+            writer.writerow(
+                {
+                    k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
+                    for k, v in row.items()
+                }
+            )
 
 
-def run_campaign(spec: CampaignSpec, scheduler: Optional[str] = None, workers: int = 2, progress: bool = True,
-                 output: Optional[PathLike] = None) -> CampaignResult:
+def run_campaign(
+    spec: CampaignSpec,
+    scheduler: Optional[str] = None,
+    workers: int = 2,
+    progress: bool = True,
+    output: Optional[PathLike] = None,
+) -> CampaignResult:
     """Run every job of `spec` on a Dask cluster: a local one of `workers` single-threaded
     processes, or the scheduler at `scheduler`. Rows come back in job order."""
     try:
@@ -264,18 +342,33 @@ def run_campaign(spec: CampaignSpec, scheduler: Optional[str] = None, workers: i
         raise ValueError(f"workers must be at least 1, got {workers}")
     jobs = spec.jobs()
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               worker_dashboard_address=None, silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            worker_dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
     else:
         cluster = None
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
             maps = {w: client.submit(world_map, w, key=f"map-world-{w}") for w in spec.worlds}
-            futures = [client.submit(run_job, spec, job, maps[job["world"]], key=f"{spec.name}-job-{job['job']}")
-                       for job in jobs]
+            futures = [
+                client.submit(
+                    run_job, spec, job, maps[job["world"]], key=f"{spec.name}-job-{job['job']}"
+                )
+                for job in jobs
+            ]
             rows = []
-            for future in tqdm(as_completed(futures), total=len(futures), desc=spec.name, unit="run",
-                               disable=not progress):
+            for future in tqdm(
+                as_completed(futures),
+                total=len(futures),
+                desc=spec.name,
+                unit="run",
+                disable=not progress,
+            ):
                 rows.append(future.result())
     finally:
         if cluster is not None:

@@ -18,9 +18,23 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from dronument.eval.experiments import (FLIGHT_SEED, SURVEY_SEED, TAKEOFF_SIGMA, TrialRun, church_survey_map,
-                                   first_global_fix, tracking_trial)
-from dronument.eval.paper_table import PAPER_TABLE, TrialMetrics, fused_nees, local_nees, table_markdown, write_metrics
+from dronument.eval.experiments import (
+    FLIGHT_SEED,
+    SURVEY_SEED,
+    TAKEOFF_SIGMA,
+    TrialRun,
+    church_survey_map,
+    first_global_fix,
+    tracking_trial,
+)
+from dronument.eval.paper_table import (
+    PAPER_TABLE,
+    TrialMetrics,
+    fused_nees,
+    local_nees,
+    table_markdown,
+    write_metrics,
+)
 from dronument.sim.world import ChurchParams, church
 
 
@@ -42,14 +56,21 @@ def _save(fig, path: Path, dpi: int = 100) -> Path:
     return path
 
 
-def run(output_dir: Path, seed: int = 0, trials: tuple[int, ...] = (1, 2, 3), global_start: bool = True,
-        progress: bool = True) -> DemoResult:
+def run(
+    output_dir: Path,
+    seed: int = 0,
+    trials: tuple[int, ...] = (1, 2, 3),
+    global_start: bool = True,
+    progress: bool = True,
+) -> DemoResult:
     """Run the demo into `output_dir` (created); `seed` is the procedural church's."""
     from dronument.eval.plotting import nees_figure, pipeline_figure, trials_overview
 
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
-    steps = tqdm(total=2 + len(trials) + int(global_start), desc="demo", unit="step", disable=not progress)
+    steps = tqdm(
+        total=2 + len(trials) + int(global_start), desc="demo", unit="step", disable=not progress
+    )
     steps.set_postfix_str("church, survey and map")
     t0 = time.perf_counter()
     params = ChurchParams(seed=seed)
@@ -64,9 +85,17 @@ def run(output_dir: Path, seed: int = 0, trials: tuple[int, ...] = (1, 2, 3), gl
         steps.set_postfix_str(f"trial {n}")
         run_ = tracking_trial(world, lmap, n)
         runs[f"trial{n}"] = run_
-        figures.append(_save(pipeline_figure(lmap.octree, run_.result, run_.reference,
-                                             title=f"Trial {n}: every stage against the ground truth (world != map)"),
-                             output_dir / f"trial{n}.png"))
+        figures.append(
+            _save(
+                pipeline_figure(
+                    lmap.octree,
+                    run_.result,
+                    run_.reference,
+                    title=f"Trial {n}: every stage against the ground truth (world != map)",
+                ),
+                output_dir / f"trial{n}.png",
+            )
+        )
         steps.update()
 
     global_info: dict[str, Any] = {}
@@ -79,75 +108,137 @@ def run(output_dir: Path, seed: int = 0, trials: tuple[int, ...] = (1, 2, 3), gl
             from dronument.eval.paper_table import evaluate_tracks, stage_tracks
 
             t_fix = g.flight.scan_stamp_s[0] + fix_s
-            tracks = {k: tuple(a[v[0] >= t_fix] for a in v) for k, v in stage_tracks(g.result).items()}
-            after = {k: asdict(v) for k, v in evaluate_tracks(g.metrics.name, tracks, g.reference).stages.items()}
-        global_info = {"trial": g.metrics.name, "held_within_0.3_m_after_s": fix_s, "stages_after_fix": after,
-                       "stages_whole_flight": {k: asdict(v) for k, v in g.metrics.stages.items()},
-                       "realtime_factor": g.realtime_factor}
-        figures.append(_save(pipeline_figure(lmap.octree, g.result, g.reference,
-                                             title=f"Trial {trials[0]} from an unknown start (global MCL first)"),
-                             output_dir / "global_start.png"))
+            tracks = {
+                k: tuple(a[v[0] >= t_fix] for a in v) for k, v in stage_tracks(g.result).items()
+            }
+            after = {
+                k: asdict(v)
+                for k, v in evaluate_tracks(g.metrics.name, tracks, g.reference).stages.items()
+            }
+        global_info = {
+            "trial": g.metrics.name,
+            "held_within_0.3_m_after_s": fix_s,
+            "stages_after_fix": after,
+            "stages_whole_flight": {k: asdict(v) for k, v in g.metrics.stages.items()},
+            "realtime_factor": g.realtime_factor,
+        }
+        figures.append(
+            _save(
+                pipeline_figure(
+                    lmap.octree,
+                    g.result,
+                    g.reference,
+                    title=f"Trial {trials[0]} from an unknown start (global MCL first)",
+                ),
+                output_dir / "global_start.png",
+            )
+        )
         steps.update()
 
     steps.set_postfix_str("figures and report")
     paths = {name.replace("trial", "trial "): r.reference.p_map for name, r in runs.items()}
     figures.insert(0, _save(trials_overview(lmap.octree, paths), output_dir / "paths.png"))
-    figures.append(_save(nees_figure({n: fused_nees(r.result, r.reference) for n, r in runs.items()}, dof=4,
-                                     title="Fused state (x, y, z, yaw): NEES against the ground truth"),
-                         output_dir / "nees_fused.png"))
-    figures.append(_save(nees_figure({n: local_nees(r.result, r.reference) for n, r in runs.items()}, dof=3,
-                                     title="Local refinement (ICP x, y, yaw): NEES of the accepted results"),
-                         output_dir / "nees_local.png"))
+    figures.append(
+        _save(
+            nees_figure(
+                {n: fused_nees(r.result, r.reference) for n, r in runs.items()},
+                dof=4,
+                title="Fused state (x, y, z, yaw): NEES against the ground truth",
+            ),
+            output_dir / "nees_fused.png",
+        )
+    )
+    figures.append(
+        _save(
+            nees_figure(
+                {n: local_nees(r.result, r.reference) for n, r in runs.items()},
+                dof=3,
+                title="Local refinement (ICP x, y, yaw): NEES of the accepted results",
+            ),
+            output_dir / "nees_local.png",
+        )
+    )
     flight_s = sum(r.flight.duration_s for r in runs.values())
     localize_s = sum(r.localize_s for r in runs.values())
     realtime_factor = flight_s / localize_s
     metrics = [r.metrics for r in runs.values()]
-    setup = {"world": asdict(params), "map_points": int(len(lmap.points_m)), "map_granularity_m": lmap.granularity_m,
-             "map_build_s": round(map_s, 2), "survey_seed": SURVEY_SEED, "flight_seed": FLIGHT_SEED,
-             "localizer_seed": 0, "takeoff_sigma": list(TAKEOFF_SIGMA), "machine": platform.machine(),
-             "localize_s": localize_s, "flight_s": flight_s}
-    metrics_path = write_metrics(output_dir / "metrics.json", metrics, realtime_factor, setup=setup,
-                                 global_start=global_info, paper=PAPER_TABLE)
+    setup = {
+        "world": asdict(params),
+        "map_points": int(len(lmap.points_m)),
+        "map_granularity_m": lmap.granularity_m,
+        "map_build_s": round(map_s, 2),
+        "survey_seed": SURVEY_SEED,
+        "flight_seed": FLIGHT_SEED,
+        "localizer_seed": 0,
+        "takeoff_sigma": list(TAKEOFF_SIGMA),
+        "machine": platform.machine(),
+        "localize_s": localize_s,
+        "flight_s": flight_s,
+    }
+    metrics_path = write_metrics(
+        output_dir / "metrics.json",
+        metrics,
+        realtime_factor,
+        setup=setup,
+        global_start=global_info,
+        paper=PAPER_TABLE,
+    )
     report = output_dir / "report.md"
-    report.write_text(_report(metrics, runs, realtime_factor, setup, global_info, figures, output_dir))
+    report.write_text(
+        _report(metrics, runs, realtime_factor, setup, global_info, figures, output_dir)
+    )
     steps.update()
     steps.close()
-    return DemoResult(output_dir, report, metrics_path, tuple(figures), tuple(metrics), realtime_factor)
+    return DemoResult(
+        output_dir, report, metrics_path, tuple(figures), tuple(metrics), realtime_factor
+    )
 
 
-def _report(metrics: list[TrialMetrics], runs: dict[str, TrialRun], realtime_factor: float, setup: dict,
-            global_info: dict, figures: list[Path], output_dir: Path) -> str:
+def _report(
+    metrics: list[TrialMetrics],
+    runs: dict[str, TrialRun],
+    realtime_factor: float,
+    setup: dict,
+    global_info: dict,
+    figures: list[Path],
+    output_dir: Path,
+) -> str:
     fused = [m.stages["fused"] for m in metrics if "fused" in m.stages]
     lines = [
         "# Dronument: the paper's three trials in the default church",
         "",
-        "Simulated flights: the sensors are ray-cast into the procedural church, and the localizer flies with a "
-        "map prepared from a simulated terrestrial laser survey of it (4 nave stations and the loft, 0.4-degree "
-        f"steps; {setup['map_points']:,} map points, {setup['map_granularity_m']} m voxels). The world is not the "
-        "map. The ground truth is the simulator's exact pose at 100 Hz. The paper's numbers come from real "
-        "flights in the church of St. Mary Magdalene in Chlumin, against a Leica multi-station reference at 5 Hz.",
+        "Simulated flights: the sensors are ray-cast into the procedural church, and the localizer "
+        "flies with a map prepared from a simulated terrestrial laser survey of it (4 nave "
+        f"stations and the loft, 0.4-degree steps; {setup['map_points']:,} map points, "
+        f"{setup['map_granularity_m']} m voxels). The world is not the map. The ground truth is "
+        "the simulator's exact pose at 100 Hz. The paper's numbers come from real flights in the "
+        "church of St. Mary Magdalene in Chlumin, against a Leica multi-station reference at 5 Hz.",
         "",
         f"Each trial starts from its takeoff pose, known within {TAKEOFF_SIGMA[0]} m horizontally, "
-        f"{TAKEOFF_SIGMA[2]} m vertically and {np.degrees(TAKEOFF_SIGMA[3]):.1f} deg of heading. Errors count over "
-        "the whole flight, takeoff included: 3-D translation, and absolute yaw.",
+        f"{TAKEOFF_SIGMA[2]} m vertically and {np.degrees(TAKEOFF_SIGMA[3]):.1f} deg of heading. "
+        "Errors count over the whole flight, takeoff included: 3-D translation, and absolute yaw.",
         "",
         "## The paper's table",
         "",
-        "Ours, with the paper's own numbers in parentheses (the paper reports the fused state). Global: converged "
-        "MCL estimates; local: accepted scan-bundle ICP results with the vertical estimate's z; fused: the Kalman "
-        "filter's state at 100 Hz.",
+        "Ours, with the paper's own numbers in parentheses (the paper reports the fused state). "
+        "Global: converged MCL estimates; local: accepted scan-bundle ICP results with the "
+        "vertical estimate's z; fused: the Kalman filter's state at 100 Hz.",
         "",
         table_markdown(metrics, PAPER_TABLE),
         "",
     ]
     if fused:
-        lines += [f"Fused RMSE over the trials: {min(f.rmse_translation_m for f in fused):.3f}-"
-                  f"{max(f.rmse_translation_m for f in fused):.3f} m and "
-                  f"{min(f.rmse_yaw_deg for f in fused):.2f}-{max(f.rmse_yaw_deg for f in fused):.2f} deg; the paper's "
-                  "0.140-0.230 m and 2.38-2.75 deg.", ""]
+        lines += [
+            f"Fused RMSE over the trials: {min(f.rmse_translation_m for f in fused):.3f}-"
+            f"{max(f.rmse_translation_m for f in fused):.3f} m and "
+            f"{min(f.rmse_yaw_deg for f in fused):.2f}-{max(f.rmse_yaw_deg for f in fused):.2f} "
+            "deg; the paper's 0.140-0.230 m and 2.38-2.75 deg.",
+            "",
+        ]
     lines += [
-        f"Localization speed: {realtime_factor:.0f}x real time on one core ({setup['flight_s']:.1f} s of flight in "
-        f"{setup['localize_s']:.2f} s; the per-map set-up is not counted). Map preparation: {setup['map_build_s']} s.",
+        f"Localization speed: {realtime_factor:.0f}x real time on one core "
+        f"({setup['flight_s']:.1f} s of flight in {setup['localize_s']:.2f} s; the per-map set-up "
+        f"is not counted). Map preparation: {setup['map_build_s']} s.",
         "",
         "| trial | ICP accepted | fused samples | lateral RMSE [m] | vertical RMSE [m] |",
         "|---|---:|---:|---:|---:|",
@@ -155,31 +246,59 @@ def _report(metrics: list[TrialMetrics], runs: dict[str, TrialRun], realtime_fac
     for name, r in runs.items():
         f = r.metrics.stages.get("fused")
         if f is not None:
-            lines.append(f"| {name} | {r.metrics.extra['local_accepted_share']:.0%} | {f.samples} | "
-                         f"{f.rmse_lateral_m:.3f} | {f.rmse_vertical_m:.3f} |")
+            lines.append(
+                f"| {name} | {r.metrics.extra['local_accepted_share']:.0%} | {f.samples} | "
+                f"{f.rmse_lateral_m:.3f} | {f.rmse_vertical_m:.3f} |"
+            )
     lines += ["", "## Figures", ""]
     captions = {
         "paths.png": "The three flown paths over the map's top view.",
-        "global_start.png": "Trial 1 again, from an unknown start: MCL must first find the vehicle.",
-        "nees_fused.png": "Consistency of the fused state: NEES (4 DoF) against the chi-square band.",
-        "nees_local.png": "Consistency of the ICP covariance: NEES (3 DoF) of the accepted results.",
+        "global_start.png": (
+            "Trial 1 again, from an unknown start: MCL must first find the vehicle."
+        ),
+        "nees_fused.png": (
+            "Consistency of the fused state: NEES (4 DoF) against the chi-square band."
+        ),
+        "nees_local.png": (
+            "Consistency of the ICP covariance: NEES (3 DoF) of the accepted results."
+        ),
     }
     for path in figures:
-        caption = captions.get(path.name, f"{path.stem.replace('trial', 'Trial ')}: x, y, z and heading over time "
-                               "for the ground truth, global, local and fused estimates (the paper's figure); "
-                               "the path from above; the fused error inside its 3-sigma band.")
+        caption = captions.get(
+            path.name,
+            f"{path.stem.replace('trial', 'Trial ')}: x, y, z and heading over time "
+            "for the ground truth, global, local and fused estimates (the paper's figure); "
+            "the path from above; the fused error inside its 3-sigma band.",
+        )
         lines += [f"![{path.stem}]({path.relative_to(output_dir)})", "", caption, ""]
     if global_info:
         held = global_info["held_within_0.3_m_after_s"]
         lines += ["## From an unknown start", ""]
         if held is None:
-            lines += ["From an unknown start the fused state did not settle within 0.3 m of the truth by the end.", ""]
+            lines += [
+                "From an unknown start the fused state did not settle within 0.3 m of the truth by "
+                "the end.",
+                "",
+            ]
         else:
             after = global_info["stages_after_fix"].get("fused", {})
-            lines += [f"From an unknown start the fused state stays within 0.3 m of the truth from {held:.1f} s after "
-                      f"the first scan; from then on its RMSE is {after.get('rmse_translation_m', float('nan')):.3f} m "
-                      f"and {after.get('rmse_yaw_deg', float('nan')):.2f} deg (max "
-                      f"{after.get('max_translation_error_m', float('nan')):.3f} m).", ""]
-    lines += ["## Reproduce", "", "```", "dronument demo -o DIR", "```", "",
-              "The same numbers are asserted by `tests/python/test_pipeline.py` (same world, seeds and settings).", ""]
+            lines += [
+                "From an unknown start the fused state stays within 0.3 m of the truth from "
+                f"{held:.1f} s after the first scan; from then on its RMSE is "
+                f"{after.get('rmse_translation_m', float('nan')):.3f} m and "
+                f"{after.get('rmse_yaw_deg', float('nan')):.2f} deg (max "
+                f"{after.get('max_translation_error_m', float('nan')):.3f} m).",
+                "",
+            ]
+    lines += [
+        "## Reproduce",
+        "",
+        "```",
+        "dronument demo -o DIR",
+        "```",
+        "",
+        "The same numbers are asserted by `tests/python/test_pipeline.py` (same world, seeds and "
+        "settings).",
+        "",
+    ]
     return "\n".join(lines)

@@ -35,8 +35,15 @@ class ErrorStats:
         e = np.asarray(errors, np.float64)
         if e.size == 0:
             raise ValueError("no errors to summarize: the trajectories share no poses or pairs")
-        return cls(rmse=float(np.sqrt(np.mean(e**2))), mean=float(e.mean()), median=float(np.median(e)),
-                   std=float(e.std()), min=float(e.min()), max=float(e.max()), sse=float(np.sum(e**2)))
+        return cls(
+            rmse=float(np.sqrt(np.mean(e**2))),
+            mean=float(e.mean()),
+            median=float(np.median(e)),
+            std=float(e.std()),
+            min=float(e.min()),
+            max=float(e.max()),
+            sse=float(np.sum(e**2)),
+        )
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -51,7 +58,9 @@ def _poses(poses: ArrayLike, name: str) -> FloatArray:
     return p
 
 
-def umeyama(source: ArrayLike, target: ArrayLike, with_scale: bool = False) -> tuple[FloatArray, FloatArray, float]:
+def umeyama(
+    source: ArrayLike, target: ArrayLike, with_scale: bool = False
+) -> tuple[FloatArray, FloatArray, float]:
     """Rotation R, translation t and scale s minimizing sum |target - (s R source + t)|^2
     (Umeyama 1991) for N x 3 point sets in correspondence."""
     x, y = np.asarray(source, np.float64), np.asarray(target, np.float64)
@@ -74,7 +83,9 @@ def ape_translation(reference: ArrayLike, estimate: ArrayLike, align: bool = Tru
     aligning the estimate to the reference (rigid, SE(3)) when `align`."""
     ref, est = _poses(reference, "reference"), _poses(estimate, "estimate")
     if len(ref) != len(est):
-        raise ValueError(f"reference and estimate need the same number of poses ({len(ref)} vs {len(est)})")
+        raise ValueError(
+            f"reference and estimate need the same number of poses ({len(ref)} vs {len(est)})"
+        )
     p_est = est[:, :3, 3]
     if align:
         R, t, _ = umeyama(p_est, ref[:, :3, 3])
@@ -98,14 +109,18 @@ def path_pairs(poses: ArrayLike, delta_m: float) -> list[tuple[int, int]]:
     return list(zip(ids, ids[1:]))
 
 
-def rpe_translation(reference: ArrayLike, estimate: ArrayLike, delta_m: float, pairs_from: str = "estimate") -> FloatArray:
+def rpe_translation(
+    reference: ArrayLike, estimate: ArrayLike, delta_m: float, pairs_from: str = "estimate"
+) -> FloatArray:
     """Relative pose errors (translation part, metres) over consecutive pairs `delta_m` of path
     apart: |trans((Q_i^-1 Q_j)^-1 (P_i^-1 P_j))| for reference Q and estimate P. As evo does,
     the pairs are chosen along the estimate's path by default (`pairs_from="reference"` uses
     the reference's)."""
     ref, est = _poses(reference, "reference"), _poses(estimate, "estimate")
     if len(ref) != len(est):
-        raise ValueError(f"reference and estimate need the same number of poses ({len(ref)} vs {len(est)})")
+        raise ValueError(
+            f"reference and estimate need the same number of poses ({len(ref)} vs {len(est)})"
+        )
     if pairs_from not in ("estimate", "reference"):
         raise ValueError(f"pairs_from must be 'estimate' or 'reference', got {pairs_from!r}")
     pairs = path_pairs(est if pairs_from == "estimate" else ref, delta_m)
@@ -123,7 +138,9 @@ def yaw_of(poses: ArrayLike) -> FloatArray:
     return np.arctan2(p[:, 1, 0], p[:, 0, 0])
 
 
-def associate(t_reference_s: ArrayLike, t_estimate_s: ArrayLike, max_diff_s: float = 0.01) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+def associate(
+    t_reference_s: ArrayLike, t_estimate_s: ArrayLike, max_diff_s: float = 0.01
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Index pairs (reference, estimate) of stamps matched by nearest time within `max_diff_s`, as
     evo associates TUM trajectories: each stamp of the shorter trajectory takes its nearest stamp
     in the longer one."""
@@ -134,7 +151,11 @@ def associate(t_reference_s: ArrayLike, t_estimate_s: ArrayLike, max_diff_s: flo
     long, short = (b, a) if swap else (a, b)
     order = np.argsort(long, kind="stable")
     sorted_long = long[order]
-    k = np.clip(np.searchsorted(sorted_long, short), 1, len(long) - 1) if len(long) > 1 else np.zeros(len(short), int)
+    k = (
+        np.clip(np.searchsorted(sorted_long, short), 1, len(long) - 1)
+        if len(long) > 1
+        else np.zeros(len(short), int)
+    )
     if len(long) > 1:
         left_closer = np.abs(short - sorted_long[k - 1]) <= np.abs(sorted_long[k] - short)
         k = np.where(left_closer, k - 1, k)
@@ -142,11 +163,15 @@ def associate(t_reference_s: ArrayLike, t_estimate_s: ArrayLike, max_diff_s: flo
     ok = np.abs(long[match] - short) <= max_diff_s
     i_short, i_long = np.flatnonzero(ok), match[ok]
     if not len(i_short):
-        raise ValueError(f"no stamps match within {max_diff_s} s: are both trajectories on the same clock?")
+        raise ValueError(
+            f"no stamps match within {max_diff_s} s: are both trajectories on the same clock?"
+        )
     return (i_short, i_long) if swap else (i_long, i_short)
 
 
-def poses_of(p: ArrayLike, yaw_rad: Optional[ArrayLike] = None, q_xyzw: Optional[ArrayLike] = None) -> FloatArray:
+def poses_of(
+    p: ArrayLike, yaw_rad: Optional[ArrayLike] = None, q_xyzw: Optional[ArrayLike] = None
+) -> FloatArray:
     """N x 4 x 4 poses from positions and either headings (roll and pitch zero) or unit
     quaternions (x, y, z, w)."""
     p = np.asarray(p, np.float64).reshape(-1, 3)
@@ -160,8 +185,15 @@ def poses_of(p: ArrayLike, yaw_rad: Optional[ArrayLike] = None, q_xyzw: Optional
     return out
 
 
-def evo_stats(t_reference_s: ArrayLike, reference_poses: ArrayLike, t_s: ArrayLike, p: ArrayLike, yaw_rad: ArrayLike,
-              max_diff_s: float = 0.01, delta_m: float = 1.0) -> dict:
+def evo_stats(
+    t_reference_s: ArrayLike,
+    reference_poses: ArrayLike,
+    t_s: ArrayLike,
+    p: ArrayLike,
+    yaw_rad: ArrayLike,
+    max_diff_s: float = 0.01,
+    delta_m: float = 1.0,
+) -> dict:
     """evo's APE (SE(3)-aligned) and RPE (over `delta_m` of path, not aligned) of planar-heading
     estimates against reference poses, stamps associated within `max_diff_s`: {"pairs",
     "ape_m", "rpe_m"} with ErrorStats dicts ("rpe_m" None when the path is shorter than delta_m)."""
@@ -172,4 +204,8 @@ def evo_stats(t_reference_s: ArrayLike, reference_poses: ArrayLike, t_s: ArrayLi
         rpe = ErrorStats.of(rpe_translation(ref, est, delta_m)).as_dict()
     except ValueError:
         rpe = None
-    return {"pairs": int(len(i_est)), "ape_m": ErrorStats.of(ape_translation(ref, est)).as_dict(), "rpe_m": rpe}
+    return {
+        "pairs": int(len(i_est)),
+        "ape_m": ErrorStats.of(ape_translation(ref, est)).as_dict(),
+        "rpe_m": rpe,
+    }

@@ -19,15 +19,15 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
-from dronument.io.flight import Flight
-from dronument.sim.flight import SensorConfig, WorldEffects, simulate_flight
-from dronument.localization.mcl import GlobalLocalizer, flight_space
-from dronument.map.localization_map import LocalizationMap
 from dronument.eval.paper_table import TrialMetrics, evaluate_result
 from dronument.eval.reference import Reference
+from dronument.io.flight import Flight
+from dronument.localization.mcl import GlobalLocalizer, flight_space
 from dronument.localization.pipeline import Localizer, PipelineResult
 from dronument.localization.settings import LocalizerSettings, PipelineSettings
 from dronument.localization.status import FusedStatus, LocalStatus, MclStatus
+from dronument.map.localization_map import LocalizationMap
+from dronument.sim.flight import SensorConfig, WorldEffects, simulate_flight
 from dronument.sim.world import World
 
 #: Known takeoff pose uncertainty (x, y, z, yaw; m and rad) of a tracking start.
@@ -36,14 +36,22 @@ FLIGHT_SEED = 3
 SURVEY_SEED = 1
 
 
-def church_survey_map(world: World, stations: int = 4, loft: bool = True, step_deg: float = 0.4,
-                      seed: int = SURVEY_SEED, progress: bool = False) -> LocalizationMap:
+def church_survey_map(
+    world: World,
+    stations: int = 4,
+    loft: bool = True,
+    step_deg: float = 0.4,
+    seed: int = SURVEY_SEED,
+    progress: bool = False,
+) -> LocalizationMap:
     """The localization map of a world from its simulated TLS survey (never the world itself)."""
     from dronument.map.prepare import prepare_map
     from dronument.sim.survey import TlsScanner, church_stations, simulate_survey
 
     scanner = TlsScanner(azimuth_step_deg=step_deg, elevation_step_deg=step_deg)
-    survey = simulate_survey(world, church_stations(count=stations, loft=loft), scanner, seed=seed, progress=progress)
+    survey = simulate_survey(
+        world, church_stations(count=stations, loft=loft), scanner, seed=seed, progress=progress
+    )
     return prepare_map([survey], progress=progress)
 
 
@@ -63,10 +71,16 @@ class TrialRun:
         return self.flight.duration_s / self.localize_s
 
 
-def localize_flight(lmap: LocalizationMap, flight: Flight, name: str = "flight",
-                    settings: Union[PipelineSettings, dict[str, Any], None] = None,
-                    global_settings: Union[LocalizerSettings, dict[str, Any], None] = None,
-                    start: str = "takeoff", seed: int = 0, progress: bool = False) -> TrialRun:
+def localize_flight(
+    lmap: LocalizationMap,
+    flight: Flight,
+    name: str = "flight",
+    settings: Union[PipelineSettings, dict[str, Any], None] = None,
+    global_settings: Union[LocalizerSettings, dict[str, Any], None] = None,
+    start: str = "takeoff",
+    seed: int = 0,
+    progress: bool = False,
+) -> TrialRun:
     """Localize a flight with the full pipeline and evaluate it against its ground truth.
     `start`: "takeoff" (the true first pose, within TAKEOFF_SIGMA) or "global" (unknown)."""
     if start not in ("takeoff", "global"):
@@ -81,23 +95,44 @@ def localize_flight(lmap: LocalizationMap, flight: Flight, name: str = "flight",
     result = localizer.run(flight, progress=progress)
     localize_s = time.perf_counter() - t0
     metrics = evaluate_result(name, result, reference)
-    metrics.extra.update({"start": start, "local_accepted_share": float(np.mean(result.local.status == LocalStatus.OK))
-                          if len(result.local) else 0.0})
+    metrics.extra.update(
+        {
+            "start": start,
+            "local_accepted_share": float(np.mean(result.local.status == LocalStatus.OK))
+            if len(result.local)
+            else 0.0,
+        }
+    )
     return TrialRun(flight, result, reference, metrics, localize_s, setup_s)
 
 
-def tracking_trial(world: World, lmap: LocalizationMap, trial: int, flight_seed: int = FLIGHT_SEED,
-                   localizer_seed: int = 0, start: str = "takeoff",
-                   settings: Union[PipelineSettings, dict[str, Any], None] = None,
-                   global_settings: Union[LocalizerSettings, dict[str, Any], None] = None,
-                   sensors: SensorConfig = SensorConfig(), effects: WorldEffects = WorldEffects(),
-                   progress: bool = False) -> TrialRun:
+def tracking_trial(
+    world: World,
+    lmap: LocalizationMap,
+    trial: int,
+    flight_seed: int = FLIGHT_SEED,
+    localizer_seed: int = 0,
+    start: str = "takeoff",
+    settings: Union[PipelineSettings, dict[str, Any], None] = None,
+    global_settings: Union[LocalizerSettings, dict[str, Any], None] = None,
+    sensors: SensorConfig = SensorConfig(),
+    effects: WorldEffects = WorldEffects(),
+    progress: bool = False,
+) -> TrialRun:
     """The paper's trial `trial` flown in `world` and localized in `lmap`."""
     from dronument.sim.trajectory import paper_trial
 
-    flight = simulate_flight(world, paper_trial(trial, world), sensors=sensors, effects=effects, seed=flight_seed,
-                             name=f"trial{trial}")
-    return localize_flight(lmap, flight, f"trial{trial}", settings, global_settings, start, localizer_seed, progress)
+    flight = simulate_flight(
+        world,
+        paper_trial(trial, world),
+        sensors=sensors,
+        effects=effects,
+        seed=flight_seed,
+        name=f"trial{trial}",
+    )
+    return localize_flight(
+        lmap, flight, f"trial{trial}", settings, global_settings, start, localizer_seed, progress
+    )
 
 
 def random_start_trajectory(world: World, lmap: LocalizationMap, rng: np.random.Generator):
@@ -112,15 +147,29 @@ def random_start_trajectory(world: World, lmap: LocalizationMap, rng: np.random.
         step = rng.normal(size=3)
         step[2] *= 0.2
         step *= rng.uniform(1.0, 2.5) / np.linalg.norm(step)
-        traj = plan(np.array([p0, p0 + step]), 0.5, hover_s=[1.0, 3.0], yaw_rad=[yaw0, yaw0 + rng.uniform(-0.8, 0.8)])
+        traj = plan(
+            np.array([p0, p0 + step]),
+            0.5,
+            hover_s=[1.0, 3.0],
+            yaw_rad=[yaw0, yaw0 + rng.uniform(-0.8, 0.8)],
+        )
         if len(collisions(world, traj)) == 0 and traj.duration_s >= 6.0:
             return traj
-    raise ValueError("no collision-free random flight found in 1000 draws: is the map's flight space inside the world?")
+    raise ValueError(
+        "no collision-free random flight found in 1000 draws: is the map's flight space inside the "
+        "world?"
+    )
 
 
-def global_start_trial(world: World, lmap: LocalizationMap, seed: int,
-                       settings: Union[LocalizerSettings, dict[str, Any], None] = None,
-                       after_s: float = 5.0, max_error_m: float = 0.3, max_yaw_error_deg: float = 5.0) -> dict[str, Any]:
+def global_start_trial(
+    world: World,
+    lmap: LocalizationMap,
+    seed: int,
+    settings: Union[LocalizerSettings, dict[str, Any], None] = None,
+    after_s: float = 5.0,
+    max_error_m: float = 0.3,
+    max_yaw_error_deg: float = 5.0,
+) -> dict[str, Any]:
     """MCL from an unknown start on a random short flight (seed `seed` for the start, the sensors
     and the filter). Success: `after_s` after the first scan the estimate is within
     `max_error_m` and `max_yaw_error_deg` of the truth."""
@@ -129,14 +178,22 @@ def global_start_trial(world: World, lmap: LocalizationMap, seed: int,
     t0 = time.perf_counter()
     track = GlobalLocalizer(lmap, settings, seed=seed).run(flight, progress=False)
     seconds = time.perf_counter() - t0
-    _, dp, dyaw = Reference.from_flight(flight, lmap.origin_shift_m).errors(track.t_s, track.p_map, track.yaw_rad)
+    _, dp, dyaw = Reference.from_flight(flight, lmap.origin_shift_m).errors(
+        track.t_s, track.p_map, track.yaw_rad
+    )
     err, yaw_err = np.linalg.norm(dp, axis=1), np.abs(dyaw)
     k = min(int(np.searchsorted(track.t_s, track.t_s[0] + after_s)), len(track) - 1)
     converged = np.flatnonzero(track.status == MclStatus.CONVERGED)
-    return {"seed": int(seed), "success": bool(err[k] < max_error_m and yaw_err[k] < np.radians(max_yaw_error_deg)),
-            "error_m": float(err[k]), "yaw_error_deg": float(np.degrees(yaw_err[k])),
-            "converged_after_s": float(track.t_s[converged[0]] - track.t_s[0]) if len(converged) else None,
-            "realtime_factor": flight.duration_s / seconds}
+    return {
+        "seed": int(seed),
+        "success": bool(err[k] < max_error_m and yaw_err[k] < np.radians(max_yaw_error_deg)),
+        "error_m": float(err[k]),
+        "yaw_error_deg": float(np.degrees(yaw_err[k])),
+        "converged_after_s": float(track.t_s[converged[0]] - track.t_s[0])
+        if len(converged)
+        else None,
+        "realtime_factor": flight.duration_s / seconds,
+    }
 
 
 def success_rate(rows: list[dict[str, Any]]) -> float:
@@ -151,7 +208,11 @@ def first_global_fix(run: TrialRun, max_error_m: float = 0.3) -> Optional[float]
     for the rest of the flight (None if it never does)."""
     fused = run.result.fused
     valid, p_ref, _ = run.reference.at(fused.t_s)
-    bad = (~valid) | (np.linalg.norm(fused.p_map - p_ref, axis=1) > max_error_m) | (fused.status == FusedStatus.UNINITIALIZED)
+    bad = (
+        (~valid)
+        | (np.linalg.norm(fused.p_map - p_ref, axis=1) > max_error_m)
+        | (fused.status == FusedStatus.UNINITIALIZED)
+    )
     if bad[-1]:
         return None
     last_bad = np.flatnonzero(bad)

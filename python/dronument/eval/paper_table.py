@@ -27,15 +27,33 @@ STAGES = ("global", "local", "fused")
 
 #: The paper's Table (real flights in the church of St. Mary Magdalene in Chlumin, fused state).
 PAPER_TABLE: dict[str, dict[str, float]] = {
-    "trial1": {"length_m": 24.0548, "avg_velocity_mps": 0.36058, "max_velocity_mps": 1.586,
-               "rmse_translation_m": 0.17919, "rmse_yaw_deg": 2.381, "max_translation_error_m": 0.38537,
-               "max_yaw_error_deg": 6.8066},
-    "trial2": {"length_m": 45.812, "avg_velocity_mps": 0.485, "max_velocity_mps": 2.294,
-               "rmse_translation_m": 0.1402, "rmse_yaw_deg": 2.4601, "max_translation_error_m": 0.5219,
-               "max_yaw_error_deg": 6.92827},
-    "trial3": {"length_m": 21.163, "avg_velocity_mps": 0.5051, "max_velocity_mps": 1.734,
-               "rmse_translation_m": 0.23026, "rmse_yaw_deg": 2.7468, "max_translation_error_m": 0.5944,
-               "max_yaw_error_deg": 11.3023},
+    "trial1": {
+        "length_m": 24.0548,
+        "avg_velocity_mps": 0.36058,
+        "max_velocity_mps": 1.586,
+        "rmse_translation_m": 0.17919,
+        "rmse_yaw_deg": 2.381,
+        "max_translation_error_m": 0.38537,
+        "max_yaw_error_deg": 6.8066,
+    },
+    "trial2": {
+        "length_m": 45.812,
+        "avg_velocity_mps": 0.485,
+        "max_velocity_mps": 2.294,
+        "rmse_translation_m": 0.1402,
+        "rmse_yaw_deg": 2.4601,
+        "max_translation_error_m": 0.5219,
+        "max_yaw_error_deg": 6.92827,
+    },
+    "trial3": {
+        "length_m": 21.163,
+        "avg_velocity_mps": 0.5051,
+        "max_velocity_mps": 1.734,
+        "rmse_translation_m": 0.23026,
+        "rmse_yaw_deg": 2.7468,
+        "max_translation_error_m": 0.5944,
+        "max_yaw_error_deg": 11.3023,
+    },
 }
 
 
@@ -54,8 +72,15 @@ class StageMetrics:
 
     def table_dict(self) -> dict[str, float]:
         """The four numbers of the paper's table."""
-        return {k: getattr(self, k) for k in ("rmse_translation_m", "rmse_yaw_deg", "max_translation_error_m",
-                                             "max_yaw_error_deg")}
+        return {
+            k: getattr(self, k)
+            for k in (
+                "rmse_translation_m",
+                "rmse_yaw_deg",
+                "max_translation_error_m",
+                "max_yaw_error_deg",
+            )
+        }
 
 
 @dataclass
@@ -68,33 +93,48 @@ class StageErrors:
 
     def metrics(self, reference_t0_s: float) -> StageMetrics:
         if len(self.t_s) == 0:
-            raise ValueError("no estimate of this stage falls within the reference (check time stamps and frames)")
+            raise ValueError(
+                "no estimate of this stage falls within the reference (check time stamps and "
+                "frames)"
+            )
         norm = np.linalg.norm(self.error_m, axis=1)
         yaw = np.abs(self.yaw_error_rad)
         return StageMetrics(
-            rmse_translation_m=float(np.sqrt(np.mean(norm**2))), rmse_yaw_deg=float(np.degrees(np.sqrt(np.mean(yaw**2)))),
-            max_translation_error_m=float(norm.max()), max_yaw_error_deg=float(np.degrees(yaw.max())),
-            samples=int(len(self.t_s)), first_estimate_s=float(self.t_s[0] - reference_t0_s),
+            rmse_translation_m=float(np.sqrt(np.mean(norm**2))),
+            rmse_yaw_deg=float(np.degrees(np.sqrt(np.mean(yaw**2)))),
+            max_translation_error_m=float(norm.max()),
+            max_yaw_error_deg=float(np.degrees(yaw.max())),
+            samples=int(len(self.t_s)),
+            first_estimate_s=float(self.t_s[0] - reference_t0_s),
             rmse_lateral_m=float(np.sqrt(np.mean(np.sum(self.error_m[:, :2] ** 2, axis=1)))),
-            rmse_vertical_m=float(np.sqrt(np.mean(self.error_m[:, 2] ** 2))))
+            rmse_vertical_m=float(np.sqrt(np.mean(self.error_m[:, 2] ** 2))),
+        )
 
 
-def _estimate_arrays(t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _estimate_arrays(
+    t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     t = np.asarray(t_s, np.float64)
     p = np.asarray(p_map, np.float64)
     yaw = np.asarray(yaw_rad, np.float64)
     if t.ndim != 1 or p.shape != (len(t), 3) or yaw.shape != (len(t),):
-        raise ValueError(f"estimates must be N times, N x 3 positions and N headings, got {t.shape}, {p.shape}, "
-                         f"{yaw.shape}")
+        raise ValueError(
+            f"estimates must be N times, N x 3 positions and N headings, got {t.shape}, {p.shape}, "
+            f"{yaw.shape}"
+        )
     if not (np.isfinite(t).all() and np.isfinite(p).all() and np.isfinite(yaw).all()):
         raise ValueError("the estimates have NaN or infinite entries")
     if np.any(np.diff(t) < 0):
         k = int(np.argmax(np.diff(t) < 0))
-        raise ValueError(f"estimate time goes backwards at row {k + 1} ({t[k + 1]:.6f} s after {t[k]:.6f} s)")
+        raise ValueError(
+            f"estimate time goes backwards at row {k + 1} ({t[k + 1]:.6f} s after {t[k]:.6f} s)"
+        )
     return t, p, yaw
 
 
-def stage_errors(t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike, reference: Reference) -> StageErrors:
+def stage_errors(
+    t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike, reference: Reference
+) -> StageErrors:
     """Errors of estimates (times, N x 3 positions, headings; map frame) against the reference,
     at the estimates that fall where the reference is valid."""
     t, p, yaw = _estimate_arrays(t_s, p_map, yaw_rad)
@@ -103,7 +143,8 @@ def stage_errors(t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike, reference
 
 
 def stage_tracks(result) -> dict[str, tuple[FloatArray, FloatArray, FloatArray]]:
-    """(times, positions, headings) of each stage of a :class:`dronument.localization.pipeline.PipelineResult`:
+    """(times, positions, headings) of each stage of a
+    :class:`dronument.localization.pipeline.PipelineResult`:
 
     - global: the converged MCL estimates (3 Hz while the local refinement holds);
     - local: the accepted scan-bundle ICP results (x, y, yaw), with z from the vertical estimate
@@ -140,13 +181,20 @@ class TrialMetrics:
 
     def as_dict(self) -> dict[str, Any]:
         """The metrics.json record: the paper's rows per stage, plus coverage details."""
-        return {"name": self.name, "length_m": self.length_m, "duration_s": self.duration_s,
-                "avg_velocity_mps": self.avg_velocity_mps, "max_velocity_mps": self.max_velocity_mps,
-                "stages": {k: asdict(v) for k, v in self.stages.items()}, **self.extra}
+        return {
+            "name": self.name,
+            "length_m": self.length_m,
+            "duration_s": self.duration_s,
+            "avg_velocity_mps": self.avg_velocity_mps,
+            "max_velocity_mps": self.max_velocity_mps,
+            "stages": {k: asdict(v) for k, v in self.stages.items()},
+            **self.extra,
+        }
 
 
-def evaluate_tracks(name: str, tracks: dict[str, tuple[ArrayLike, ArrayLike, ArrayLike]],
-                    reference: Reference) -> TrialMetrics:
+def evaluate_tracks(
+    name: str, tracks: dict[str, tuple[ArrayLike, ArrayLike, ArrayLike]], reference: Reference
+) -> TrialMetrics:
     """The table column of one trial from each stage's estimates; a stage without any estimate
     within the reference is left out."""
     motion = reference.motion()
@@ -155,22 +203,31 @@ def evaluate_tracks(name: str, tracks: dict[str, tuple[ArrayLike, ArrayLike, Arr
         errors = stage_errors(t, p, yaw, reference)
         if len(errors.t_s):
             stages[stage] = errors.metrics(reference.t_s[0])
-    return TrialMetrics(name=name, length_m=motion["length_m"], duration_s=motion["duration_s"],
-                        avg_velocity_mps=motion["avg_velocity_mps"], max_velocity_mps=motion["max_velocity_mps"],
-                        stages=stages)
+    return TrialMetrics(
+        name=name,
+        length_m=motion["length_m"],
+        duration_s=motion["duration_s"],
+        avg_velocity_mps=motion["avg_velocity_mps"],
+        max_velocity_mps=motion["max_velocity_mps"],
+        stages=stages,
+    )
 
 
 def evaluate_result(name: str, result, reference: Reference) -> TrialMetrics:
-    """The table column of one trial from a :class:`dronument.localization.pipeline.PipelineResult`."""
+    """The table column of one trial from a
+    :class:`dronument.localization.pipeline.PipelineResult`."""
     return evaluate_tracks(name, stage_tracks(result), reference)
 
 
 def nees(errors: ArrayLike, covariance: ArrayLike) -> FloatArray:
-    """Normalized estimation error squared e^T P^-1 e per row (N x d errors, N x d x d covariances)."""
+    """Normalized estimation error squared e^T P^-1 e per row (N x d errors, N x d x d
+    covariances)."""
     e = np.asarray(errors, np.float64)
     P = np.asarray(covariance, np.float64)
     if e.ndim != 2 or P.shape != (len(e), e.shape[1], e.shape[1]):
-        raise ValueError(f"NEES needs N x d errors and N x d x d covariances, got {e.shape} and {P.shape}")
+        raise ValueError(
+            f"NEES needs N x d errors and N x d x d covariances, got {e.shape} and {P.shape}"
+        )
     return np.einsum("ni,ni->n", e, np.linalg.solve(P, e[..., None])[..., 0])
 
 
@@ -194,7 +251,9 @@ def local_nees(result, reference: Reference) -> tuple[FloatArray, FloatArray]:
     return t[valid], nees(e, loc.covariance[ok][valid])
 
 
-def table_markdown(trials: list[TrialMetrics], paper: Optional[dict[str, dict[str, float]]] = PAPER_TABLE) -> str:
+def table_markdown(
+    trials: list[TrialMetrics], paper: Optional[dict[str, dict[str, float]]] = PAPER_TABLE
+) -> str:
     """The paper's table laid out as it is, one column per trial; each stage's rows, and the
     paper's own numbers beside ours (in parentheses) when `paper` has the trial."""
     names = [t.name for t in trials]
@@ -209,11 +268,20 @@ def table_markdown(trials: list[TrialMetrics], paper: Optional[dict[str, dict[st
         return f"{value:.{digits}f}" + (f" ({ref:.{digits}f})" if ref is not None else "")
 
     row("length [m]", [cell(t, "length_m", t.length_m, 2) for t in trials])
-    row("avg linear velocity [m/s]", [cell(t, "avg_velocity_mps", t.avg_velocity_mps, 3) for t in trials])
-    row("max linear velocity [m/s]", [cell(t, "max_velocity_mps", t.max_velocity_mps, 3) for t in trials])
-    labels = {"rmse_translation_m": ("RMSE translation [m]", 3), "rmse_yaw_deg": ("RMSE absolute orientation [deg]", 2),
-              "max_translation_error_m": ("max translation error [m]", 3),
-              "max_yaw_error_deg": ("max absolute orientation error [deg]", 2)}
+    row(
+        "avg linear velocity [m/s]",
+        [cell(t, "avg_velocity_mps", t.avg_velocity_mps, 3) for t in trials],
+    )
+    row(
+        "max linear velocity [m/s]",
+        [cell(t, "max_velocity_mps", t.max_velocity_mps, 3) for t in trials],
+    )
+    labels = {
+        "rmse_translation_m": ("RMSE translation [m]", 3),
+        "rmse_yaw_deg": ("RMSE absolute orientation [deg]", 2),
+        "max_translation_error_m": ("max translation error [m]", 3),
+        "max_yaw_error_deg": ("max absolute orientation error [deg]", 2),
+    }
     for stage in STAGES:
         if not any(stage in t.stages for t in trials):
             continue
@@ -226,12 +294,16 @@ def table_markdown(trials: list[TrialMetrics], paper: Optional[dict[str, dict[st
                     continue
                 value = getattr(t.stages[stage], key)
                 # The paper reports the fused state: its numbers stand beside our fused rows.
-                values.append(cell(t, key, value, digits) if stage == "fused" else f"{value:.{digits}f}")
+                values.append(
+                    cell(t, key, value, digits) if stage == "fused" else f"{value:.{digits}f}"
+                )
             row(label, values)
     return "\n".join(lines)
 
 
-def write_metrics(path: PathLike, trials: list[TrialMetrics], realtime_factor: Optional[float], **extra: Any) -> Path:
+def write_metrics(
+    path: PathLike, trials: list[TrialMetrics], realtime_factor: Optional[float], **extra: Any
+) -> Path:
     """metrics.json: {"trials": [...], "realtime_factor": ...} plus any `extra` keys (atomically;
     a realtime factor that was not measured is null)."""
     path = Path(path)
@@ -263,19 +335,28 @@ def read_estimates(path: PathLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     names = table.dtype.names or ()
     missing = [c for c in ("t_s", "x_m", "y_m", "z_m", "yaw_rad") if c not in names]
     if missing:
-        raise ValueError(f"'{path}' lacks the columns {missing} (expected the CSV of `dronument localize` or a TUM file)")
+        raise ValueError(
+            f"'{path}' lacks the columns {missing} (expected the CSV of `dronument localize` or a "
+            "TUM file)"
+        )
     table = np.atleast_1d(table)
     if "status" in names:
         keep = table["status"] == 2 if "particles" in names else table["status"] != 0
         table = table[keep]
     if len(table) == 0:
-        raise ValueError(f"'{path}' holds no estimate that counts (all rows uninitialized or not converged)")
-    return (np.asarray(table["t_s"], np.float64), np.c_[table["x_m"], table["y_m"], table["z_m"]],
-            np.asarray(table["yaw_rad"], np.float64))
+        raise ValueError(
+            f"'{path}' holds no estimate that counts (all rows uninitialized or not converged)"
+        )
+    return (
+        np.asarray(table["t_s"], np.float64),
+        np.c_[table["x_m"], table["y_m"], table["z_m"]],
+        np.asarray(table["yaw_rad"], np.float64),
+    )
 
 
 def stage_name(path: PathLike) -> str:
-    """The stage an estimate file holds, from its name (``..._fused.tum`` -> "fused"), else its stem."""
+    """The stage an estimate file holds, from its name (``..._fused.tum`` -> "fused"), else its
+    stem."""
     stem = Path(path).stem
     for stage in STAGES:
         if stem == stage or stem.endswith(("_" + stage, "." + stage, "-" + stage)):

@@ -11,14 +11,18 @@ from dronument.localization.status import LocalStatus
 from dronument.map.occupancy import OccupancyMap
 
 
-def _slab(center_m: float, origin_m: float, res_m: float, n: int, half_width_m: float = 0.3) -> slice:
+def _slab(
+    center_m: float, origin_m: float, res_m: float, n: int, half_width_m: float = 0.3
+) -> slice:
     """Index range of the cells within +-half_width_m of a coordinate."""
     k = int(np.clip((center_m - origin_m) / res_m, 0, n - 1))
     half = max(int(round(half_width_m / res_m)), 0)
     return slice(max(k - half, 0), min(k + half + 1, n))
 
 
-def top_view(ax, occupancy_map: OccupancyMap, height_m: Optional[float], half_width_m: float = 0.5) -> float:
+def top_view(
+    ax, occupancy_map: OccupancyMap, height_m: Optional[float], half_width_m: float = 0.5
+) -> float:
     """Occupied voxels within +-half_width_m of a height, seen from above, on `ax`; returns the
     height used (the map's middle when None)."""
     states, origin = occupancy_map.grid_states()
@@ -26,8 +30,13 @@ def top_view(ax, occupancy_map: OccupancyMap, height_m: Optional[float], half_wi
     nz, ny, nx = states.shape
     height = origin[2] + 0.5 * nz * res if height_m is None else float(height_m)
     z_slab = _slab(height, origin[2], res, nz, half_width_m=half_width_m)
-    ax.imshow((states == 2)[z_slab].any(axis=0), origin="lower", cmap="Greys",
-              extent=(origin[0], origin[0] + nx * res, origin[1], origin[1] + ny * res), interpolation="nearest")
+    ax.imshow(
+        (states == 2)[z_slab].any(axis=0),
+        origin="lower",
+        cmap="Greys",
+        extent=(origin[0], origin[0] + nx * res, origin[1], origin[1] + ny * res),
+        interpolation="nearest",
+    )
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
@@ -56,7 +65,9 @@ def map_views(
     x_edges = origin[0] + np.array([0, nx]) * res
     y_edges = origin[1] + np.array([0, ny]) * res
     z_edges = origin[2] + np.array([0, nz]) * res
-    center = scan_origin_m if scan_origin_m is not None else origin + 0.5 * np.array([nx, ny, nz]) * res
+    center = (
+        scan_origin_m if scan_origin_m is not None else origin + 0.5 * np.array([nx, ny, nz]) * res
+    )
     z_slab = _slab(center[2], origin[2], res, nz)
     y_slab = _slab(center[1], origin[1], res, ny)
 
@@ -64,14 +75,26 @@ def map_views(
         2, 1, figsize=(11, 10), gridspec_kw={"height_ratios": [ny, nz]}, constrained_layout=True
     )
     occupied = states == 2
-    ax_top.imshow(occupied[z_slab].any(axis=0), origin="lower", cmap="Greys", extent=(*x_edges, *y_edges),
-                  interpolation="nearest")
+    ax_top.imshow(
+        occupied[z_slab].any(axis=0),
+        origin="lower",
+        cmap="Greys",
+        extent=(*x_edges, *y_edges),
+        interpolation="nearest",
+    )
     ax_top.set_title(f"Top view: occupied voxels within ±0.3 m of z = {center[2]:.2f} m")
-    ax_side.imshow(occupied[:, y_slab, :].any(axis=1), origin="lower", cmap="Greys", extent=(*x_edges, *z_edges),
-                   interpolation="nearest")
+    ax_side.imshow(
+        occupied[:, y_slab, :].any(axis=1),
+        origin="lower",
+        cmap="Greys",
+        extent=(*x_edges, *z_edges),
+        interpolation="nearest",
+    )
     ax_side.set_title(f"Side section: occupied voxels within ±0.3 m of y = {center[1]:.2f} m")
     if scan_hits_m is not None and len(scan_hits_m):
-        ax_top.scatter(scan_hits_m[:, 0], scan_hits_m[:, 1], s=4, c="tab:red", label="lidar returns")
+        ax_top.scatter(
+            scan_hits_m[:, 0], scan_hits_m[:, 1], s=4, c="tab:red", label="lidar returns"
+        )
         ax_side.scatter(scan_hits_m[:, 0], scan_hits_m[:, 2], s=2, c="tab:red")
     if scan_origin_m is not None:
         ax_top.plot(*scan_origin_m[:2], marker="^", ms=12, c="tab:blue", label="sensor")
@@ -87,7 +110,9 @@ def map_views(
     return fig
 
 
-def map_overview(octree: OccupancyMap, title: str = "", slice_heights_m: Optional[list[float]] = None):
+def map_overview(
+    octree: OccupancyMap, title: str = "", slice_heights_m: Optional[list[float]] = None
+):
     """Top view, a few horizontal slices (occupied / free / unknown) and a side view of a map."""
     import matplotlib
 
@@ -102,7 +127,11 @@ def map_overview(octree: OccupancyMap, title: str = "", slice_heights_m: Optiona
     extent_xz = (origin[0], origin[0] + nx * res, origin[2], origin[2] + nz * res)
     occupied = states == 2
     z_levels = np.nonzero(occupied.any(axis=(1, 2)))[0]
-    z_lo, z_hi = origin[2] + (z_levels[[0, -1]] + 0.5) * res if len(z_levels) else (origin[2], origin[2] + nz * res)
+    z_lo, z_hi = (
+        origin[2] + (z_levels[[0, -1]] + 0.5) * res
+        if len(z_levels)
+        else (origin[2], origin[2] + nz * res)
+    )
     if slice_heights_m is None:
         slice_heights_m = [float(z_lo + f * (z_hi - z_lo)) for f in (0.1, 0.35, 0.7)]
     states_cmap = ListedColormap(["#f2f2f2", "#a6cee3", "#1f2d3d"])  # unknown, free, occupied
@@ -111,32 +140,63 @@ def map_overview(octree: OccupancyMap, title: str = "", slice_heights_m: Optiona
     grid = fig.add_gridspec(3, 3, height_ratios=[ny, ny, nz])
     ax_top = fig.add_subplot(grid[0, :2])
     column = occupied.sum(axis=0)
-    ax_top.imshow(column, origin="lower", cmap="Greys", extent=extent_xy, interpolation="nearest",
-                  vmax=max(1.0, np.percentile(column[column > 0], 90)) if column.any() else 1.0)
+    ax_top.imshow(
+        column,
+        origin="lower",
+        cmap="Greys",
+        extent=extent_xy,
+        interpolation="nearest",
+        vmax=max(1.0, np.percentile(column[column > 0], 90)) if column.any() else 1.0,
+    )
     ax_top.set_title("Top view: occupied voxels per column")
     ax_info = fig.add_subplot(grid[0, 2])
     ax_info.axis("off")
     lo, hi = octree.bounds()
     counts = [(states == v).sum() for v in (2, 1, 0)]
-    ax_info.text(0.0, 0.95, "\n".join([
-        f"resolution {res:g} m",
-        f"bounds x {lo[0]:.1f} .. {hi[0]:.1f} m",
-        f"       y {lo[1]:.1f} .. {hi[1]:.1f} m",
-        f"       z {lo[2]:.1f} .. {hi[2]:.1f} m",
-        f"occupied voxels {counts[0]:,}",
-        f"free voxels {counts[1]:,}",
-        f"unknown voxels {counts[2]:,}",
-        "", "slices: dark occupied, blue free,", "light grey unknown",
-    ]), va="top", family="monospace", fontsize=10)
+    ax_info.text(
+        0.0,
+        0.95,
+        "\n".join(
+            [
+                f"resolution {res:g} m",
+                f"bounds x {lo[0]:.1f} .. {hi[0]:.1f} m",
+                f"       y {lo[1]:.1f} .. {hi[1]:.1f} m",
+                f"       z {lo[2]:.1f} .. {hi[2]:.1f} m",
+                f"occupied voxels {counts[0]:,}",
+                f"free voxels {counts[1]:,}",
+                f"unknown voxels {counts[2]:,}",
+                "",
+                "slices: dark occupied, blue free,",
+                "light grey unknown",
+            ]
+        ),
+        va="top",
+        family="monospace",
+        fontsize=10,
+    )
     for i, z in enumerate(slice_heights_m[:3]):
         ax = fig.add_subplot(grid[1, i])
         k = int(np.clip((z - origin[2]) / res, 0, nz - 1))
-        ax.imshow(states[k], origin="lower", cmap=states_cmap, vmin=0, vmax=2, extent=extent_xy, interpolation="nearest")
+        ax.imshow(
+            states[k],
+            origin="lower",
+            cmap=states_cmap,
+            vmin=0,
+            vmax=2,
+            extent=extent_xy,
+            interpolation="nearest",
+        )
         ax.set_title(f"Slice at z = {origin[2] + (k + 0.5) * res:.2f} m")
     ax_side = fig.add_subplot(grid[2, :])
     row = occupied.sum(axis=1)
-    ax_side.imshow(row, origin="lower", cmap="Greys", extent=extent_xz, interpolation="nearest",
-                   vmax=max(1.0, np.percentile(row[row > 0], 90)) if row.any() else 1.0)
+    ax_side.imshow(
+        row,
+        origin="lower",
+        cmap="Greys",
+        extent=extent_xz,
+        interpolation="nearest",
+        vmax=max(1.0, np.percentile(row[row > 0], 90)) if row.any() else 1.0,
+    )
     ax_side.set_title("Side view: occupied voxels per row along y")
     for ax in fig.axes:
         if ax is not ax_info:
@@ -148,7 +208,9 @@ def map_overview(octree: OccupancyMap, title: str = "", slice_heights_m: Optiona
     return fig
 
 
-def localization_figure(occupancy_map: OccupancyMap, track, truth: Optional[tuple] = None, title: str = ""):
+def localization_figure(
+    occupancy_map: OccupancyMap, track, truth: Optional[tuple] = None, title: str = ""
+):
     """The estimated track over the map seen from above (coloured by status), and, with a
     reference (t_s, p_map, yaw_rad), the position and heading errors over time."""
     import matplotlib
@@ -157,20 +219,35 @@ def localization_figure(occupancy_map: OccupancyMap, track, truth: Optional[tupl
     import matplotlib.pyplot as plt
 
     rows = 2 if truth is not None else 1
-    fig, axes = plt.subplots(rows, 1, figsize=(11, 5 + 3 * rows), constrained_layout=True,
-                             gridspec_kw={"height_ratios": [2, 1][:rows]})
+    fig, axes = plt.subplots(
+        rows,
+        1,
+        figsize=(11, 5 + 3 * rows),
+        constrained_layout=True,
+        gridspec_kw={"height_ratios": [2, 1][:rows]},
+    )
     axes = np.atleast_1d(axes)
     ax = axes[0]
-    height = top_view(ax, occupancy_map, float(np.median(track.p_map[:, 2])) if len(track) else None)
-    colours = {1: ("tab:orange", "searching"), 2: ("tab:green", "converged"), 3: ("tab:red", "lost")}
+    height = top_view(
+        ax, occupancy_map, float(np.median(track.p_map[:, 2])) if len(track) else None
+    )
+    colours = {
+        1: ("tab:orange", "searching"),
+        2: ("tab:green", "converged"),
+        3: ("tab:red", "lost"),
+    }
     reference = _as_reference(truth) if truth is not None else None
     if reference is not None:
-        ax.plot(reference.p_map[:, 0], reference.p_map[:, 1], c="tab:blue", lw=1.5, label="reference")
+        ax.plot(
+            reference.p_map[:, 0], reference.p_map[:, 1], c="tab:blue", lw=1.5, label="reference"
+        )
     for status, (colour, name) in colours.items():
         sel = track.status == status
         if sel.any():
             ax.scatter(track.p_map[sel, 0], track.p_map[sel, 1], s=6, c=colour, label=f"MCL {name}")
-    ax.set_title(f"Estimated track over the map (occupied voxels within ±0.5 m of z = {height:.1f} m)")
+    ax.set_title(
+        f"Estimated track over the map (occupied voxels within ±0.5 m of z = {height:.1f} m)"
+    )
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
     if reference is not None:
         valid, dp, dyaw = reference.errors(track.t_s, track.p_map, track.yaw_rad)
@@ -192,7 +269,8 @@ def localization_figure(occupancy_map: OccupancyMap, track, truth: Optional[tupl
 
 
 def _as_reference(truth):
-    """A :class:`dronument.eval.reference.Reference` from one, or from a (t_s, p_map, yaw_rad) tuple."""
+    """A :class:`dronument.eval.reference.Reference` from one, or from a (t_s, p_map, yaw_rad)
+    tuple."""
     from dronument.eval.reference import Reference
 
     return truth if isinstance(truth, Reference) else Reference(*truth, max_gap_s=np.inf)
@@ -215,7 +293,9 @@ def pipeline_figure(occupancy_map: OccupancyMap, result, truth=None, title: str 
     fig = plt.figure(figsize=(12, 14), constrained_layout=True)
     grid = fig.add_gridspec(4, 2, height_ratios=[2.2, 1, 1, 1.1])
     ax = fig.add_subplot(grid[0, :])
-    height = top_view(ax, occupancy_map, float(np.median(fused.p_map[:, 2])) if len(fused) else None)
+    height = top_view(
+        ax, occupancy_map, float(np.median(fused.p_map[:, 2])) if len(fused) else None
+    )
     if truth is not None:
         ax.plot(truth[1][:, 0], truth[1][:, 1], c="k", lw=2.5, alpha=0.35, label="reference")
     ax.plot(fused.p_map[:, 0], fused.p_map[:, 1], c="tab:red", lw=1.0, label="fused")
@@ -244,14 +324,20 @@ def pipeline_figure(occupancy_map: OccupancyMap, result, truth=None, title: str 
     a = fig.add_subplot(grid[3, :])
     if truth is not None and len(fused):
         valid, p_ref, _ = _as_reference(truth).at(fused.t_s)
-        dp = np.where(valid[:, None], fused.p_map - p_ref, np.nan)  # gaps in the reference stay gaps
-        for i, (name, colour) in enumerate([("x", "tab:blue"), ("y", "tab:orange"), ("z", "tab:purple")]):
+        dp = np.where(
+            valid[:, None], fused.p_map - p_ref, np.nan
+        )  # gaps in the reference stay gaps
+        for i, (name, colour) in enumerate(
+            [("x", "tab:blue"), ("y", "tab:orange"), ("z", "tab:purple")]
+        ):
             sigma = np.sqrt(fused.covariance[:, i, i])
             a.plot(fused.t_s - t0, dp[:, i], c=colour, lw=0.8, label=f"{name} error")
             a.fill_between(fused.t_s - t0, -3 * sigma, 3 * sigma, color=colour, alpha=0.12)
         sigmas = np.sqrt(fused.covariance[:, [0, 1, 2], [0, 1, 2]])
-        lim = max(1.5 * float(np.nanmax(np.abs(dp))) if np.isfinite(dp).any() else 0.0,
-                  3.0 * float(np.median(sigmas)))
+        lim = max(
+            1.5 * float(np.nanmax(np.abs(dp))) if np.isfinite(dp).any() else 0.0,
+            3.0 * float(np.median(sigmas)),
+        )
         a.set_ylim(-lim, lim)  # the wide band of the first seconds would flatten the errors
         a.set_ylabel("fused error [m] (band: 3 sigma)")
         a.set_xlabel("time [s]")
@@ -275,10 +361,16 @@ def trials_overview(occupancy_map: OccupancyMap, paths: dict[str, np.ndarray], t
     fig, ax = plt.subplots(figsize=(12, 6), constrained_layout=True)
     heights = [float(np.median(p[:, 2])) for p in paths.values()]
     height = top_view(ax, occupancy_map, float(np.median(heights)) if heights else None)
-    for (name, p), colour in zip(paths.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")):
+    for (name, p), colour in zip(
+        paths.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+    ):
         ax.plot(p[:, 0], p[:, 1], c=colour, lw=1.6, label=name)
         ax.plot(p[0, 0], p[0, 1], "o", c=colour, ms=7, mec="k")
-    ax.set_title(title or f"Flown paths over the map (occupied voxels within ±0.5 m of z = {height:.1f} m; o: takeoff)")
+    ax.set_title(
+        title
+        or "Flown paths over the map (occupied voxels within ±0.5 m of "
+        f"z = {height:.1f} m; o: takeoff)"
+    )
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
     return fig
 
@@ -299,13 +391,22 @@ def nees_figure(series: dict[str, tuple[np.ndarray, np.ndarray]], dof: int, titl
     if dof not in CHI2_95:
         raise ValueError(f"NEES bounds are tabulated for 3 and 4 degrees of freedom, got {dof}")
     lo, hi = CHI2_95[dof]
-    fig, (ax, ax_h) = plt.subplots(1, 2, figsize=(13, 4.5), constrained_layout=True,
-                                   gridspec_kw={"width_ratios": [2.2, 1]})
+    fig, (ax, ax_h) = plt.subplots(
+        1, 2, figsize=(13, 4.5), constrained_layout=True, gridspec_kw={"width_ratios": [2.2, 1]}
+    )
     everything = []
-    for (name, (t, v)), colour in zip(series.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red")):
+    for (name, (t, v)), colour in zip(
+        series.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red")
+    ):
         if len(t):
             inside = np.mean((v >= lo) & (v <= hi))
-            ax.plot(t - t[0], v, lw=0.6, c=colour, label=f"{name}: mean {np.mean(v):.2f}, {inside:.0%} in band")
+            ax.plot(
+                t - t[0],
+                v,
+                lw=0.6,
+                c=colour,
+                label=f"{name}: mean {np.mean(v):.2f}, {inside:.0%} in band",
+            )
             everything.append(v)
     ax.axhspan(lo, hi, color="tab:green", alpha=0.1, label=f"chi-square({dof}) 95 % band")
     ax.axhline(dof, c="k", lw=1, ls="--", label=f"expected mean {dof}")
@@ -321,8 +422,11 @@ def nees_figure(series: dict[str, tuple[np.ndarray, np.ndarray]], dof: int, titl
         ax_h.set_xscale("log")
         for bound in (lo, hi):
             ax_h.axvline(bound, c="tab:green", lw=1.2)
-        ax_h.set_title(f"all samples: {np.mean((v >= lo) & (v <= hi)):.0%} inside the band (95 % if consistent)",
-                       fontsize=9)
+        ax_h.set_title(
+            f"all samples: {np.mean((v >= lo) & (v <= hi)):.0%} inside the band (95 % if "
+            "consistent)",
+            fontsize=9,
+        )
         ax_h.set_xlabel("NEES")
         ax_h.set_ylabel("samples")
     if title:
@@ -345,7 +449,11 @@ def errors_figure(errors: dict, outages_s: Optional[list] = None, title: str = "
     for name, e in errors.items():
         if not len(e.t_s):
             continue
-        style = dict(c=colours.get(name), lw=1.0) if name == "fused" else dict(c=colours.get(name), ls="", marker=".", ms=3)
+        style = (
+            dict(c=colours.get(name), lw=1.0)
+            if name == "fused"
+            else dict(c=colours.get(name), ls="", marker=".", ms=3)
+        )
         ax.plot(e.t_s - t0, np.linalg.norm(e.error_m, axis=1), label=name, **style)
         ax_y.plot(e.t_s - t0, np.degrees(np.abs(e.yaw_error_rad)), label=name, **style)
     for a in (ax, ax_y):
@@ -363,7 +471,8 @@ def errors_figure(errors: dict, outages_s: Optional[list] = None, title: str = "
 
 def stages_figure(reference, tracks: dict, title: str = ""):
     """The paper's figure from any estimates: x, y, z and heading over time for the reference
-    (a :class:`dronument.eval.paper_table.Reference`) and each stage (name -> (t_s, p_map, yaw_rad))."""
+    (a :class:`dronument.eval.paper_table.Reference`) and each stage
+    (name -> (t_s, p_map, yaw_rad))."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)

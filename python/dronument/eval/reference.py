@@ -16,7 +16,9 @@ from dronument.io.flight import Flight
 FloatArray = NDArray[np.float64]
 
 
-def truth_in_map(flight: Flight, origin_shift_m: ArrayLike = (0.0, 0.0, 0.0)) -> tuple[FloatArray, FloatArray, FloatArray]:
+def truth_in_map(
+    flight: Flight, origin_shift_m: ArrayLike = (0.0, 0.0, 0.0)
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Ground-truth times, positions and headings of a flight in a map's frame."""
     yaw = yaw_of_quaternion(flight.truth_q_world_body)
     return flight.truth_stamp_s, flight.truth_p_world - np.asarray(origin_shift_m, np.float64), yaw
@@ -40,14 +42,18 @@ class Reference:
         if t.ndim != 1 or len(t) < 2:
             raise ValueError(f"a reference needs at least two samples, got {t.size}")
         if p.shape != (len(t), 3) or yaw.shape != (len(t),):
-            raise ValueError(f"reference positions must be N x 3 and headings N for N = {len(t)} times, "
-                             f"got {p.shape} and {yaw.shape}")
+            raise ValueError(
+                f"reference positions must be N x 3 and headings N for N = {len(t)} times, "
+                f"got {p.shape} and {yaw.shape}"
+            )
         if not (np.isfinite(t).all() and np.isfinite(p).all() and np.isfinite(yaw).all()):
             raise ValueError("the reference has NaN or infinite entries")
         if np.any(np.diff(t) <= 0):
             k = int(np.argmax(np.diff(t) <= 0))
-            raise ValueError(f"reference time does not increase: sample {k + 1} at {t[k + 1]:.6f} s "
-                             f"follows {t[k]:.6f} s")
+            raise ValueError(
+                f"reference time does not increase: sample {k + 1} at {t[k + 1]:.6f} s "
+                f"follows {t[k]:.6f} s"
+            )
         if not self.max_gap_s > 0:
             raise ValueError(f"max_gap_s must be positive, got {self.max_gap_s}")
         object.__setattr__(self, "t_s", t)
@@ -55,10 +61,15 @@ class Reference:
         object.__setattr__(self, "yaw_rad", yaw)
 
     @classmethod
-    def from_flight(cls, flight, origin_shift_m: ArrayLike = (0.0, 0.0, 0.0), max_gap_s: float = 0.5) -> "Reference":
-        """The ground truth of a flight (simulated, or a log with a reference topic) in a map's frame."""
+    def from_flight(
+        cls, flight, origin_shift_m: ArrayLike = (0.0, 0.0, 0.0), max_gap_s: float = 0.5
+    ) -> "Reference":
+        """The ground truth of a flight (simulated, or a log with a reference topic) in a map's
+        frame."""
         if len(flight.truth_stamp_s) < 2:
-            raise ValueError("the flight has no ground truth to evaluate against (no pose or odometry topic)")
+            raise ValueError(
+                "the flight has no ground truth to evaluate against (no pose or odometry topic)"
+            )
         t, p, yaw = truth_in_map(flight, origin_shift_m)
         return cls(t, p, yaw, max_gap_s=max_gap_s)
 
@@ -67,7 +78,9 @@ class Reference:
         keep = np.ones(len(self.t_s), bool)
         for start, end in outages_s:
             keep &= ~((self.t_s >= start) & (self.t_s <= end))
-        return Reference(self.t_s[keep], self.p_map[keep], self.yaw_rad[keep], self.max_gap_s, self.label)
+        return Reference(
+            self.t_s[keep], self.p_map[keep], self.yaw_rad[keep], self.max_gap_s, self.label
+        )
 
     def outages(self) -> list[tuple[float, float]]:
         """The (start, end) times of the gaps longer than max_gap_s."""
@@ -86,16 +99,24 @@ class Reference:
         yaw = wrap_angle(np.interp(t, self.t_s, np.unwrap(self.yaw_rad)))
         return valid, p, yaw
 
-    def errors(self, t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
+    def errors(
+        self, t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike
+    ) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
         """(valid, position errors, heading errors) of estimates at the times `t_s`: estimate
         minus reference, N x 3 (or N x 2 for planar positions) in metres, and signed wrapped
         heading errors in radians; `valid` as in :meth:`at`."""
         t = np.asarray(t_s, np.float64)
         p = np.asarray(p_map, np.float64)
         if p.ndim != 2 or p.shape[0] != len(t) or p.shape[1] not in (2, 3):
-            raise ValueError(f"positions must be N x 3 (or N x 2) for N = {len(t)} times, got {p.shape}")
+            raise ValueError(
+                f"positions must be N x 3 (or N x 2) for N = {len(t)} times, got {p.shape}"
+            )
         valid, p_ref, yaw_ref = self.at(t)
-        return valid, p - p_ref[:, : p.shape[1]], wrap_angle(np.asarray(yaw_rad, np.float64) - yaw_ref)
+        return (
+            valid,
+            p - p_ref[:, : p.shape[1]],
+            wrap_angle(np.asarray(yaw_rad, np.float64) - yaw_ref),
+        )
 
     def motion(self) -> dict[str, float]:
         """Length (m), duration (s), average and maximum linear velocity (m/s) of the reference.
@@ -107,5 +128,9 @@ class Reference:
         length = float(step.sum())
         duration = float(self.t_s[-1] - self.t_s[0])
         v = step[within] / dt[within]
-        return {"length_m": length, "duration_s": duration, "avg_velocity_mps": length / duration,
-                "max_velocity_mps": float(v.max()) if len(v) else float("nan")}
+        return {
+            "length_m": length,
+            "duration_s": duration,
+            "avg_velocity_mps": length / duration,
+            "max_velocity_mps": float(v.max()) if len(v) else float("nan"),
+        }

@@ -1,9 +1,11 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """File formats: survey clouds (E57, LAS/LAZ, PCD, PLY, XYZ/CSV text, OctoMap), flight logs
-(ROS bags), trajectory files (TUM, KITTI) and 2-D laser logs (CARMEN, in :mod:`dronument.io.carmen`).
+(ROS bags), trajectory files (TUM, KITTI) and 2-D laser logs (CARMEN, in
+:mod:`dronument.io.carmen`).
 
-Every survey-cloud reader returns a :class:`dronument.io.cloud.Cloud` in float64, drops non-finite points and
-raises FileNotFoundError for a missing file and ValueError for an unreadable one.
+Every survey-cloud reader returns a :class:`dronument.io.cloud.Cloud` in float64, drops
+non-finite points and raises FileNotFoundError for a missing file and ValueError for an
+unreadable one.
 """
 
 from __future__ import annotations
@@ -13,8 +15,8 @@ from typing import Callable, Union
 
 import numpy as np
 
-from dronument.io.cloud import Cloud
 from dronument.io import octree, pcd, ply, text
+from dronument.io.cloud import Cloud
 from dronument.io.flight import Flight
 from dronument.io.flightlog import read_flight, write_flight
 from dronument.io.tum import read_kitti, read_tum, read_tum_poses, write_tum
@@ -43,7 +45,15 @@ def _read_las(path: Path) -> Cloud:
     return las.read(path)
 
 
-_READERS.update({".e57": _read_e57, ".las": _read_las, ".laz": _read_las, ".bt": octree.read, ".ot": octree.read})
+_READERS.update(
+    {
+        ".e57": _read_e57,
+        ".las": _read_las,
+        ".laz": _read_las,
+        ".bt": octree.read,
+        ".ot": octree.read,
+    }
+)
 SUPPORTED = tuple(sorted(_READERS))
 
 
@@ -54,7 +64,10 @@ def read_cloud(path: PathLike) -> Cloud:
         raise FileNotFoundError(f"no point cloud file at '{path}'")
     reader = _READERS.get(path.suffix.lower())
     if reader is None:
-        raise ValueError(f"unsupported point cloud format '{path.suffix}' for '{path}'; supported: {', '.join(SUPPORTED)}")
+        raise ValueError(
+            f"unsupported point cloud format '{path.suffix}' for '{path}'; supported: "
+            f"{', '.join(SUPPORTED)}"
+        )
     if path.stat().st_size == 0:
         raise ValueError(f"'{path}' is empty")
     cloud = reader(path)
@@ -82,6 +95,15 @@ def write_cloud(cloud: Cloud, path: PathLike) -> Path:
 
 
 __all__ = [
-    "SUPPORTED", "Cloud", "Flight", "read_cloud", "read_flight", "read_kitti", "read_tum", "read_tum_poses",
-    "write_cloud", "write_flight", "write_tum",
+    "SUPPORTED",
+    "Cloud",
+    "Flight",
+    "read_cloud",
+    "read_flight",
+    "read_kitti",
+    "read_tum",
+    "read_tum_poses",
+    "write_cloud",
+    "write_flight",
+    "write_tum",
 ]

@@ -4,13 +4,15 @@
 
 A CARMEN log is a text file (plain or gzip) of one record per line. The records read here:
 
-* ``FLASER n r1 .. rn x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp``:
-  a front-laser scan with its pose ``x y theta`` (SLAM-corrected in corrected logs; see "Laser
-  position" below) and the odometry pose; ``RLASER`` has the same layout for the rear laser.
+* ``FLASER n r1 .. rn x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname
+  logger_timestamp``: a front-laser scan with its pose ``x y theta`` (SLAM-corrected in
+  corrected logs; see "Laser position" below) and the odometry pose; ``RLASER`` has the same
+  layout for the rear laser.
 * ``ROBOTLASER1`` / ``ROBOTLASER2`` (newer logs): ``laser_type start_angle field_of_view
   angular_resolution maximum_range accuracy remission_mode n r1 .. rn m e1 .. em laser_x laser_y
   laser_theta robot_x robot_y robot_theta tv rv forward_safety_dist side_safety_dist turn_axis
-  timestamp host logger_timestamp``; used for the front (rear) laser when a log has no FLASER (RLASER).
+  timestamp host logger_timestamp``; used for the front (rear) laser when a log has no FLASER
+  (RLASER).
 * ``ODOM x y theta tv rv accel ipc_timestamp host logger_timestamp`` and ``PARAM name value ...``.
 
 ``RAWLASER1..4`` (no pose), ``SYNC``, ``TRUEPOS``, ``NEFF``, ``LASER3/4``, ``ROBOTLASER0`` and
@@ -29,8 +31,8 @@ is one increment short of +pi/2, as CARMEN's own tools place them). ROBOTLASER r
 ``start_angle`` and ``angular_resolution`` themselves.
 
 Laser position: the laser sits ``laser_offset_m`` ahead of ``pose`` along its heading. CARMEN
-writes the laser's pose (the robot pose moved by PARAM ``robot_frontlaser_offset``) as the first pose
-of FLASER/RLASER records, so for them the offset is 0 by default and the PARAM value is only
+writes the laser's pose (the robot pose moved by PARAM ``robot_frontlaser_offset``) as the first
+pose of FLASER/RLASER records, so for them the offset is 0 by default and the PARAM value is only
 reported (``stats["laser_offset_param_m"]``): on the real logs with a -0.04 m PARAM offset
 (Belgioioso, Freiburg 079) the scans agree best with each other without moving the laser again.
 ROBOTLASER records give both poses: ``pose`` is the robot pose and the offset the median forward
@@ -55,19 +57,43 @@ from typing import Iterator, Optional, Sequence, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-
 PathLike = Union[str, Path]
 
 SICK_MAX_RANGE_M = 81.9  #: default maximum range when a log does not state one
 MALFORMED_KEPT = 20  #: how many malformed lines are kept (line number and reason) in stats
 SATURATION_MIN_RANGE_M = 20.0  #: a repeated largest range below this is never taken as "no return"
-SATURATION_MIN_SHARE = 1e-3  #: ... nor one repeated on fewer than this share of all beams (and 20 beams)
+SATURATION_MIN_SHARE = (
+    1e-3  #: ... nor one repeated on fewer than this share of all beams (and 20 beams)
+)
 
 _IGNORED = frozenset(
-    {"SYNC", "TRUEPOS", "NEFF", "LASER3", "LASER4", "ROBOTLASER0", "RAWLASER1", "RAWLASER2", "RAWLASER3",
-     "RAWLASER4", "REMISSIONLASER1", "REMISSIONLASER2", "REMISSIONLASER3", "REMISSIONLASER4", "GPSNMEA",
-     "GPSGGA", "GPSRMC", "SONAR", "BUMPER", "SCANMARK", "POSITIONLASER", "VECTORMOVE", "ROBOTVELOCITY",
-     "FOLLOWTRAJECTORY", "BASEVELOCITY"}
+    {
+        "SYNC",
+        "TRUEPOS",
+        "NEFF",
+        "LASER3",
+        "LASER4",
+        "ROBOTLASER0",
+        "RAWLASER1",
+        "RAWLASER2",
+        "RAWLASER3",
+        "RAWLASER4",
+        "REMISSIONLASER1",
+        "REMISSIONLASER2",
+        "REMISSIONLASER3",
+        "REMISSIONLASER4",
+        "GPSNMEA",
+        "GPSGGA",
+        "GPSRMC",
+        "SONAR",
+        "BUMPER",
+        "SCANMARK",
+        "POSITIONLASER",
+        "VECTORMOVE",
+        "ROBOTVELOCITY",
+        "FOLLOWTRAJECTORY",
+        "BASEVELOCITY",
+    }
 )
 
 
@@ -131,20 +157,24 @@ class CarmenLog:
     @property
     def angles_rad(self) -> NDArray[np.float64]:
         """The beam angles in the robot frame (0 = heading, counter-clockwise)."""
-        return self.angle_min_rad + self.angle_increment_rad * np.arange(self.n_beams, dtype=np.float64)
+        return self.angle_min_rad + self.angle_increment_rad * np.arange(
+            self.n_beams, dtype=np.float64
+        )
 
     def laser_positions(self, indices: Optional[ArrayLike] = None) -> NDArray[np.float64]:
         """The laser's x, y in the world (the corrected pose moved by the forward offset), K x 2."""
         idx = scan_indices(self, indices)
         pose = self.pose[idx]
-        return pose[:, :2] + self.laser_offset_m * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+        return pose[:, :2] + self.laser_offset_m * np.stack(
+            [np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1
+        )
 
     def scan(self, i: int) -> CarmenScan:
         """Scan i (in time order)."""
         return CarmenScan(float(self.t_s[i]), self.range_m[i], self.pose[i], self.odom_pose[i])
 
 
-# --------------------------------------------------------------------------------------------- reading
+# ------------------------------------------------------------------------------------------ reading
 
 
 class _Stats:
@@ -172,8 +202,8 @@ def _lines(path: Path) -> Iterator[str]:
                 yield from f
         except (OSError, EOFError, zlib.error) as error:
             raise ValueError(
-                f"'{path}' is a damaged gzip file ({error}); hint: re-copy it, or recover its readable "
-                f"part with `zcat '{path}' > log.txt` and read that"
+                f"'{path}' is a damaged gzip file ({error}); hint: re-copy it, or recover its "
+                f"readable part with `zcat '{path}' > log.txt` and read that"
             ) from None
     else:
         with open(path, "r", encoding="utf-8", errors="replace") as f:
@@ -214,7 +244,14 @@ def _parse_flaser(tokens: list[str]) -> dict:
     tail = _floats(tokens[2 + n : 9 + n], "pose or timestamp")
     if not np.isfinite(tail).all():
         raise ValueError("non-finite pose or timestamp")
-    return {"n": n, "ranges": ranges, "pose": tail[0:3], "odom": tail[3:6], "t": tail[6], "geometry": None}
+    return {
+        "n": n,
+        "ranges": ranges,
+        "pose": tail[0:3],
+        "odom": tail[3:6],
+        "t": tail[6],
+        "geometry": None,
+    }
 
 
 def _parse_robotlaser(tokens: list[str]) -> dict:
@@ -223,11 +260,15 @@ def _parse_robotlaser(tokens: list[str]) -> dict:
     head = _floats(tokens[2:8], "laser setting")
     n = _count(tokens[8])
     if len(tokens) < n + 10:
-        raise ValueError(f"truncated: {len(tokens)} fields, more than {n + 10} expected for {n} beams")
+        raise ValueError(
+            f"truncated: {len(tokens)} fields, more than {n + 10} expected for {n} beams"
+        )
     m = _count(tokens[9 + n], "remission count", least=0)
     need = n + m + 24
     if len(tokens) < need:
-        raise ValueError(f"truncated: {len(tokens)} fields, {need} expected for {n} beams, {m} remissions")
+        raise ValueError(
+            f"truncated: {len(tokens)} fields, {need} expected for {n} beams, {m} remissions"
+        )
     ranges = _floats(tokens[9 : 9 + n], "range")
     tail = _floats(tokens[10 + n + m : 10 + n + m + 12], "pose or timestamp")
     if not (np.isfinite(tail).all() and np.isfinite(head[[0, 2, 3]]).all()):
@@ -235,8 +276,16 @@ def _parse_robotlaser(tokens: list[str]) -> dict:
     laser_pose, robot_pose = tail[0:3], tail[3:6]
     dx, dy = laser_pose[:2] - robot_pose[:2]
     forward = dx * math.cos(robot_pose[2]) + dy * math.sin(robot_pose[2])
-    return {"n": n, "ranges": ranges, "pose": robot_pose, "odom": np.full(3, np.nan), "t": tail[11],
-            "geometry": (float(head[0]), float(head[2])), "max_range": float(head[3]), "offset": forward}
+    return {
+        "n": n,
+        "ranges": ranges,
+        "pose": robot_pose,
+        "odom": np.full(3, np.nan),
+        "t": tail[11],
+        "geometry": (float(head[0]), float(head[2])),
+        "max_range": float(head[3]),
+        "offset": forward,
+    }
 
 
 def _parse_odom(tokens: list[str]) -> NDArray[np.float64]:
@@ -254,7 +303,10 @@ def _beam_geometry(n: int, rear: bool) -> tuple[float, float]:
 
 
 def read_carmen(
-    path: PathLike, laser: str = "front", max_range_m: Optional[float] = None, laser_offset_m: Optional[float] = None
+    path: PathLike,
+    laser: str = "front",
+    max_range_m: Optional[float] = None,
+    laser_offset_m: Optional[float] = None,
 ) -> CarmenLog:
     """Read the scans of one laser of a CARMEN log (plain text or gzip, detected by content).
 
@@ -324,16 +376,25 @@ def read_carmen(
     if not found:
         raise ValueError(
             f"'{path}' holds no usable {laser} laser scan ({stats.lines} lines: {summary}; "
-            f"{stats.malformed} malformed). Hint: the reader needs {old_tag} or {new_tag} records, which carry "
-            f"the robot pose; RAWLASER records carry none"
+            f"{stats.malformed} malformed). Hint: the reader needs {old_tag} or {new_tag} records, "
+            "which carry the robot pose; RAWLASER records carry none"
         )
 
     # Keep the dominant beam layout (beam count, and for ROBOTLASER the angles too).
-    layouts = Counter((rec["n"], rec["geometry"] and (round(rec["geometry"][0], 6), round(rec["geometry"][1], 9)))
-                      for _, rec in found)
+    layouts = Counter(
+        (rec["n"], rec["geometry"] and (round(rec["geometry"][0], 6), round(rec["geometry"][1], 9)))
+        for _, rec in found
+    )
     layout = layouts.most_common(1)[0][0]
-    kept = [(ln, rec) for ln, rec in found
-            if (rec["n"], rec["geometry"] and (round(rec["geometry"][0], 6), round(rec["geometry"][1], 9))) == layout]
+    kept = [
+        (ln, rec)
+        for ln, rec in found
+        if (
+            rec["n"],
+            rec["geometry"] and (round(rec["geometry"][0], 6), round(rec["geometry"][1], 9)),
+        )
+        == layout
+    ]
     n = layout[0]
 
     if used_tag == old_tag:
@@ -351,7 +412,9 @@ def read_carmen(
         log_max, max_source = float(param_max), f"PARAM robot_{laser}_laser_max"
 
     offset_param = params.get(f"robot_{laser}laser_offset")
-    offset_param_m = float(offset_param) if offset_param is not None and _is_float(offset_param) else None
+    offset_param_m = (
+        float(offset_param) if offset_param is not None and _is_float(offset_param) else None
+    )
     if laser_offset_m is not None:
         offset = float(laser_offset_m)
 
@@ -366,9 +429,13 @@ def read_carmen(
         if valid.size:
             top = valid.max()
             repeats = int(np.count_nonzero(valid == top))
-            if top >= SATURATION_MIN_RANGE_M and repeats >= max(20, SATURATION_MIN_SHARE * ranges.size):
+            if top >= SATURATION_MIN_RANGE_M and repeats >= max(
+                20, SATURATION_MIN_SHARE * ranges.size
+            ):
                 max_range = float(top)
-                max_source = f"saturation value {top:g} m on {repeats} beams (log maximum {log_max:g} m)"
+                max_source = (
+                    f"saturation value {top:g} m on {repeats} beams (log maximum {log_max:g} m)"
+                )
     beyond = ~nonfinite & (ranges >= max_range)
     ranges[nonfinite | nonpositive | beyond] = np.inf
 
@@ -386,8 +453,9 @@ def read_carmen(
         "malformed": stats.malformed,
         "malformed_lines": stats.malformed_lines,
         "laser_record": used_tag,
-        "beam_counts": {k[0]: v for k, v in layouts.items()} if used_tag == old_tag else
-        {f"{k[0]} beams, start {k[1][0]:g}, step {k[1][1]:g}": v for k, v in layouts.items()},
+        "beam_counts": {k[0]: v for k, v in layouts.items()}
+        if used_tag == old_tag
+        else {f"{k[0]} beams, start {k[1][0]:g}, step {k[1][1]:g}": v for k, v in layouts.items()},
         "skipped_other_beam_count": len(found) - len(kept),
         "scans": len(kept),
         "beams_beyond_max": int(np.count_nonzero(beyond)),
@@ -409,8 +477,13 @@ def read_carmen(
         pose=np.array([rec["pose"] for _, rec in kept])[order],
         odom_pose=np.array([rec["odom"] for _, rec in kept])[order],
         laser_offset_m=offset,
-        odom={"t_s": odom[:, 6].copy(), "pose": odom[:, 0:3].copy(), "tv": odom[:, 3].copy(),
-              "rv": odom[:, 4].copy(), "accel": odom[:, 5].copy()},
+        odom={
+            "t_s": odom[:, 6].copy(),
+            "pose": odom[:, 0:3].copy(),
+            "tv": odom[:, 3].copy(),
+            "rv": odom[:, 4].copy(),
+            "accel": odom[:, 5].copy(),
+        },
         params=params,
         source=str(path),
         stats=out_stats,
@@ -419,7 +492,7 @@ def read_carmen(
     )
 
 
-# ------------------------------------------------------------------------------------- scans and points
+# --------------------------------------------------------------------------------- scans and points
 
 
 def scan_indices(log: CarmenLog, indices: Optional[ArrayLike]) -> NDArray[np.int64]:
@@ -430,19 +503,26 @@ def scan_indices(log: CarmenLog, indices: Optional[ArrayLike]) -> NDArray[np.int
     idx = np.asarray(indices)
     if idx.dtype == bool:
         if idx.shape != (n,):
-            raise ValueError(f"a boolean scan mask must have one entry per scan ({n}), got shape {idx.shape}")
+            raise ValueError(
+                f"a boolean scan mask must have one entry per scan ({n}), got shape {idx.shape}"
+            )
         return np.flatnonzero(idx)
     if idx.size == 0:
         return np.zeros(0, np.int64)
     if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer):
-        raise ValueError(f"scan indices must be a 1-D array of integers, got {idx.dtype} of shape {idx.shape}")
+        raise ValueError(
+            f"scan indices must be a 1-D array of integers, got {idx.dtype} of shape {idx.shape}"
+        )
     if idx.min() < 0 or idx.max() >= n:
         raise ValueError(f"scan indices must lie in [0, {n}), got {idx.min()} .. {idx.max()}")
     return idx.astype(np.int64)
 
 
-def split_scans(log: CarmenLog, mode: str = "alternate") -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Two disjoint sets of scan indices covering the log: one to build a map, one to localize in it.
+def split_scans(
+    log: CarmenLog, mode: str = "alternate"
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Two disjoint sets of scan indices covering the log: one to build a map, one to localize in
+    it.
 
     "alternate": even and odd scans (both span the whole run). "halves": the first half by time
     and the second (the first has the extra scan of an odd count).
@@ -460,7 +540,8 @@ def split_scans(log: CarmenLog, mode: str = "alternate") -> tuple[NDArray[np.int
 
 
 def scan_returns(log: CarmenLog, idx: NDArray[np.int64], frame: str):
-    """The finite beams of scans `idx` in `frame`: xy, scan (position in idx), range, beam; laser origins."""
+    """The finite beams of scans `idx` in `frame`: xy, scan (position in idx), range, beam; laser
+    origins."""
     if frame in ("world", "odom"):
         pose = (log.pose if frame == "world" else log.odom_pose)[idx]
     elif frame in ("robot", "laser"):
@@ -479,7 +560,10 @@ def scan_returns(log: CarmenLog, idx: NDArray[np.int64], frame: str):
 
 
 def scan_points(
-    log: CarmenLog, indices: Optional[ArrayLike] = None, frame: str = "world", per_scan: bool = False
+    log: CarmenLog,
+    indices: Optional[ArrayLike] = None,
+    frame: str = "world",
+    per_scan: bool = False,
 ) -> Union[NDArray[np.float64], list[NDArray[np.float64]]]:
     """The returns (finite beams) of the selected scans as x, y points.
 

@@ -31,7 +31,11 @@ class Cloud:
             raise ValueError(f"a cloud's points must be N x 3, got {self.points.shape}")
         if len(self.station) == 0 and n:
             object.__setattr__(self, "station", np.full(n, -1, np.int32))
-        for name, value in (("intensity", self.intensity), ("colour", self.colour), ("station", self.station)):
+        for name, value in (
+            ("intensity", self.intensity),
+            ("colour", self.colour),
+            ("station", self.station),
+        ):
             if value is not None and len(value) != n:
                 raise ValueError(f"{name} has {len(value)} entries for {n} points")
         if len(self.station) and self.station.max(initial=-1) >= len(self.station_origins_m):
@@ -52,11 +56,16 @@ class Cloud:
 
     def shifted(self, shift_m: NDArray[np.float64]) -> "Cloud":
         """The cloud with `shift_m` subtracted from points and station origins."""
-        return replace(self, points=self.points - shift_m, station_origins_m=self.station_origins_m - shift_m)
+        return replace(
+            self, points=self.points - shift_m, station_origins_m=self.station_origins_m - shift_m
+        )
 
     @staticmethod
     def concatenate(clouds: Sequence["Cloud"]) -> "Cloud":
-        """One cloud of several; station indices are renumbered, attributes kept where all have them."""
+        """One cloud of several.
+
+        Station indices are renumbered; attributes are kept where all the clouds have them.
+        """
         if not clouds:
             raise ValueError("nothing to concatenate: no clouds")
         stations, origins, offset = [], [], 0
@@ -64,9 +73,12 @@ class Cloud:
             stations.append(np.where(c.station >= 0, c.station + offset, -1).astype(np.int32))
             origins.append(c.station_origins_m)
             offset += len(c.station_origins_m)
-        both = lambda name: None if any(getattr(c, name) is None for c in clouds) else np.concatenate(  # noqa: E731
-            [getattr(c, name) for c in clouds]
-        )
+
+        def both(name):
+            if any(getattr(c, name) is None for c in clouds):
+                return None
+            return np.concatenate([getattr(c, name) for c in clouds])
+
         return Cloud(
             points=np.concatenate([c.points for c in clouds]),
             intensity=both("intensity"),

@@ -22,20 +22,32 @@ def read(path: Path) -> Cloud:
     clouds = []
     for i in range(e57.scan_count):
         try:
-            data = e57.read_scan(i, intensity=True, colors=True, ignore_missing_fields=True, transform=True)
+            data = e57.read_scan(
+                i, intensity=True, colors=True, ignore_missing_fields=True, transform=True
+            )
         except Exception as error:
             raise ValueError(f"'{path}': scan {i} cannot be read: {error}") from None
-        points = np.stack([data["cartesianX"], data["cartesianY"], data["cartesianZ"]], axis=1).astype(np.float64)
+        points = np.stack(
+            [data["cartesianX"], data["cartesianY"], data["cartesianZ"]], axis=1
+        ).astype(np.float64)
         valid = np.ones(len(points), bool)
         if "cartesianInvalidState" in data:
             valid &= np.asarray(data["cartesianInvalidState"]) == 0
         intensity = np.asarray(data["intensity"], np.float32) if "intensity" in data else None
         colour = None
         if all(k in data for k in ("colorRed", "colorGreen", "colorBlue")):
-            colour = np.stack([data["colorRed"], data["colorGreen"], data["colorBlue"]], axis=1).astype(np.uint8)
+            colour = np.stack(
+                [data["colorRed"], data["colorGreen"], data["colorBlue"]], axis=1
+            ).astype(np.uint8)
         origin = np.asarray(e57.get_header(i).translation, np.float64).reshape(1, 3)
-        cloud = Cloud(points=points, intensity=intensity, colour=colour, station=np.zeros(len(points), np.int32),
-                      station_origins_m=origin, source=f"{path}#scan{i}")
+        cloud = Cloud(
+            points=points,
+            intensity=intensity,
+            colour=colour,
+            station=np.zeros(len(points), np.int32),
+            station_origins_m=origin,
+            source=f"{path}#scan{i}",
+        )
         clouds.append(cloud.select(valid))
     if not clouds:
         raise ValueError(f"'{path}' holds no scans")

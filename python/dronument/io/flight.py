@@ -26,7 +26,9 @@ class Flight:
     range_down_m: NDArray[np.float32]  #: NaN invalid
     range_up_stamp_s: FloatArray
     range_up_m: NDArray[np.float32]
-    imu: list[dict[str, FloatArray]]  #: per IMU: stamp_s, gyro_rps, accel_mps2 (and true biases if simulated)
+    imu: list[
+        dict[str, FloatArray]
+    ]  #: per IMU: stamp_s, gyro_rps, accel_mps2 (and true biases if simulated)
     depth_stamp_s: FloatArray
     depth_m: NDArray[np.float32]  #: images x (height * width)
     depth_shape: tuple[int, int]
@@ -42,4 +44,8 @@ class Flight:
 
     @property
     def duration_s(self) -> float:
-        return float(self.truth_stamp_s[-1] - self.truth_stamp_s[0]) if len(self.truth_stamp_s) else 0.0
+        return (
+            float(self.truth_stamp_s[-1] - self.truth_stamp_s[0])
+            if len(self.truth_stamp_s)
+            else 0.0
+        )

@@ -35,7 +35,9 @@ def _typestore():
 
 def _stamp(ts, t_s: float):
     ns = int(round(t_s * 1e9))
-    return ts.types["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), ns
+    return ts.types["builtin_interfaces/msg/Time"](
+        sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000
+    ), ns
 
 
 def _header(ts, t_s: float, frame: str):
@@ -58,35 +60,53 @@ def write_flight(flight: Flight, path: PathLike) -> Path:
     tmp = scratch / path.name  # the bag's file names follow its folder's name
     try:
         with Writer(tmp, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+
             def channel(topic: str, msgtype: str):
                 return writer.add_connection(topic, msgtype, typestore=ts)
 
             meta = channel(TOPICS["meta"], "std_msgs/msg/String")
             t_first = float(flight.truth_stamp_s[0]) if len(flight.truth_stamp_s) else 0.0
-            writer.write(meta, int(round(t_first * 1e9)),
-                         ts.serialize_cdr(T["std_msgs/msg/String"](data=json.dumps(flight.meta)), "std_msgs/msg/String"))
+            writer.write(
+                meta,
+                int(round(t_first * 1e9)),
+                ts.serialize_cdr(
+                    T["std_msgs/msg/String"](data=json.dumps(flight.meta)), "std_msgs/msg/String"
+                ),
+            )
             scan = channel(TOPICS["scan"], "sensor_msgs/msg/LaserScan")
             beams = flight.scan_range_m.shape[1] if flight.scan_range_m.size else 0
             for t, ranges in zip(flight.scan_stamp_s, flight.scan_range_m):
                 header, ns = _header(ts, t, "lidar")
                 msg = T["sensor_msgs/msg/LaserScan"](
-                    header=header, angle_min=flight.scan_angle_min_rad,
-                    angle_max=flight.scan_angle_min_rad + (beams - 1) * flight.scan_angle_increment_rad,
-                    angle_increment=flight.scan_angle_increment_rad, time_increment=flight.scan_time_increment_s,
+                    header=header,
+                    angle_min=flight.scan_angle_min_rad,
+                    angle_max=flight.scan_angle_min_rad
+                    + (beams - 1) * flight.scan_angle_increment_rad,
+                    angle_increment=flight.scan_angle_increment_rad,
+                    time_increment=flight.scan_time_increment_s,
                     scan_time=flight.scan_time_increment_s * beams,
                     range_min=float(flight.meta.get("sensors", {}).get("lidar_min_range_m", 0.0)),
                     range_max=float(flight.meta.get("sensors", {}).get("lidar_max_range_m", 0.0)),
-                    ranges=np.asarray(ranges, np.float32), intensities=np.zeros(0, np.float32))
+                    ranges=np.asarray(ranges, np.float32),
+                    intensities=np.zeros(0, np.float32),
+                )
                 writer.write(scan, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
-            for key, stamps, values, frame in (("range_down", flight.range_down_stamp_s, flight.range_down_m, "range_down"),
-                                               ("range_up", flight.range_up_stamp_s, flight.range_up_m, "range_up")):
+            for key, stamps, values, frame in (
+                ("range_down", flight.range_down_stamp_s, flight.range_down_m, "range_down"),
+                ("range_up", flight.range_up_stamp_s, flight.range_up_m, "range_up"),
+            ):
                 conn = channel(TOPICS[key], "sensor_msgs/msg/Range")
                 sensors = flight.meta.get("sensors", {})
                 for t, r in zip(stamps, values):
                     header, ns = _header(ts, t, frame)
-                    msg = T["sensor_msgs/msg/Range"](header=header, radiation_type=1, field_of_view=0.008,
-                                                      min_range=float(sensors.get("range_min_range_m", 0.0)),
-                                                      max_range=float(sensors.get("range_max_range_m", 0.0)), range=float(r))
+                    msg = T["sensor_msgs/msg/Range"](
+                        header=header,
+                        radiation_type=1,
+                        field_of_view=0.008,
+                        min_range=float(sensors.get("range_min_range_m", 0.0)),
+                        max_range=float(sensors.get("range_max_range_m", 0.0)),
+                        range=float(r),
+                    )
                     writer.write(conn, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/Range"))
             for i, imu in enumerate(flight.imu):
                 conn = channel(f"{TOPICS['imu']}{i}", "sensor_msgs/msg/Imu")
@@ -95,39 +115,65 @@ def write_flight(flight: Flight, path: PathLike) -> Path:
                 for t, g, a in zip(imu["stamp_s"], imu["gyro_rps"], imu["accel_mps2"]):
                     header, ns = _header(ts, t, f"imu{i}")
                     msg = T["sensor_msgs/msg/Imu"](
-                        header=header, orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                        header=header,
+                        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
                         orientation_covariance=unknown,
                         angular_velocity=T["geometry_msgs/msg/Vector3"](x=g[0], y=g[1], z=g[2]),
                         angular_velocity_covariance=np.zeros(9),
                         linear_acceleration=T["geometry_msgs/msg/Vector3"](x=a[0], y=a[1], z=a[2]),
-                        linear_acceleration_covariance=np.zeros(9))
+                        linear_acceleration_covariance=np.zeros(9),
+                    )
                     writer.write(conn, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/Imu"))
             if len(flight.depth_stamp_s):
                 conn = channel(TOPICS["depth"], "sensor_msgs/msg/Image")
                 h, w = flight.depth_shape
                 for t, image in zip(flight.depth_stamp_s, flight.depth_m):
                     header, ns = _header(ts, t, "depth")
-                    msg = T["sensor_msgs/msg/Image"](header=header, height=h, width=w, encoding="32FC1", is_bigendian=0,
-                                                      step=4 * w, data=np.frombuffer(np.asarray(image, "<f4").tobytes(), np.uint8))
+                    msg = T["sensor_msgs/msg/Image"](
+                        header=header,
+                        height=h,
+                        width=w,
+                        encoding="32FC1",
+                        is_bigendian=0,
+                        step=4 * w,
+                        data=np.frombuffer(np.asarray(image, "<f4").tobytes(), np.uint8),
+                    )
                     writer.write(conn, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/Image"))
             if len(flight.truth_stamp_s):
                 conn = channel(TOPICS["truth"], "nav_msgs/msg/Odometry")
-                for t, p, v, q, w_b in zip(flight.truth_stamp_s, flight.truth_p_world, flight.truth_v_world,
-                                           flight.truth_q_world_body, flight.truth_omega_body):
+                for t, p, v, q, w_b in zip(
+                    flight.truth_stamp_s,
+                    flight.truth_p_world,
+                    flight.truth_v_world,
+                    flight.truth_q_world_body,
+                    flight.truth_omega_body,
+                ):
                     header, ns = _header(ts, t, "map")
                     v_body = _rotate(q, v, inverse=True)
                     msg = T["nav_msgs/msg/Odometry"](
-                        header=header, child_frame_id="base_link",
+                        header=header,
+                        child_frame_id="base_link",
                         pose=T["geometry_msgs/msg/PoseWithCovariance"](
                             pose=T["geometry_msgs/msg/Pose"](
                                 position=T["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2]),
-                                orientation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3])),
-                            covariance=np.zeros(36)),
+                                orientation=T["geometry_msgs/msg/Quaternion"](
+                                    x=q[0], y=q[1], z=q[2], w=q[3]
+                                ),
+                            ),
+                            covariance=np.zeros(36),
+                        ),
                         twist=T["geometry_msgs/msg/TwistWithCovariance"](
                             twist=T["geometry_msgs/msg/Twist"](
-                                linear=T["geometry_msgs/msg/Vector3"](x=v_body[0], y=v_body[1], z=v_body[2]),
-                                angular=T["geometry_msgs/msg/Vector3"](x=w_b[0], y=w_b[1], z=w_b[2])),
-                            covariance=np.zeros(36)))
+                                linear=T["geometry_msgs/msg/Vector3"](
+                                    x=v_body[0], y=v_body[1], z=v_body[2]
+                                ),
+                                angular=T["geometry_msgs/msg/Vector3"](
+                                    x=w_b[0], y=w_b[1], z=w_b[2]
+                                ),
+                            ),
+                            covariance=np.zeros(36),
+                        ),
+                    )
                     writer.write(conn, ns, ts.serialize_cdr(msg, "nav_msgs/msg/Odometry"))
         tmp.replace(path)
     finally:
@@ -146,12 +192,16 @@ def _time(header) -> float:
     return (header.stamp.sec * 1_000_000_000 + header.stamp.nanosec) / 1e9
 
 
-def read_flight(path: PathLike, require: tuple[str, ...] = ("scan",), topics: Optional[dict[str, str]] = None) -> Flight:
+def read_flight(
+    path: PathLike, require: tuple[str, ...] = ("scan",), topics: Optional[dict[str, str]] = None
+) -> Flight:
     """Read a ROS 2 bag folder (MCAP or SQLite) or a ROS 1 .bag into a Flight. Streams named in
     `require` ('scan', 'imu', 'range_down', 'range_up', 'truth') must be present. `topics`
     overrides topic names (keys of TOPICS); ground truth may be nav_msgs/Odometry or
     geometry_msgs/PoseStamped (then without velocities)."""
-    unknown = sorted(set(topics or {}) - set(TOPICS)) + sorted(set(require) - (set(TOPICS) - {"meta", "depth"}))
+    unknown = sorted(set(topics or {}) - set(TOPICS)) + sorted(
+        set(require) - (set(TOPICS) - {"meta", "depth"})
+    )
     if unknown:
         raise ValueError(f"unknown stream name(s) {unknown}; streams: {sorted(TOPICS)}")
     names = {**TOPICS, **(topics or {})}
@@ -167,18 +217,28 @@ def read_flight(path: PathLike, require: tuple[str, ...] = ("scan",), topics: Op
         raise ValueError(f"'{path}' is not a readable ROS bag: {error}") from None
     try:
         available = {c.topic: c for c in reader.connections}
-        imu_topics = sorted(t for t in available if t.startswith(names["imu"]) and available[t].msgtype.endswith("Imu"))
+        imu_topics = sorted(
+            t
+            for t in available
+            if t.startswith(names["imu"]) and available[t].msgtype.endswith("Imu")
+        )
         present = {k for k in ("scan", "range_down", "range_up", "truth") if names[k] in available}
         if imu_topics:
             present.add("imu")
         missing = [k for k in require if k not in present]
         if missing:
-            raise ValueError(f"'{path}' lacks the stream(s) {missing} (topics {[names.get(k, k) for k in missing]}); "
-                             f"it has {sorted(available)}")
-        wanted = {names[k] for k in present | {"meta", "depth"} if k != "imu" and names[k] in available} | set(imu_topics)
+            raise ValueError(
+                f"'{path}' lacks the stream(s) {missing} (topics "
+                f"{[names.get(k, k) for k in missing]}); it has {sorted(available)}"
+            )
+        wanted = {
+            names[k] for k in present | {"meta", "depth"} if k != "imu" and names[k] in available
+        } | set(imu_topics)
         streams: dict[str, list[Any]] = {names[k]: [] for k in TOPICS if k != "imu"}
         streams.update({t: [] for t in wanted})
-        for connection, _, raw in reader.messages(connections=[c for c in reader.connections if c.topic in wanted]):
+        for connection, _, raw in reader.messages(
+            connections=[c for c in reader.connections if c.topic in wanted]
+        ):
             streams[connection.topic].append(reader.deserialize(raw, connection.msgtype))
     finally:
         reader.close()
@@ -186,37 +246,75 @@ def read_flight(path: PathLike, require: tuple[str, ...] = ("scan",), topics: Op
 
 
 def _rows(values: list, width: int, dtype=np.float64) -> np.ndarray:
-    return np.array(values, dtype).reshape(len(values), width) if values else np.zeros((0, width), dtype)
+    return (
+        np.array(values, dtype).reshape(len(values), width)
+        if values
+        else np.zeros((0, width), dtype)
+    )
 
 
-def _assemble(streams: dict[str, list[Any]], imu_topics: list[str], names: dict[str, str]) -> Flight:
+def _assemble(
+    streams: dict[str, list[Any]], imu_topics: list[str], names: dict[str, str]
+) -> Flight:
     scans = streams.get(names["scan"], [])
-    meta = json.loads(streams[names["meta"]][0].data) if streams.get(names["meta"]) else {"simulated": False}
+    meta = (
+        json.loads(streams[names["meta"]][0].data)
+        if streams.get(names["meta"])
+        else {"simulated": False}
+    )
 
     def ranges(key):
         msgs = streams.get(names[key], [])
-        return np.array([_time(m.header) for m in msgs]), np.array([m.range for m in msgs], np.float32)
+        return np.array([_time(m.header) for m in msgs]), np.array(
+            [m.range for m in msgs], np.float32
+        )
 
     rd_t, rd = ranges("range_down")
     ru_t, ru = ranges("range_up")
     imus = []
     for topic in imu_topics:
         msgs = streams[topic]
-        imus.append({
-            "stamp_s": np.array([_time(m.header) for m in msgs]),
-            "gyro_rps": np.array([[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z] for m in msgs]).reshape(-1, 3),
-            "accel_mps2": np.array([[m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z] for m in msgs]).reshape(-1, 3),
-        })
+        imus.append(
+            {
+                "stamp_s": np.array([_time(m.header) for m in msgs]),
+                "gyro_rps": np.array(
+                    [
+                        [m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z]
+                        for m in msgs
+                    ]
+                ).reshape(-1, 3),
+                "accel_mps2": np.array(
+                    [
+                        [m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z]
+                        for m in msgs
+                    ]
+                ).reshape(-1, 3),
+            }
+        )
     depth = streams.get(names["depth"], [])
     shape = (int(depth[0].height), int(depth[0].width)) if depth else (0, 0)
     truth = streams.get(names["truth"], [])
     odometry = bool(truth) and hasattr(truth[0], "twist")
     poses = [m.pose.pose if odometry else m.pose for m in truth]
-    q = _rows([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w] for p in poses], 4)
+    q = _rows(
+        [[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w] for p in poses], 4
+    )
     if odometry:
-        v_body = _rows([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z] for m in truth], 3)
+        v_body = _rows(
+            [
+                [m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z]
+                for m in truth
+            ],
+            3,
+        )
         v_world = _rows([_rotate(qi, vi) for qi, vi in zip(q, v_body)], 3)
-        omega = _rows([[m.twist.twist.angular.x, m.twist.twist.angular.y, m.twist.twist.angular.z] for m in truth], 3)
+        omega = _rows(
+            [
+                [m.twist.twist.angular.x, m.twist.twist.angular.y, m.twist.twist.angular.z]
+                for m in truth
+            ],
+            3,
+        )
     else:
         v_world = omega = np.full((len(truth), 3), np.nan)
     beams = len(scans[0].ranges) if scans else 0
@@ -226,10 +324,17 @@ def _assemble(streams: dict[str, list[Any]], imu_topics: list[str], names: dict[
         scan_angle_min_rad=float(scans[0].angle_min) if scans else 0.0,
         scan_angle_increment_rad=float(scans[0].angle_increment) if scans else 0.0,
         scan_time_increment_s=float(scans[0].time_increment) if scans else 0.0,
-        range_down_stamp_s=rd_t, range_down_m=rd, range_up_stamp_s=ru_t, range_up_m=ru, imu=imus,
+        range_down_stamp_s=rd_t,
+        range_down_m=rd,
+        range_up_stamp_s=ru_t,
+        range_up_m=ru,
+        imu=imus,
         depth_stamp_s=np.array([_time(m.header) for m in depth]),
-        depth_m=_rows([np.frombuffer(np.asarray(m.data, np.uint8).tobytes(), "<f4") for m in depth],
-                      shape[0] * shape[1], np.float32),
+        depth_m=_rows(
+            [np.frombuffer(np.asarray(m.data, np.uint8).tobytes(), "<f4") for m in depth],
+            shape[0] * shape[1],
+            np.float32,
+        ),
         depth_shape=shape,
         truth_stamp_s=np.array([_time(m.header) for m in truth]),
         truth_p_world=_rows([[p.position.x, p.position.y, p.position.z] for p in poses], 3),

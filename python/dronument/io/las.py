@@ -19,7 +19,9 @@ def read(path: Path) -> Cloud:
         las = laspy.read(str(path))
     except Exception as error:
         raise ValueError(f"'{path}' is not a readable LAS/LAZ file: {error}") from None
-    points = np.stack([np.asarray(las.x), np.asarray(las.y), np.asarray(las.z)], axis=1).astype(np.float64)
+    points = np.stack([np.asarray(las.x), np.asarray(las.y), np.asarray(las.z)], axis=1).astype(
+        np.float64
+    )
     names = set(las.point_format.dimension_names)
     intensity = np.asarray(las.intensity, np.float32) if "intensity" in names else None
     colour = None

@@ -10,8 +10,18 @@ import numpy as np
 
 from dronument.io.cloud import Cloud
 
-_TYPES = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4", ("I", 8): "i8",
-          ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"}
+_TYPES = {
+    ("F", 4): "f4",
+    ("F", 8): "f8",
+    ("I", 1): "i1",
+    ("I", 2): "i2",
+    ("I", 4): "i4",
+    ("I", 8): "i8",
+    ("U", 1): "u1",
+    ("U", 2): "u2",
+    ("U", 4): "u4",
+    ("U", 8): "u8",
+}
 
 
 def _header(raw: bytes, path: Path) -> tuple[dict[str, list[str]], int]:
@@ -50,7 +60,9 @@ def read(path: Path) -> Cloud:
     raw = path.read_bytes()
     header, pos = _header(raw, path)
     dtype = _dtype(header, path)
-    n = int(header.get("POINTS", [0])[0]) or int(header.get("WIDTH", [0])[0]) * int(header.get("HEIGHT", [1])[0])
+    n = int(header.get("POINTS", [0])[0]) or int(header.get("WIDTH", [0])[0]) * int(
+        header.get("HEIGHT", [1])[0]
+    )
     kind = header["DATA"][0].lower()
     if kind == "ascii":
         rows = raw[pos:].decode("ascii", errors="replace").split()
@@ -66,7 +78,9 @@ def read(path: Path) -> Cloud:
         data = {name: table[:n, i] for i, name in enumerate(dtype.names)}
     elif kind == "binary":
         if len(raw) - pos < n * dtype.itemsize:
-            raise ValueError(f"'{path}' is truncated: {len(raw) - pos} bytes of data for {n} points")
+            raise ValueError(
+                f"'{path}' is truncated: {len(raw) - pos} bytes of data for {n} points"
+            )
         records = np.frombuffer(raw, dtype=dtype, count=n, offset=pos)
         data = {name: records[name] for name in dtype.names}
     elif kind == "binary_compressed":
@@ -81,7 +95,9 @@ def read(path: Path) -> Cloud:
     colour = None
     if "rgb" in data:
         packed = np.asarray(data["rgb"]).astype(np.float32).view(np.uint32)
-        colour = np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=1).astype(np.uint8)
+        colour = np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=1).astype(
+            np.uint8
+        )
     return Cloud(points=points, intensity=intensity, colour=colour, source=str(path))
 
 
@@ -104,7 +120,9 @@ def _read_compressed(raw: bytes, pos: int, dtype: np.dtype, n: int, path: Path) 
     data, offset = {}, 0
     for name in dtype.names:
         field = dtype[name]
-        data[name] = np.frombuffer(plain, dtype=field.base, count=n * max(1, int(np.prod(field.shape))), offset=offset)
+        data[name] = np.frombuffer(
+            plain, dtype=field.base, count=n * max(1, int(np.prod(field.shape))), offset=offset
+        )
         offset += n * field.itemsize
     return data
 

@@ -10,9 +10,24 @@ import numpy as np
 
 from dronument.io.cloud import Cloud
 
-_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
-          "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-          "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+_TYPES = {
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
+}
 
 
 def read(path: Path) -> Cloud:
@@ -46,7 +61,9 @@ def read(path: Path) -> Cloud:
         if name == "vertex":
             return _vertices(raw, offset, fmt, count, props, path)
         if any(t == "list" for _, t in props) or fmt == "ascii":
-            raise ValueError(f"'{path}': elements before 'vertex' must be fixed-size binary to be skipped")
+            raise ValueError(
+                f"'{path}': elements before 'vertex' must be fixed-size binary to be skipped"
+            )
         offset += count * sum(np.dtype(_TYPES[t]).itemsize for _, t in props)
     raise ValueError(f"'{path}' has no vertex element")
 
@@ -62,30 +79,44 @@ def _vertices(raw: bytes, offset: int, fmt: str, count: int, props, path: Path) 
         except ValueError:
             raise ValueError(f"'{path}': ascii vertex data is truncated or not numeric") from None
         if table.shape != (count, len(names)):
-            raise ValueError(f"'{path}' is truncated: expected {count} vertices of {len(names)} values")
+            raise ValueError(
+                f"'{path}' is truncated: expected {count} vertices of {len(names)} values"
+            )
         data = {n: table[:, i] for i, n in enumerate(names)}
     else:
         order = "<" if fmt == "binary_little_endian" else ">"
         dtype = np.dtype([(n, order + _TYPES[t]) for n, t in props])
         if len(raw) - offset < count * dtype.itemsize:
-            raise ValueError(f"'{path}' is truncated: {len(raw) - offset} bytes for {count} vertices")
+            raise ValueError(
+                f"'{path}' is truncated: {len(raw) - offset} bytes for {count} vertices"
+            )
         records = np.frombuffer(raw, dtype=dtype, count=count, offset=offset)
         data = {n: records[n] for n in names}
     if not {"x", "y", "z"} <= set(data):
         raise ValueError(f"'{path}': the vertex element has no x, y, z properties")
     points = np.stack([np.asarray(data[a], np.float64) for a in "xyz"], axis=1)
-    key = next((k for k in ("intensity", "scalar_intensity", "scalar_Intensity") if k in data), None)
+    key = next(
+        (k for k in ("intensity", "scalar_intensity", "scalar_Intensity") if k in data), None
+    )
     intensity = np.asarray(data[key], np.float32) if key else None
     colour = None
     if {"red", "green", "blue"} <= set(data):
-        colour = np.stack([np.asarray(data[c]) for c in ("red", "green", "blue")], axis=1).astype(np.uint8)
+        colour = np.stack([np.asarray(data[c]) for c in ("red", "green", "blue")], axis=1).astype(
+            np.uint8
+        )
     station, origins = np.zeros(0, np.int32), np.zeros((0, 3))
     if "station" in data:
         origins = _station_origins(path)
         if len(origins):  # indices mean something only with the scanner positions beside them
             station = np.asarray(data["station"], np.int32)
-    return Cloud(points=points, intensity=intensity, colour=colour, station=station, station_origins_m=origins,
-                 source=str(path))
+    return Cloud(
+        points=points,
+        intensity=intensity,
+        colour=colour,
+        station=station,
+        station_origins_m=origins,
+        source=str(path),
+    )
 
 
 def _station_origins(path: Path) -> np.ndarray:
@@ -95,9 +126,13 @@ def _station_origins(path: Path) -> np.ndarray:
     if not sidecar.is_file():
         return np.zeros((0, 3))
     try:
-        return np.asarray(json.loads(sidecar.read_text())["station_origins_m"], np.float64).reshape(-1, 3)
+        return np.asarray(json.loads(sidecar.read_text())["station_origins_m"], np.float64).reshape(
+            -1, 3
+        )
     except (ValueError, KeyError, TypeError) as error:
-        raise ValueError(f"'{sidecar}' is not a stations file (station_origins_m: K x 3): {error}") from None
+        raise ValueError(
+            f"'{sidecar}' is not a stations file (station_origins_m: K x 3): {error}"
+        ) from None
 
 
 def write(cloud: Cloud, path: Path) -> None:
@@ -123,7 +158,9 @@ def write(cloud: Cloud, path: Path) -> None:
         records["station"] = cloud.station
     names = {"f8": "double", "f4": "float", "u1": "uchar", "i4": "int"}
     header = "ply\nformat binary_little_endian 1.0\ncomment written by dronument\n"
-    header += f"element vertex {len(cloud)}\n" + "".join(f"property {names[t]} {n}\n" for n, t in props)
+    header += f"element vertex {len(cloud)}\n" + "".join(
+        f"property {names[t]} {n}\n" for n, t in props
+    )
     header += "end_header\n"
     with open(path, "wb") as out:
         out.write(header.encode("ascii"))

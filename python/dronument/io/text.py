@@ -19,7 +19,9 @@ def read(path: Path) -> Cloud:
         lines = f.read().splitlines()
     # Skip header lines (column names, a PTS point count) until rows of at least 3 numbers.
     start = 0
-    while start < len(lines) and not (_NUMBER.match(lines[start]) and len(re.split(r"[\s,;]+", lines[start].strip(" ,;"))) >= 3):
+    while start < len(lines) and not (
+        _NUMBER.match(lines[start]) and len(re.split(r"[\s,;]+", lines[start].strip(" ,;"))) >= 3
+    ):
         start += 1
         if start > 50:
             raise ValueError(f"'{path}' has no rows of x y z numbers in its first lines")
@@ -30,7 +32,9 @@ def read(path: Path) -> Cloud:
     try:
         table = np.array([re.split(r"[\s,;]+", ln.strip(" ,;")) for ln in rows], dtype=np.float64)
     except ValueError:
-        raise ValueError(f"'{path}': rows differ in length or hold non-numbers (expected {width} columns)") from None
+        raise ValueError(
+            f"'{path}': rows differ in length or hold non-numbers (expected {width} columns)"
+        ) from None
     if table.ndim != 2 or table.shape[1] < 3:
         raise ValueError(f"'{path}': each row needs at least x y z")
     points = table[:, :3]

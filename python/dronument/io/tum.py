@@ -25,14 +25,21 @@ def read_tum(path: PathLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     try:
         rows = np.loadtxt(path, ndmin=2, comments="#")
     except ValueError as error:
-        raise ValueError(f"'{path}' is not a TUM trajectory (t x y z qx qy qz qw per line): {error}") from None
+        raise ValueError(
+            f"'{path}' is not a TUM trajectory (t x y z qx qy qz qw per line): {error}"
+        ) from None
     if rows.size == 0:
         raise ValueError(f"'{path}' holds no poses")
     if rows.shape[1] != 8 or not np.isfinite(rows).all():
-        raise ValueError(f"'{path}' is not a TUM trajectory: expected 8 finite numbers per line, got {rows.shape[1]}")
+        raise ValueError(
+            f"'{path}' is not a TUM trajectory: expected 8 finite numbers per line, got "
+            f"{rows.shape[1]}"
+        )
     q = rows[:, 4:8]
     if np.any(np.linalg.norm(q, axis=1) < 1e-9):
-        raise ValueError(f"'{path}' has a zero quaternion (line {int(np.argmin(np.linalg.norm(q, axis=1))) + 1})")
+        raise ValueError(
+            f"'{path}' has a zero quaternion (line {int(np.argmin(np.linalg.norm(q, axis=1))) + 1})"
+        )
     return rows[:, 0], rows[:, 1:4], q
 
 
@@ -45,14 +52,15 @@ def read_tum_poses(path: PathLike) -> tuple[FloatArray, FloatArray]:
     return t, poses
 
 
-
 def write_tum(path: PathLike, t_s: ArrayLike, p_map: ArrayLike, yaw_rad: ArrayLike) -> Path:
     """A TUM trajectory file of positions and headings (roll and pitch zero), atomically."""
     t = np.asarray(t_s, np.float64)
     p = np.asarray(p_map, np.float64).reshape(-1, 3)
     yaw = np.asarray(yaw_rad, np.float64)
     if not (len(t) == len(p) == len(yaw)):
-        raise ValueError(f"times, positions and headings differ in length ({len(t)}, {len(p)}, {len(yaw)})")
+        raise ValueError(
+            f"times, positions and headings differ in length ({len(t)}, {len(p)}, {len(yaw)})"
+        )
     q = np.c_[np.zeros((len(t), 2)), np.sin(yaw / 2), np.cos(yaw / 2)]
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
@@ -69,9 +77,14 @@ def read_kitti(path: PathLike) -> FloatArray:
     try:
         rows = np.loadtxt(path, ndmin=2)
     except ValueError as error:
-        raise ValueError(f"'{path}' is not a KITTI pose file (12 numbers per line): {error}") from None
+        raise ValueError(
+            f"'{path}' is not a KITTI pose file (12 numbers per line): {error}"
+        ) from None
     if rows.shape[1] != 12 or not np.isfinite(rows).all():
-        raise ValueError(f"'{path}' is not a KITTI pose file: expected 12 finite numbers per line, got {rows.shape[1]}")
+        raise ValueError(
+            f"'{path}' is not a KITTI pose file: expected 12 finite numbers per line, got "
+            f"{rows.shape[1]}"
+        )
     poses = np.tile(np.eye(4), (len(rows), 1, 1))
     poses[:, :3, :] = rows.reshape(-1, 3, 4)
     return poses

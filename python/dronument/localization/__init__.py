@@ -4,7 +4,13 @@
 estimate) and the full pipeline with its Kalman filter (:class:`Localizer`)."""
 
 from dronument.localization.mcl import GlobalLocalizer, GlobalTrack, flight_space
-from dronument.localization.pipeline import FusedTrack, LocalTrack, Localizer, PipelineResult, VerticalTrack
+from dronument.localization.pipeline import (
+    FusedTrack,
+    Localizer,
+    LocalTrack,
+    PipelineResult,
+    VerticalTrack,
+)
 from dronument.localization.refinement import icp_target
 from dronument.localization.settings import (
     BeamModel,
@@ -21,13 +27,42 @@ from dronument.localization.settings import (
     TargetSettings,
     VerticalSettings,
 )
-from dronument.localization.status import FusedStatus, IcpStatus, LocalStatus, MclStatus, VerticalStatus
+from dronument.localization.status import (
+    FusedStatus,
+    IcpStatus,
+    LocalStatus,
+    MclStatus,
+    VerticalStatus,
+)
 from dronument.localization.streams import imu_mean
 
 __all__ = [
-    "BeamModel", "BundleSettings", "FieldModel", "FusedStatus", "FusedTrack", "FusionSettings", "GlobalLocalizer",
-    "GlobalTrack", "IcpSettings", "IcpStatus", "InertialSettings", "LocalStatus", "LocalTrack", "Localizer",
-    "LocalizerSettings", "MclSettings", "MclStatus", "MotionNoise", "PipelineResult", "PipelineSettings",
-    "SupervisorSettings", "TargetSettings", "VerticalSettings", "VerticalStatus", "VerticalTrack", "flight_space",
-    "icp_target", "imu_mean",
+    "BeamModel",
+    "BundleSettings",
+    "FieldModel",
+    "FusedStatus",
+    "FusedTrack",
+    "FusionSettings",
+    "GlobalLocalizer",
+    "GlobalTrack",
+    "IcpSettings",
+    "IcpStatus",
+    "InertialSettings",
+    "LocalStatus",
+    "LocalTrack",
+    "Localizer",
+    "LocalizerSettings",
+    "MclSettings",
+    "MclStatus",
+    "MotionNoise",
+    "PipelineResult",
+    "PipelineSettings",
+    "SupervisorSettings",
+    "TargetSettings",
+    "VerticalSettings",
+    "VerticalStatus",
+    "VerticalTrack",
+    "flight_space",
+    "icp_target",
+    "imu_mean",
 ]

@@ -22,12 +22,19 @@ from dronument.map.occupancy import OccupancyMap
 FloatArray = NDArray[np.float64]
 
 
-def flight_space(map_: Union[LocalizationMap, OccupancyMap], clearance_m: float = 0.5, min_height_m: float = 0.5,
-                 max_height_m: float = 6.0) -> FloatArray:
+def flight_space(
+    map_: Union[LocalizationMap, OccupancyMap],
+    clearance_m: float = 0.5,
+    min_height_m: float = 0.5,
+    max_height_m: float = 6.0,
+) -> FloatArray:
     """Centres (N x 3, map frame) of the free voxels where a vehicle may fly: at least
     `clearance_m` from anything occupied or unknown, between the heights above the floor below."""
-    return np.asarray(_core.flight_space(octree_of(map_)._map, float(clearance_m), float(min_height_m),
-                                         float(max_height_m)))
+    return np.asarray(
+        _core.flight_space(
+            octree_of(map_)._map, float(clearance_m), float(min_height_m), float(max_height_m)
+        )
+    )
 
 
 @dataclass
@@ -59,8 +66,12 @@ class GlobalLocalizer(MessageFed):
     (``run``); read the estimates with ``track()``. Without ``set_initial_pose`` it starts
     globally: particles over the map's free space at flying heights."""
 
-    def __init__(self, map_: Union[LocalizationMap, OccupancyMap],
-                 settings: Union[LocalizerSettings, dict[str, Any], None] = None, seed: int = 0):
+    def __init__(
+        self,
+        map_: Union[LocalizationMap, OccupancyMap],
+        settings: Union[LocalizerSettings, dict[str, Any], None] = None,
+        seed: int = 0,
+    ):
         if settings is None:
             settings = LocalizerSettings()
         elif isinstance(settings, dict):
@@ -69,10 +80,18 @@ class GlobalLocalizer(MessageFed):
         self.octree = octree_of(map_)
         self._native = _core.GlobalLocalizer(self.octree._map, settings.native(), int(seed))
 
-    def add_scan(self, t_s: float, range_m: ArrayLike, angle_min_rad: float, angle_increment_rad: float,
-                 time_increment_s: float) -> int:
+    def add_scan(
+        self,
+        t_s: float,
+        range_m: ArrayLike,
+        angle_min_rad: float,
+        angle_increment_rad: float,
+        time_increment_s: float,
+    ) -> int:
         """A lidar scan (first beam at `t_s`); returns how many MCL updates it caused."""
-        return int(super().add_scan(t_s, range_m, angle_min_rad, angle_increment_rad, time_increment_s))
+        return int(
+            super().add_scan(t_s, range_m, angle_min_rad, angle_increment_rad, time_increment_s)
+        )
 
     def run(self, flight: Flight, progress: bool = True, chunk_s: float = 5.0) -> GlobalTrack:
         """Localize a whole flight (its streams merged in time order) and return the track."""
@@ -90,5 +109,3 @@ class GlobalLocalizer(MessageFed):
     def navigator_state(self) -> dict[str, Any]:
         """The inertial navigator's state (its own frame until MCL has converged)."""
         return dict(self._native.navigator_state())
-
-

@@ -95,12 +95,19 @@ class Localizer(MessageFed):
     (``run``); ``result()`` returns every stage's trajectory. Without ``set_initial_pose`` MCL
     starts globally; the local refinement and the filter start once MCL has converged."""
 
-    def __init__(self, map_: LocalizationMap, settings: Union[PipelineSettings, dict[str, Any], None] = None,
-                 global_settings: Union[LocalizerSettings, dict[str, Any], None] = None,
-                 target: Optional[TargetSettings] = None, seed: int = 0):
+    def __init__(
+        self,
+        map_: LocalizationMap,
+        settings: Union[PipelineSettings, dict[str, Any], None] = None,
+        global_settings: Union[LocalizerSettings, dict[str, Any], None] = None,
+        target: Optional[TargetSettings] = None,
+        seed: int = 0,
+    ):
         if not isinstance(map_, LocalizationMap):
-            raise ValueError("the full localizer needs a LocalizationMap (its survey points are the ICP target); "
-                             "prepare one with dronument.map.prepare.prepare_map")
+            raise ValueError(
+                "the full localizer needs a LocalizationMap (its survey points are the ICP "
+                "target); prepare one with dronument.map.prepare.prepare_map"
+            )
         if settings is None:
             settings = PipelineSettings()
         elif isinstance(settings, dict):
@@ -113,8 +120,9 @@ class Localizer(MessageFed):
         self.target = target or TargetSettings()
         self.octree = octree_of(map_)
         points = np.ascontiguousarray(map_.points_m, np.float64)
-        self._native = _core.Localizer(self.octree._map, points, settings.native(global_settings, self.target),
-                                       int(seed))
+        self._native = _core.Localizer(
+            self.octree._map, points, settings.native(global_settings, self.target), int(seed)
+        )
 
     def run(self, flight: Flight, progress: bool = True, chunk_s: float = 5.0) -> PipelineResult:
         """Localize a whole flight (its streams merged in time order)."""
@@ -124,10 +132,12 @@ class Localizer(MessageFed):
     def result(self) -> PipelineResult:
         """Every stage's estimates so far."""
         n = self._native
-        return PipelineResult(global_track=from_columns(GlobalTrack, n.global_estimates()),
-                              local=from_columns(LocalTrack, n.local_estimates()),
-                              vertical=from_columns(VerticalTrack, n.vertical_estimates()),
-                              fused=from_columns(FusedTrack, n.fused_estimates()))
+        return PipelineResult(
+            global_track=from_columns(GlobalTrack, n.global_estimates()),
+            local=from_columns(LocalTrack, n.local_estimates()),
+            vertical=from_columns(VerticalTrack, n.vertical_estimates()),
+            fused=from_columns(FusedTrack, n.fused_estimates()),
+        )
 
     def target_points(self) -> FloatArray:
         """The current ICP target (map frame, horizontal)."""

@@ -14,9 +14,14 @@ from dronument.localization.settings import TargetSettings
 from dronument.map.localization_map import LocalizationMap
 
 
-def icp_target(lmap: LocalizationMap, p_sensor_map: ArrayLike, R_map_sensor: ArrayLike,
-               settings: TargetSettings = TargetSettings(), method: str = "zbuffer",
-               return_index: bool = False) -> Union[NDArray[np.float64], NDArray[np.int64]]:
+def icp_target(
+    lmap: LocalizationMap,
+    p_sensor_map: ArrayLike,
+    R_map_sensor: ArrayLike,
+    settings: TargetSettings = TargetSettings(),
+    method: str = "zbuffer",
+    return_index: bool = False,
+) -> Union[NDArray[np.float64], NDArray[np.int64]]:
     """The target points for a lidar at `p_sensor_map` turned by `R_map_sensor` (its z axis is
     the scan plane's normal). `method`: "zbuffer" (a range image of the slab's own points, the
     fast default), "octomap" (one castRay per point, the reference) or "slab" (Q_pla alone).
@@ -24,7 +29,9 @@ def icp_target(lmap: LocalizationMap, p_sensor_map: ArrayLike, R_map_sensor: Arr
     origin = np.asarray(p_sensor_map, np.float64).reshape(3)
     R = np.asarray(R_map_sensor, np.float64)
     if R.shape != (3, 3) or not np.isfinite(R).all() or not np.isfinite(origin).all():
-        raise ValueError("p_sensor_map must be 3 finite numbers and R_map_sensor a finite 3 x 3 rotation")
+        raise ValueError(
+            "p_sensor_map must be 3 finite numbers and R_map_sensor a finite 3 x 3 rotation"
+        )
     normal = R[:, 2]
     q = points(lmap.points_m, "map points")
     cfg = settings.native()

@@ -11,6 +11,7 @@ from typing import Any
 from dronument import _core
 from dronument.core.settings import Mount, build_settings, to_native
 
+
 @dataclass(frozen=True)
 class MotionNoise:
     """1-sigma odometry noise: proportional to the motion plus a random walk in time."""
@@ -256,8 +257,11 @@ class PipelineSettings:
     fusion: FusionSettings = FusionSettings()
     supervisor: SupervisorSettings = SupervisorSettings()
 
-    def native(self, global_localizer: LocalizerSettings = LocalizerSettings(),
-               target: TargetSettings = TargetSettings()) -> _core.PipelineParams:
+    def native(
+        self,
+        global_localizer: LocalizerSettings = LocalizerSettings(),
+        target: TargetSettings = TargetSettings(),
+    ) -> _core.PipelineParams:
         """The C++ params struct, with the global stage's and the target's settings."""
         params = to_native(self, _core.PipelineParams())
         params.global_localizer = global_localizer.native()

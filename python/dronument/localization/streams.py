@@ -38,26 +38,48 @@ class MessageFed:
 
     _native: Any
 
-    def set_initial_pose(self, p_map: ArrayLike, yaw_rad: float, sigma: ArrayLike = (0.2, 0.2, 0.1, 0.05),
-                         particles: int = 1000) -> None:
+    def set_initial_pose(
+        self,
+        p_map: ArrayLike,
+        yaw_rad: float,
+        sigma: ArrayLike = (0.2, 0.2, 0.1, 0.05),
+        particles: int = 1000,
+    ) -> None:
         """Track from a known pose (1-sigma of x, y, z, yaw) instead of searching globally."""
-        self._native.set_initial_pose(np.asarray(p_map, np.float64), float(yaw_rad), np.asarray(sigma, np.float64),
-                                      int(particles))
+        self._native.set_initial_pose(
+            np.asarray(p_map, np.float64),
+            float(yaw_rad),
+            np.asarray(sigma, np.float64),
+            int(particles),
+        )
 
     def add_imu(self, t_s: float, gyro_rps: ArrayLike, accel_mps2: ArrayLike) -> None:
         """The mean reading of the IMUs (rad/s, m/s^2, body frame) at `t_s`."""
-        self._native.add_imu(float(t_s), np.asarray(gyro_rps, np.float64), np.asarray(accel_mps2, np.float64))
+        self._native.add_imu(
+            float(t_s), np.asarray(gyro_rps, np.float64), np.asarray(accel_mps2, np.float64)
+        )
 
     def add_range(self, t_s: float, up: bool, range_m: float) -> None:
         """A rangefinder reading; NaN or out-of-range readings are invalid."""
         self._native.add_range(float(t_s), bool(up), float(range_m))
 
-    def add_scan(self, t_s: float, range_m: ArrayLike, angle_min_rad: float, angle_increment_rad: float,
-                 time_increment_s: float) -> Any:
+    def add_scan(
+        self,
+        t_s: float,
+        range_m: ArrayLike,
+        angle_min_rad: float,
+        angle_increment_rad: float,
+        time_increment_s: float,
+    ) -> Any:
         """A lidar scan whose first beam is at `t_s`."""
         r = np.asarray(range_m, np.float32).reshape(-1)
-        return self._native.add_scan(float(t_s), r.tolist(), float(angle_min_rad), float(angle_increment_rad),
-                                     float(time_increment_s))
+        return self._native.add_scan(
+            float(t_s),
+            r.tolist(),
+            float(angle_min_rad),
+            float(angle_increment_rad),
+            float(time_increment_s),
+        )
 
     def _feed(self, flight: Flight, progress: bool, chunk_s: float) -> None:
         """Every stream of `flight` to the native localizer, in time order, a chunk at a time. The
@@ -68,7 +90,10 @@ class MessageFed:
             t_motion = np.asarray(flight.odom_stamp_s, np.float64)
             pose = np.ascontiguousarray(flight.odom_pose, np.float64)
             if pose.shape != (len(t_motion), 4) or not np.isfinite(pose).all():
-                raise ValueError(f"odometry must be N x 4 finite poses (x, y, z, yaw) for N stamps, got {pose.shape}")
+                raise ValueError(
+                    "odometry must be N x 4 finite poses (x, y, z, yaw) for N stamps, got "
+                    f"{pose.shape}"
+                )
             motion = lambda cut: (self._native.run_odometry, (t_motion[cut], pose[cut]))  # noqa: E731
         else:
             t_motion, gyro, accel = imu_mean(flight)
@@ -77,16 +102,34 @@ class MessageFed:
         t1 = max(t_motion[-1], flight.scan_stamp_s[-1])
         edges = np.arange(t0, t1 + chunk_s, chunk_s)
         edges[-1] = np.inf
-        bar = tqdm(total=float(t1 - t0), desc="localize", unit="s", disable=not progress,
-                   bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}]")
-        streams = [t_motion, flight.range_down_stamp_s, flight.range_up_stamp_s, flight.scan_stamp_s]
+        bar = tqdm(
+            total=float(t1 - t0),
+            desc="localize",
+            unit="s",
+            disable=not progress,
+            bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}]",
+        )
+        streams = [
+            t_motion,
+            flight.range_down_stamp_s,
+            flight.range_up_stamp_s,
+            flight.scan_stamp_s,
+        ]
         for lo, hi in zip(edges[:-1], edges[1:]):
             cut = [(s >= lo) & (s < hi) for s in streams]
             run, head = motion(cut[0])
-            run(*head, flight.range_down_stamp_s[cut[1]], flight.range_down_m[cut[1]].astype(np.float64),
-                flight.range_up_stamp_s[cut[2]], flight.range_up_m[cut[2]].astype(np.float64),
-                flight.scan_stamp_s[cut[3]], np.ascontiguousarray(flight.scan_range_m[cut[3]], np.float32),
-                flight.scan_angle_min_rad, flight.scan_angle_increment_rad, flight.scan_time_increment_s)
+            run(
+                *head,
+                flight.range_down_stamp_s[cut[1]],
+                flight.range_down_m[cut[1]].astype(np.float64),
+                flight.range_up_stamp_s[cut[2]],
+                flight.range_up_m[cut[2]].astype(np.float64),
+                flight.scan_stamp_s[cut[3]],
+                np.ascontiguousarray(flight.scan_range_m[cut[3]], np.float32),
+                flight.scan_angle_min_rad,
+                flight.scan_angle_increment_rad,
+                flight.scan_time_increment_s,
+            )
             bar.update(float(min(hi, t1) - lo))
         bar.close()
 

@@ -8,4 +8,12 @@ from dronument.map.localization_map import LocalizationMap, octree_of
 from dronument.map.occupancy import OccupancyMap, RayHits
 from dronument.map.prepare import PrepareParams, prepare_map
 
-__all__ = ["LocalizationMap", "OccupancyMap", "PrepareParams", "RayHits", "extrude_survey", "octree_of", "prepare_map"]
+__all__ = [
+    "LocalizationMap",
+    "OccupancyMap",
+    "PrepareParams",
+    "RayHits",
+    "extrude_survey",
+    "octree_of",
+    "prepare_map",
+]

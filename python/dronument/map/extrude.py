@@ -13,9 +13,12 @@ from numpy.typing import ArrayLike, NDArray
 from dronument.io.carmen import CarmenLog, scan_indices, scan_returns
 from dronument.io.cloud import Cloud
 
-_KEY_OFFSET = 1 << 30  #: 2-D grid cells are packed into one int64: (ix + offset) << 31 | (iy + offset)
-DENSE_PLANE_CELLS = 16_000_000  #: floor cells are collected on a dense grid up to this size (64 MB), else sparsely
-
+_KEY_OFFSET = (
+    1 << 30
+)  #: 2-D grid cells are packed into one int64: (ix + offset) << 31 | (iy + offset)
+DENSE_PLANE_CELLS = (
+    16_000_000  #: floor cells are collected on a dense grid up to this size (64 MB), else sparsely
+)
 
 
 def _cells(xy: NDArray[np.float64], step: float) -> NDArray[np.int64]:
@@ -39,7 +42,8 @@ def _nearest_per_cell(keys, dist, scan):
 
 
 def _beams(log, idx, origin, free_range_m, sample_m):
-    """Every beam of scans idx as origin, direction, sample count (samples at 0, sample_m, ... < length), scan."""
+    """Every beam of scans idx as origin, direction, sample count (samples at 0, sample_m, ...
+    < length), scan."""
     ranges = log.range_m[idx].astype(np.float64)
     length = np.where(np.isfinite(ranges), ranges, free_range_m).ravel()
     scan = np.repeat(np.arange(len(idx)), log.n_beams)
@@ -49,8 +53,9 @@ def _beams(log, idx, origin, free_range_m, sample_m):
 
 
 def _free_cells(log, idx, origin, step_m, free_range_m, dense_limit=None):
-    """The plane cells crossed by the beams of scans idx (sampled every half cell), each with the scan
-    (position in idx) whose beam crossed it closest to its laser: (cell keys, sorted; scans)."""
+    """The plane cells crossed by the beams of scans idx (sampled every half cell), each with the
+    scan (position in idx) whose beam crossed it closest to its laser: (cell keys, sorted;
+    scans)."""
     sample = step_m / 2.0
     start, direction, counts, length, scan = _beams(log, idx, origin, free_range_m, sample)
     ends = start + length[:, None] * direction
@@ -80,7 +85,8 @@ def _free_cells(log, idx, origin, step_m, free_range_m, dense_limit=None):
 
 
 def _free_cells_sparse(start, direction, counts, scan, step_m, sample, chunk_samples=2_000_000):
-    """As _free_cells for an area too large for a dense grid: samples in chunks, merged by sorting."""
+    """As _free_cells for an area too large for a dense grid: samples in chunks, merged by
+    sorting."""
     best = (np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64))
     cumulative = np.cumsum(counts)
     first = 0
@@ -134,11 +140,21 @@ def extrude_survey(
     indices out of range, no return in the selected scans, or a cloud of more than `max_points`.
     """
     plane_spacing_m = spacing_m if plane_spacing_m is None else plane_spacing_m
-    for name, value in (("spacing_m", spacing_m), ("plane_spacing_m", plane_spacing_m), ("free_range_m", free_range_m)):
-        if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value > 0):
+    for name, value in (
+        ("spacing_m", spacing_m),
+        ("plane_spacing_m", plane_spacing_m),
+        ("free_range_m", free_range_m),
+    ):
+        if not (
+            isinstance(value, (int, float, np.floating, np.integer))
+            and math.isfinite(value)
+            and value > 0
+        ):
             raise ValueError(f"{name} must be a positive number of metres, got {value!r}")
     if not (math.isfinite(floor_z_m) and math.isfinite(ceiling_z_m)):
-        raise ValueError(f"floor_z_m and ceiling_z_m must be finite, got {floor_z_m} and {ceiling_z_m}")
+        raise ValueError(
+            f"floor_z_m and ceiling_z_m must be finite, got {floor_z_m} and {ceiling_z_m}"
+        )
     if ceiling_z_m <= floor_z_m:
         raise ValueError(f"the ceiling ({ceiling_z_m} m) must lie above the floor ({floor_z_m} m)")
     if stations not in ("scans", "none"):
@@ -149,7 +165,10 @@ def extrude_survey(
 
     xy, scan, r, _, origin = scan_returns(log, idx, "world")
     if len(xy) == 0:
-        raise ValueError(f"the {len(idx)} selected scans of '{log.source}' hold no return (all beams at max range)")
+        raise ValueError(
+            f"the {len(idx)} selected scans of '{log.source}' hold no return (all beams at max "
+            "range)"
+        )
     if np.abs(xy).max() / min(spacing_m, plane_spacing_m) >= _KEY_OFFSET:
         raise ValueError("the scan points lie too far from the origin for the chosen spacing")
 
@@ -164,8 +183,9 @@ def extrude_survey(
     total = len(wall_xy) * levels + 2 * len(plane_xy)
     if total > max_points:
         raise ValueError(
-            f"the extruded cloud would have {total:,} points (more than max_points={max_points:,}); "
-            f"hint: choose a coarser spacing_m / plane_spacing_m or fewer scans"
+            f"the extruded cloud would have {total:,} points (more than "
+            f"max_points={max_points:,}); hint: choose a coarser spacing_m / plane_spacing_m or "
+            "fewer scans"
         )
 
     columns = np.empty((len(wall_xy), levels, 3))
@@ -182,4 +202,4 @@ def extrude_survey(
     return Cloud(points=points, station=station, station_origins_m=origins, source=source)
 
 
-__all__ = ["CarmenLog", "CarmenScan", "extrude_survey", "read_carmen", "scan_points", "split_scans"]
+__all__ = ["extrude_survey"]

@@ -48,7 +48,10 @@ class LocalizationMap:
             "version": VERSION,
             "granularity_m": self.granularity_m,
             "origin_shift_m": [float(v) for v in self.origin_shift_m],
-            "ground_plane": {"normal": [float(v) for v in self.ground_normal], "offset_m": float(self.ground_offset_m)},
+            "ground_plane": {
+                "normal": [float(v) for v in self.ground_normal],
+                "offset_m": float(self.ground_offset_m),
+            },
             "points": int(len(self.points_m)),
             "ground_points": int(self.ground_mask.sum()),
             "sources": self.sources,
@@ -61,7 +64,9 @@ class LocalizationMap:
         Written to a temporary file first and renamed, so a failure leaves nothing behind."""
         path = Path(path)
         if not path.parent.is_dir():
-            raise FileNotFoundError(f"cannot save '{path}': the folder '{path.parent}' does not exist")
+            raise FileNotFoundError(
+                f"cannot save '{path}': the folder '{path.parent}' does not exist"
+            )
         tmp = path.with_name(path.name + ".tmp")
         try:
             with tempfile.TemporaryDirectory() as scratch:
@@ -85,9 +90,14 @@ class LocalizationMap:
             with zipfile.ZipFile(path) as z:
                 meta = json.loads(z.read("meta.json"))
                 if meta.get("format") != FORMAT:
-                    raise ValueError(f"'{path}' is not a dronument map (format {meta.get('format')!r})")
+                    raise ValueError(
+                        f"'{path}' is not a dronument map (format {meta.get('format')!r})"
+                    )
                 if meta.get("version") != VERSION:
-                    raise ValueError(f"'{path}' is map format version {meta.get('version')}; this dronument reads {VERSION}")
+                    raise ValueError(
+                        f"'{path}' is map format version {meta.get('version')}; this dronument "
+                        f"reads {VERSION}"
+                    )
                 points = np.load(io.BytesIO(z.read("points.npy")), allow_pickle=False)
                 ground_mask = np.load(io.BytesIO(z.read("ground_mask.npy")), allow_pickle=False)
                 with tempfile.TemporaryDirectory() as scratch:
@@ -128,8 +138,10 @@ class LocalizationMap:
         return (LocalizationMap.from_bytes, (self.to_bytes(),))
 
     def __repr__(self) -> str:
-        return (f"LocalizationMap(granularity_m={self.granularity_m}, points={len(self.points_m)}, "
-                f"ground_points={int(self.ground_mask.sum())}, octree={self.octree!r})")
+        return (
+            f"LocalizationMap(granularity_m={self.granularity_m}, points={len(self.points_m)}, "
+            f"ground_points={int(self.ground_mask.sum())}, octree={self.octree!r})"
+        )
 
 
 def _npy(array: np.ndarray) -> bytes:

@@ -11,8 +11,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dronument import _core
-from dronument.io.octree import read_octree
 from dronument.core.arrays import FloatArray, points, positive
+from dronument.io.octree import read_octree
 
 PathLike = Union[str, Path]
 RayMethod = Literal["fast", "octomap"]
@@ -39,7 +39,11 @@ class OccupancyMap:
     """
 
     def __init__(self, resolution_m: float = 0.1, *, _native: _core.OccupancyMap | None = None):
-        self._map = _native if _native is not None else _core.OccupancyMap(positive(resolution_m, "resolution_m"))
+        self._map = (
+            _native
+            if _native is not None
+            else _core.OccupancyMap(positive(resolution_m, "resolution_m"))
+        )
 
     # -- files -------------------------------------------------------------------------------
     @classmethod
@@ -58,7 +62,9 @@ class OccupancyMap:
         if path.suffix not in (".bt", ".ot"):
             raise ValueError(f"cannot save '{path}': use the extension .bt or .ot")
         if not path.parent.is_dir():
-            raise FileNotFoundError(f"cannot save '{path}': the folder '{path.parent}' does not exist")
+            raise FileNotFoundError(
+                f"cannot save '{path}': the folder '{path.parent}' does not exist"
+            )
         self._map.save(str(path))
         return path
 
@@ -83,7 +89,9 @@ class OccupancyMap:
         origin = points(origin_m, "origin_m", allow_single=True)
         if origin.shape[0] != 1:
             raise ValueError(f"origin_m must be a single point, got {origin.shape[0]} rows")
-        self._map.insert_scan(origin[0], points(p_map, "p_map"), positive(max_range_m, "max_range_m"))
+        self._map.insert_scan(
+            origin[0], points(p_map, "p_map"), positive(max_range_m, "max_range_m")
+        )
 
     # -- properties --------------------------------------------------------------------------
     @property
@@ -137,8 +145,8 @@ class OccupancyMap:
         dirs = points(directions, "directions")
         if origins.shape[0] not in (1, dirs.shape[0]):
             raise ValueError(
-                f"origins_m must be one point or have as many rows as directions ({dirs.shape[0]}), "
-                f"got {origins.shape[0]}"
+                "origins_m must be one point or have as many rows as directions "
+                f"({dirs.shape[0]}), got {origins.shape[0]}"
             )
         max_range = positive(max_range_m, "max_range_m")
         if method == "fast":
@@ -154,14 +162,19 @@ class OccupancyMap:
         self._map.prepare_fast_queries()
 
     def distance_field(self) -> tuple[NDArray[np.float32], FloatArray]:
-        """Distance to the nearest occupied voxel (metres) indexed [z, y, x], and the grid's min corner."""
+        """Distance to the nearest occupied voxel (metres) indexed [z, y, x], and the grid's min
+        corner."""
         values, origin = self._map.distance_field()
         return values, np.asarray(origin)
 
     def grid_states(self) -> tuple[NDArray[np.uint8], FloatArray]:
-        """Dense voxel states (0 unknown, 1 free, 2 occupied) indexed [z, y, x], and the min corner."""
+        """Dense voxel states (0 unknown, 1 free, 2 occupied) indexed [z, y, x], and the min
+        corner."""
         values, origin = self._map.grid_states()
         return values, np.asarray(origin)
 
     def __repr__(self) -> str:
-        return f"OccupancyMap(resolution_m={self.resolution_m}, occupied_leaves={self.num_occupied_leaves})"
+        return (
+            f"OccupancyMap(resolution_m={self.resolution_m}, "
+            f"occupied_leaves={self.num_occupied_leaves})"
+        )

@@ -20,8 +20,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from dronument import _core
-from dronument.io.cloud import Cloud
 from dronument.io import read_cloud
+from dronument.io.cloud import Cloud
 from dronument.map.localization_map import LocalizationMap
 from dronument.map.occupancy import OccupancyMap
 
@@ -34,7 +34,9 @@ class PrepareParams:
     """Parameters of map preparation; defaults follow the paper (10 cm map)."""
 
     granularity_m: float = 0.10
-    presample_m: Optional[float] = None  #: fine voxel averaging before filtering (default granularity / 2)
+    presample_m: Optional[float] = (
+        None  #: fine voxel averaging before filtering (default granularity / 2)
+    )
     median_k: int = 8
     outlier_k: int = 8
     outlier_std: float = 2.0
@@ -47,7 +49,9 @@ class PrepareParams:
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.granularity_m) or self.granularity_m <= 0:
-            raise ValueError(f"granularity_m must be a positive number of metres, got {self.granularity_m}")
+            raise ValueError(
+                f"granularity_m must be a positive number of metres, got {self.granularity_m}"
+            )
         if self.presample_m is not None and not 0 < self.presample_m <= self.granularity_m:
             raise ValueError("presample_m must lie in (0, granularity_m]")
         if self.median_k < 2 or self.outlier_k < 2:
@@ -61,7 +65,12 @@ def _describe(source: Source, cloud: Cloud) -> dict:
         return {"name": cloud.source or "in-memory cloud", "points": len(cloud)}
     path = Path(source)
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    return {"name": str(path), "sha256": digest, "points": len(cloud), "stations": len(cloud.station_origins_m)}
+    return {
+        "name": str(path),
+        "sha256": digest,
+        "points": len(cloud),
+        "stations": len(cloud.station_origins_m),
+    }
 
 
 def _origin_shift(points: np.ndarray, setting: Union[str, Sequence[float]]) -> np.ndarray:
@@ -79,7 +88,9 @@ def _origin_shift(points: np.ndarray, setting: Union[str, Sequence[float]]) -> n
     return shift
 
 
-def prepare_map(sources: Sequence[Source], params: PrepareParams = PrepareParams(), progress: bool = True) -> LocalizationMap:
+def prepare_map(
+    sources: Sequence[Source], params: PrepareParams = PrepareParams(), progress: bool = True
+) -> LocalizationMap:
     """Prepare a localization map from survey files or clouds (all in one registered frame)."""
     if isinstance(sources, (str, Path, Cloud)):
         sources = [sources]
@@ -106,7 +117,9 @@ def prepare_map(sources: Sequence[Source], params: PrepareParams = PrepareParams
     cloud = cloud.shifted(shift)
     g = params.granularity_m
     fine_m = params.presample_m or g / 2.0
-    labels = np.where(cloud.station >= 0, cloud.station, len(cloud.station_origins_m)).astype(np.int32)
+    labels = np.where(cloud.station >= 0, cloud.station, len(cloud.station_origins_m)).astype(
+        np.int32
+    )
     fine, fine_labels = _core.voxel_average(cloud.points, labels, fine_m)
     t = step("voxel average", t)
 
@@ -127,14 +140,24 @@ def prepare_map(sources: Sequence[Source], params: PrepareParams = PrepareParams
     normal, offset = np.asarray(fit["normal"]), float(fit["offset"])
     t = step("ground plane", t)
 
-    ground = _core.ground_fill(points, normal, offset, g, g) if params.ground_injection else np.zeros((0, 3))
+    ground = (
+        _core.ground_fill(points, normal, offset, g, g)
+        if params.ground_injection
+        else np.zeros((0, 3))
+    )
     t = step("ground injection", t)
 
-    stations = np.where(fine_labels < len(cloud.station_origins_m), fine_labels, -1).astype(np.int32)
+    stations = np.where(fine_labels < len(cloud.station_origins_m), fine_labels, -1).astype(
+        np.int32
+    )
     survey_points = np.concatenate([fine, ground])
     survey_stations = np.concatenate([stations, np.full(len(ground), -1, np.int32)])
     origins = cloud.station_origins_m if len(cloud.station_origins_m) else np.zeros((0, 3))
-    octree = OccupancyMap(_native=_core.integrate_survey(survey_points, survey_stations, origins, g, params.max_beam_m))
+    octree = OccupancyMap(
+        _native=_core.integrate_survey(
+            survey_points, survey_stations, origins, g, params.max_beam_m
+        )
+    )
     t = step("octree", t)
     octree.prepare_fast_queries()
     t = step("ray caster", t)

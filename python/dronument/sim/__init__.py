@@ -13,11 +13,36 @@ from dronument.sim.flight import (
     simulate_flight,
 )
 from dronument.sim.survey import TlsScanner, church_stations, free_space_stations, simulate_survey
-from dronument.sim.trajectory import PAPER_TRIALS, FlightTrajectory, collisions, paper_trial, plan, replay_tum
-from dronument.sim.world import ChurchParams, World, church
+from dronument.sim.trajectory import (
+    PAPER_TRIALS,
+    FlightTrajectory,
+    collisions,
+    paper_trial,
+    plan,
+    replay_tum,
+)
+from dronument.sim.world import ChurchParams, Primitive, World, church
 
 __all__ = [
-    "PAPER_TRIALS", "ChurchParams", "DepthCameraSettings", "FlightTrajectory", "ImuSettings", "LidarSettings",
-    "RangefinderSettings", "SensorConfig", "TlsScanner", "World", "WorldEffects", "church", "church_stations",
-    "collisions", "free_space_stations", "paper_trial", "plan", "replay_tum", "simulate_flight", "simulate_survey",
+    "PAPER_TRIALS",
+    "ChurchParams",
+    "Primitive",
+    "DepthCameraSettings",
+    "FlightTrajectory",
+    "ImuSettings",
+    "LidarSettings",
+    "RangefinderSettings",
+    "SensorConfig",
+    "TlsScanner",
+    "World",
+    "WorldEffects",
+    "church",
+    "church_stations",
+    "collisions",
+    "free_space_stations",
+    "paper_trial",
+    "plan",
+    "replay_tum",
+    "simulate_flight",
+    "simulate_survey",
 ]

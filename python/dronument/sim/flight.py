@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -77,8 +77,17 @@ class DepthCameraSettings:
 
 
 #: Settings that must be positive (the others finite and non-negative).
-_POSITIVE = ("lidar.rate_hz", "lidar.beams", "lidar.max_range_m", "range_down.rate_hz", "range_down.max_range_m",
-             "range_up.rate_hz", "range_up.max_range_m", "imu.rate_hz", "ground_truth_rate_hz")
+_POSITIVE = (
+    "lidar.rate_hz",
+    "lidar.beams",
+    "lidar.max_range_m",
+    "range_down.rate_hz",
+    "range_down.max_range_m",
+    "range_up.rate_hz",
+    "range_up.max_range_m",
+    "imu.rate_hz",
+    "ground_truth_rate_hz",
+)
 
 
 @dataclass(frozen=True)
@@ -97,7 +106,9 @@ class SensorConfig:
     def __post_init__(self) -> None:
         for name, value in _numbers(self):
             if not np.isfinite(value) or value < 0:
-                raise ValueError(f"SensorConfig.{name} must be a finite non-negative number, got {value}")
+                raise ValueError(
+                    f"SensorConfig.{name} must be a finite non-negative number, got {value}"
+                )
             if name in _POSITIVE and value <= 0:
                 raise ValueError(f"SensorConfig.{name} must be positive, got {value}")
 
@@ -183,22 +194,49 @@ def simulate_flight(
     flown = effects.apply(world)
     native = trajectory.native()
     t0, t1 = float(trajectory.t_s[0]), float(trajectory.t_s[-1])
-    out = _core.simulate_sensors(flown._world, native, t0, t1, int(seed), sensors.native(), effects.walker_array(),
-                                 float(effects.dust_probability))
+    out = _core.simulate_sensors(
+        flown._world,
+        native,
+        t0,
+        t1,
+        int(seed),
+        sensors.native(),
+        effects.walker_array(),
+        float(effects.dust_probability),
+    )
     truth_t = np.arange(t0, t1, 1.0 / sensors.ground_truth_rate_hz)
     p, v, R, omega = native.states(truth_t)
-    imus = [{k: (_ns(val) if k == "stamp_s" else np.asarray(val)) for k, val in d.items()} for d in out["imu"]]
+    imus = [
+        {k: (_ns(val) if k == "stamp_s" else np.asarray(val)) for k, val in d.items()}
+        for d in out["imu"]
+    ]
     return Flight(
-        scan_stamp_s=_ns(out["scan_stamp_s"]), scan_range_m=np.asarray(out["scan_range_m"]),
-        scan_angle_min_rad=float(out["scan_angle_min_rad"]), scan_angle_increment_rad=float(out["scan_angle_increment_rad"]),
+        scan_stamp_s=_ns(out["scan_stamp_s"]),
+        scan_range_m=np.asarray(out["scan_range_m"]),
+        scan_angle_min_rad=float(out["scan_angle_min_rad"]),
+        scan_angle_increment_rad=float(out["scan_angle_increment_rad"]),
         scan_time_increment_s=float(out["scan_time_increment_s"]),
         range_down_stamp_s=_ns(out["range_down_stamp_s"]),
-        range_down_m=np.asarray(out["range_down_m"], np.float32),  # as a sensor_msgs/Range carries it
-        range_up_stamp_s=_ns(out["range_up_stamp_s"]), range_up_m=np.asarray(out["range_up_m"], np.float32),
-        imu=imus, depth_stamp_s=_ns(out["depth_stamp_s"]), depth_m=np.asarray(out["depth_m"]),
+        range_down_m=np.asarray(
+            out["range_down_m"], np.float32
+        ),  # as a sensor_msgs/Range carries it
+        range_up_stamp_s=_ns(out["range_up_stamp_s"]),
+        range_up_m=np.asarray(out["range_up_m"], np.float32),
+        imu=imus,
+        depth_stamp_s=_ns(out["depth_stamp_s"]),
+        depth_m=np.asarray(out["depth_m"]),
         depth_shape=(sensors.depth.height, sensors.depth.width),
-        truth_stamp_s=_ns(truth_t), truth_p_world=np.asarray(p), truth_v_world=np.asarray(v),
-        truth_q_world_body=_quaternions(np.asarray(R)), truth_omega_body=np.asarray(omega),
-        meta={"name": name, "world": flown.name, "seed": int(seed), "sensors": asdict(sensors),
-              "effects": asdict(effects), "simulated": True},
+        truth_stamp_s=_ns(truth_t),
+        truth_p_world=np.asarray(p),
+        truth_v_world=np.asarray(v),
+        truth_q_world_body=_quaternions(np.asarray(R)),
+        truth_omega_body=np.asarray(omega),
+        meta={
+            "name": name,
+            "world": flown.name,
+            "seed": int(seed),
+            "sensors": asdict(sensors),
+            "effects": asdict(effects),
+            "simulated": True,
+        },
     )

@@ -19,21 +19,27 @@ from dronument.map.occupancy import OccupancyMap, RayHits
 
 
 class RayTarget(Protocol):
-    def cast_rays(self, origins_m: ArrayLike, directions: ArrayLike, max_range_m: float = 25.0) -> RayHits: ...
+    def cast_rays(
+        self, origins_m: ArrayLike, directions: ArrayLike, max_range_m: float = 25.0
+    ) -> RayHits: ...
 
 
 @dataclass(frozen=True)
 class TlsScanner:
     """A rotating-head terrestrial laser scanner (defaults: a Leica/FARO class full-dome scan)."""
 
-    vertical_fov_deg: float = 300.0  #: the head sweeps fov/2 each side of the zenith: elevations 90 - fov/2 ... 90
+    vertical_fov_deg: float = (
+        300.0  #: the head sweeps fov/2 each side of the zenith: elevations 90 - fov/2 ... 90
+    )
     azimuth_step_deg: float = 0.2
     elevation_step_deg: float = 0.2
     range_noise_m: float = 0.003  #: 1-sigma, plus `range_noise_ppm` of the range
     range_noise_ppm: float = 30.0
     max_range_m: float = 120.0
     min_range_m: float = 0.6
-    stray_fraction: float = 2e-4  #: returns at a random distance along the beam (dust, mixed pixels)
+    stray_fraction: float = (
+        2e-4  #: returns at a random distance along the beam (dust, mixed pixels)
+    )
 
     def __post_init__(self) -> None:
         for name in ("vertical_fov_deg", "azimuth_step_deg", "elevation_step_deg", "max_range_m"):
@@ -42,15 +48,21 @@ class TlsScanner:
         if not 0 < self.vertical_fov_deg <= 360:
             raise ValueError("TlsScanner.vertical_fov_deg must lie in (0, 360]")
         if self.range_noise_m < 0 or self.range_noise_ppm < 0 or not 0 <= self.stray_fraction < 1:
-            raise ValueError("TlsScanner noise parameters must be non-negative (stray_fraction < 1)")
+            raise ValueError(
+                "TlsScanner noise parameters must be non-negative (stray_fraction < 1)"
+            )
 
     def directions(self) -> np.ndarray:
         """Unit beam directions of one full scan (azimuth x elevation grid)."""
         azimuth = np.deg2rad(np.arange(0.0, 360.0, self.azimuth_step_deg))
-        lowest = max(90.0 - 0.5 * self.vertical_fov_deg, -90.0)  # a cone below the tripod stays blind
+        lowest = max(
+            90.0 - 0.5 * self.vertical_fov_deg, -90.0
+        )  # a cone below the tripod stays blind
         elevation = np.deg2rad(np.arange(lowest, 90.0 + 1e-9, self.elevation_step_deg))
         az, el = np.meshgrid(azimuth, elevation, indexing="ij")
-        return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1).reshape(-1, 3)
+        return np.stack(
+            [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1
+        ).reshape(-1, 3)
 
 
 def simulate_survey(
@@ -72,7 +84,9 @@ def simulate_survey(
         hits = target.cast_rays(origin, dirs, scanner.max_range_m)
         keep = hits.hit & (hits.range_m >= scanner.min_range_m)
         r = hits.range_m[keep]
-        r = r + rng.normal(0.0, 1.0, len(r)) * (scanner.range_noise_m + scanner.range_noise_ppm * 1e-6 * r)
+        r = r + rng.normal(0.0, 1.0, len(r)) * (
+            scanner.range_noise_m + scanner.range_noise_ppm * 1e-6 * r
+        )
         stray = rng.random(len(r)) < scanner.stray_fraction
         r[stray] *= rng.uniform(0.05, 0.95, int(stray.sum()))
         parts.append(origin + r[:, None] * dirs[keep])
@@ -80,10 +94,17 @@ def simulate_survey(
     points = np.concatenate(parts)
     if len(points) == 0:
         raise ValueError("the survey recorded no returns: are the stations inside the world?")
-    return Cloud(points=points, station=np.concatenate(station_index), station_origins_m=stations, source="simulated survey")
+    return Cloud(
+        points=points,
+        station=np.concatenate(station_index),
+        station_origins_m=stations,
+        source="simulated survey",
+    )
 
 
-def church_stations(nave_length_m: float = 30.0, height_m: float = 1.6, count: int = 4, loft: bool = False) -> np.ndarray:
+def church_stations(
+    nave_length_m: float = 30.0, height_m: float = 1.6, count: int = 4, loft: bool = False
+) -> np.ndarray:
     """Default scanner stations for the procedural church: along the nave, just off its centre
     line; with `loft`, one more on the choir loft (the west gallery hides the facade above it
     from the nave floor)."""
@@ -97,9 +118,9 @@ def church_stations(nave_length_m: float = 30.0, height_m: float = 1.6, count: i
     return stations
 
 
-
-def free_space_stations(octree: OccupancyMap, count: int, height_m: float = 1.2, clearance_m: float = 0.6,
-                        seed: int = 0) -> np.ndarray:
+def free_space_stations(
+    octree: OccupancyMap, count: int, height_m: float = 1.2, clearance_m: float = 0.6, seed: int = 0
+) -> np.ndarray:
     """Scanner stations spread over the free space of a building known as an occupancy map:
     free voxels `height_m` (+-0.1 m) above the floor below them, at least `clearance_m` from
     any occupied voxel, chosen by farthest-point sampling from a seeded first station."""
@@ -119,7 +140,9 @@ def free_space_stations(octree: OccupancyMap, count: int, height_m: float = 1.2,
     ok = (states == 1) & (dist >= clearance_m) & (np.abs(height - height_m) <= 0.1 + res / 2)
     cells = np.argwhere(ok)
     if len(cells) == 0:
-        raise ValueError(f"no free space {height_m} m above a floor with {clearance_m} m clearance for a station")
+        raise ValueError(
+            f"no free space {height_m} m above a floor with {clearance_m} m clearance for a station"
+        )
     centers = origin + (cells[:, ::-1] + 0.5) * res
     rng = np.random.default_rng(seed)
     chosen = [int(rng.integers(len(centers)))]

@@ -22,25 +22,32 @@ PAPER_TRIALS = {1: (24.05, 0.36, 1.59), 2: (45.81, 0.49, 2.29), 3: (21.16, 0.51,
 
 @dataclass(frozen=True)
 class FlightTrajectory:
-    """Samples of a flight in the world frame (z up): time, position, velocity, acceleration, yaw."""
+    """Samples of a flight in the world frame (z up): time, position, velocity, acceleration,
+    yaw."""
 
     t_s: FloatArray
     p_world: FloatArray
     v_world: FloatArray
     a_world: FloatArray
     yaw_rad: FloatArray
-    level: bool = False  #: a vehicle that keeps its body level (ground robot) instead of tilting like a multirotor
+    #: a vehicle that keeps its body level (ground robot) instead of tilting like a multirotor
+    level: bool = False
 
     def __post_init__(self) -> None:
         n = len(self.t_s)
         if n < 2 or np.any(np.diff(self.t_s) <= 0):
-            raise ValueError("a trajectory needs at least two samples with strictly increasing time")
+            raise ValueError(
+                "a trajectory needs at least two samples with strictly increasing time"
+            )
         for name in ("p_world", "v_world", "a_world"):
             if getattr(self, name).shape != (n, 3):
                 raise ValueError(f"{name} must be {n} x 3, got {getattr(self, name).shape}")
         if self.yaw_rad.shape != (n,):
             raise ValueError(f"yaw_rad must have {n} entries")
-        if not all(np.isfinite(getattr(self, k)).all() for k in ("t_s", "p_world", "v_world", "a_world", "yaw_rad")):
+        if not all(
+            np.isfinite(getattr(self, k)).all()
+            for k in ("t_s", "p_world", "v_world", "a_world", "yaw_rad")
+        ):
             raise ValueError("a trajectory must be finite (no NaN or inf)")
 
     @property
@@ -60,7 +67,9 @@ class FlightTrajectory:
         return self.length_m / self.duration_s
 
     def native(self) -> _core.Trajectory:
-        return _core.Trajectory(self.t_s, self.p_world, self.v_world, self.a_world, self.yaw_rad, bool(self.level))
+        return _core.Trajectory(
+            self.t_s, self.p_world, self.v_world, self.a_world, self.yaw_rad, bool(self.level)
+        )
 
 
 def _min_jerk(n: int) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -92,8 +101,16 @@ def plan(
     peak = np.broadcast_to(np.asarray(peak_speed_mps, np.float64), (legs,))
     hover = np.broadcast_to(np.asarray(hover_s, np.float64), (len(wp),))
     yaw = np.broadcast_to(np.asarray(yaw_rad, np.float64), (len(wp),))
-    if np.any(peak <= 0) or max_accel_mps2 <= 0 or max_yaw_rate_rps <= 0 or np.any(hover < 0) or rate_hz <= 0:
-        raise ValueError("speeds, acceleration, yaw rate and rate must be positive and hover times >= 0")
+    if (
+        np.any(peak <= 0)
+        or max_accel_mps2 <= 0
+        or max_yaw_rate_rps <= 0
+        or np.any(hover < 0)
+        or rate_hz <= 0
+    ):
+        raise ValueError(
+            "speeds, acceleration, yaw rate and rate must be positive and hover times >= 0"
+        )
     dt = 1.0 / rate_hz
     t_parts, p_parts, v_parts, a_parts, yaw_parts = [], [], [], [], []
     t = 0.0
@@ -132,17 +149,26 @@ def plan(
         yaw_parts.append(np.full(n, heading))
         t += duration
     hold(wp[-1], float(hover[-1]), heading, float(yaw[-1]))
-    return FlightTrajectory(np.concatenate(t_parts), np.concatenate(p_parts), np.concatenate(v_parts),
-                            np.concatenate(a_parts), np.concatenate(yaw_parts))
+    return FlightTrajectory(
+        np.concatenate(t_parts),
+        np.concatenate(p_parts),
+        np.concatenate(v_parts),
+        np.concatenate(a_parts),
+        np.concatenate(yaw_parts),
+    )
 
 
-def collisions(world, trajectory: FlightTrajectory, radius_m: float = 0.35, every: int = 5) -> NDArray[np.int64]:
+def collisions(
+    world, trajectory: FlightTrajectory, radius_m: float = 0.35, every: int = 5
+) -> NDArray[np.int64]:
     """Indices of samples where a vehicle of `radius_m` (a vertical disc +-0.1 m) touches a
     solid of `world` (glass included). Samples at the start and end on the floor are checked
     above the skids only."""
     angles = np.linspace(0, 2 * np.pi, 12, endpoint=False)
     ring = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1) * radius_m
-    offsets = np.concatenate([ring + [0, 0, dz] for dz in (0.0, 0.1)] + [np.zeros((1, 3)) + [0, 0, 0.1]])
+    offsets = np.concatenate(
+        [ring + [0, 0, dz] for dz in (0.0, 0.1)] + [np.zeros((1, 3)) + [0, 0, 0.1]]
+    )
     idx = np.arange(0, len(trajectory.t_s), every)
     probes = trajectory.p_world[idx, None, :] + offsets[None]
     inside = world.contains(probes.reshape(-1, 3)).reshape(len(idx), -1).any(axis=1)
@@ -154,12 +180,16 @@ def _check_free(world, trajectory: FlightTrajectory, what: str) -> FlightTraject
         hit = collisions(world, trajectory)
         if len(hit):
             p = trajectory.p_world[hit[0]]
-            raise ValueError(f"{what} passes through a solid at t = {trajectory.t_s[hit[0]]:.2f} s, "
-                             f"p = ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m")
+            raise ValueError(
+                f"{what} passes through a solid at t = {trajectory.t_s[hit[0]]:.2f} s, "
+                f"p = ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m"
+            )
     return trajectory
 
 
-def paper_trial(number: int, world=None, takeoff_z_m: float = 0.15, altitude_m: float = 2.3) -> FlightTrajectory:
+def paper_trial(
+    number: int, world=None, takeoff_z_m: float = 0.15, altitude_m: float = 2.3
+) -> FlightTrajectory:
     """One of the paper's three church flights re-created in the default church: the same
     length, average and peak speed, with a takeoff from the floor. Checked collision-free in
     `world` when given."""
@@ -190,9 +220,14 @@ def paper_trial(number: int, world=None, takeoff_z_m: float = 0.15, altitude_m: 
     return _check_free(world, trajectory, f"trial {number}")
 
 
-def replay_tum(path: str | Path, world=None, box_min_m: ArrayLike = (3.0, -3.0, 1.5),
-               box_max_m: ArrayLike = (27.0, 3.0, 4.0), max_duration_s: Optional[float] = 120.0,
-               rate_hz: float = 100.0) -> FlightTrajectory:
+def replay_tum(
+    path: str | Path,
+    world=None,
+    box_min_m: ArrayLike = (3.0, -3.0, 1.5),
+    box_max_m: ArrayLike = (27.0, 3.0, 4.0),
+    max_duration_s: Optional[float] = 120.0,
+    rate_hz: float = 100.0,
+) -> FlightTrajectory:
     """A real flight's shape (TUM file) fitted into the box [box_min_m, box_max_m] of a world:
     translated and uniformly scaled down when larger (speeds scale with it), resampled at
     `rate_hz`, smoothed, and checked collision-free in `world` when given."""
@@ -202,7 +237,9 @@ def replay_tum(path: str | Path, world=None, box_min_m: ArrayLike = (3.0, -3.0, 
     keep = np.concatenate([[True], np.diff(t) > 0])
     t, p, q = t[keep], p[keep], q[keep]
     if len(t) < 2:
-        raise ValueError(f"'{path}' holds fewer than two distinct stamps: not a TUM trajectory to replay")
+        raise ValueError(
+            f"'{path}' holds fewer than two distinct stamps: not a TUM trajectory to replay"
+        )
     t = t - t[0]
     if max_duration_s is not None:
         keep = t <= max_duration_s

@@ -7,7 +7,7 @@ voxelized world (:meth:`World.voxelize`) is a reference octree for tests and ben
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Sequence
 
 import numpy as np
@@ -46,10 +46,16 @@ class ChurchParams:
 
 
 class World:
-    """An immutable set of analytic solids (boxes, cylinders, clipped shells) with a uniform grid of solid lists for exact ray casts."""
+    """An immutable set of analytic solids (boxes, cylinders, clipped shells) with a uniform grid
+    of solid lists for exact ray casts."""
 
-    def __init__(self, primitives: Sequence[_core.Primitive] | None = None, name: str = "world", *,
-                 _native: _core.World | None = None):
+    def __init__(
+        self,
+        primitives: Sequence[_core.Primitive] | None = None,
+        name: str = "world",
+        *,
+        _native: _core.World | None = None,
+    ):
         if _native is None:
             if not primitives:
                 raise ValueError("a world needs at least one primitive")
@@ -73,14 +79,16 @@ class World:
         lo, hi = self._world.bounds()
         return np.asarray(lo), np.asarray(hi)
 
-    def cast_rays(self, origins_m: ArrayLike, directions: ArrayLike, max_range_m: float = 25.0) -> RayHits:
+    def cast_rays(
+        self, origins_m: ArrayLike, directions: ArrayLike, max_range_m: float = 25.0
+    ) -> RayHits:
         """Exact ranges along N rays (origins (3,) shared or N x 3; directions N x 3)."""
         origins = points(origins_m, "origins_m", allow_single=True)
         dirs = points(directions, "directions")
         if origins.shape[0] not in (1, dirs.shape[0]):
             raise ValueError(
-                f"origins_m must be one point or have as many rows as directions ({dirs.shape[0]}), "
-                f"got {origins.shape[0]}"
+                "origins_m must be one point or have as many rows as directions "
+                f"({dirs.shape[0]}), got {origins.shape[0]}"
             )
         ranges, hits = self._world.cast_rays(origins, dirs, positive(max_range_m, "max_range_m"))
         return RayHits(np.asarray(ranges), np.asarray(hits))
@@ -113,6 +121,8 @@ def church(params: ChurchParams | None = None, **overrides: float | int | bool) 
     if overrides:
         unknown = set(overrides) - set(asdict(params))
         if unknown:
-            raise ValueError(f"unknown church parameter(s) {sorted(unknown)}; known: {sorted(asdict(params))}")
+            raise ValueError(
+                f"unknown church parameter(s) {sorted(unknown)}; known: {sorted(asdict(params))}"
+            )
         params = ChurchParams(**{**asdict(params), **overrides})
     return World(_native=_core.make_church(params.to_native()))
