@@ -8,22 +8,6 @@
 
 namespace dronument {
 
-Pose4 Pose4::compose(const Pose4& other) const {
-  return {apply(other.p), wrap_angle(yaw + other.yaw)};
-}
-
-Pose4 Pose4::inverse() const {
-  const double c = std::cos(yaw), s = std::sin(yaw);
-  const Vec3 back(-(c * p.x() + s * p.y()), -(-s * p.x() + c * p.y()), -p.z());
-  return {back, wrap_angle(-yaw)};
-}
-
-Vec3 Pose4::apply(const Vec3& p_local) const {
-  const double c = std::cos(yaw), s = std::sin(yaw);
-  return {p.x() + c * p_local.x() - s * p_local.y(), p.y() + s * p_local.x() + c * p_local.y(),
-          p.z() + p_local.z()};
-}
-
 void Odometry::advance(double t_s, const Vec3& v_world, double yaw_world_rad, double yaw_rate_rps) {
   require(std::isfinite(t_s) && v_world.allFinite() && std::isfinite(yaw_world_rad) &&
               std::isfinite(yaw_rate_rps),

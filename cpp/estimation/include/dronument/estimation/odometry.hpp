@@ -1,26 +1,14 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// 4-DoF (x, y, z, yaw) poses and dead-reckoning odometry integrated from the navigator's
-// velocity and heading rate, immune to the jumps its corrections make.
+// Dead-reckoning odometry (4-DoF poses, dronument/core/pose.hpp) integrated from the
+// navigator's velocity and heading rate, immune to the jumps its corrections make.
 #pragma once
 
 #include <deque>
 
+#include "dronument/core/pose.hpp"
 #include "dronument/estimation/so3.hpp"
 
 namespace dronument {
-
-/// Position (metres) and heading (radians) in some frame: the MCL's state.
-struct Pose4 {
-  Vec3 p = Vec3::Zero();
-  double yaw = 0.0;
-
-  /// this * other: `other` expressed in this pose's heading frame, applied after it.
-  Pose4 compose(const Pose4& other) const;
-  /// The pose that undoes this one.
-  Pose4 inverse() const;
-  /// Transforms a point given in this pose's heading frame.
-  Vec3 apply(const Vec3& p_local) const;
-};
 
 /// Odometry in its own frame, integrated at IMU rate; keeps a short history so that any time
 /// within it (a lidar beam's time) has a pose.

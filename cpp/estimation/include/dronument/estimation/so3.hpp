@@ -1,11 +1,13 @@
 // SPDX-License-Identifier: BSD-3-Clause
-// Small rotation helpers: exponential map, skew matrices, yaw of a rotation.
+// Small rotation helpers: exponential map, skew matrices, yaw of a rotation (wrap_angle is in
+// dronument/core/pose.hpp).
 #pragma once
 
 #include <cmath>
 
 #include <Eigen/Geometry>
 
+#include "dronument/core/pose.hpp"
 #include "dronument/core/types.hpp"
 
 namespace dronument {
@@ -32,8 +34,5 @@ inline Mat3 rot_z(double yaw_rad) { return Eigen::AngleAxisd(yaw_rad, Vec3::Unit
 
 /// `R_world_body` without its heading: roll and pitch only (R = Rz(yaw) * tilt).
 inline Mat3 tilt_of(const Mat3& R_world_body) { return rot_z(-yaw_of(R_world_body)) * R_world_body; }
-
-/// Angle wrapped to (-pi, pi].
-inline double wrap_angle(double a) { return std::remainder(a, 2.0 * M_PI); }
 
 }  // namespace dronument

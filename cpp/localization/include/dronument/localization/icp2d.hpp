@@ -10,11 +10,9 @@
 
 #include <Eigen/Core>
 
-namespace dronument {
+#include "dronument/core/pose.hpp"
 
-using Vec2 = Eigen::Vector2d;
-/// (x, y, yaw): metres, metres, radians.
-using Pose2 = Eigen::Vector3d;
+namespace dronument {
 
 struct IcpParams {
   int max_iterations = 30;

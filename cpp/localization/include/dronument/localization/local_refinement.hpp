@@ -7,7 +7,7 @@
 #include <deque>
 #include <vector>
 
-#include "dronument/estimation/odometry.hpp"
+#include "dronument/core/pose.hpp"
 #include "dronument/localization/icp2d.hpp"
 #include "dronument/map/ray_caster.hpp"
 

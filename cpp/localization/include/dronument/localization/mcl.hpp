@@ -11,7 +11,7 @@
 #include <Eigen/Core>
 
 #include "dronument/core/random.hpp"
-#include "dronument/estimation/odometry.hpp"
+#include "dronument/core/pose.hpp"
 #include "dronument/localization/beams.hpp"
 #include "dronument/localization/likelihood_field.hpp"
 
