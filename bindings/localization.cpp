@@ -2,8 +2,8 @@
 #include <set>
 
 #include "dronument/core/check.hpp"
-#include "dronument/localization/global_localizer.hpp"
-#include "dronument/localization/scan_target.hpp"
+#include "dronument/mcl/global_localizer.hpp"
+#include "dronument/refinement/scan_target.hpp"
 #include "settings.hpp"
 
 namespace dronument::bindings {

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // The full localization pipeline (MCL, local refinement, Kalman filter) and the ICP it uses.
 #include "dronument/baselines/pcl_icp.hpp"
-#include "dronument/localization/localizer.hpp"
+#include "dronument/pipeline/localizer.hpp"
 #include "settings.hpp"
 
 namespace dronument::bindings {

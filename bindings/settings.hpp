@@ -10,8 +10,8 @@
 
 #include "common.hpp"
 #include "dronument/core/check.hpp"
-#include "dronument/localization/global_localizer.hpp"
-#include "dronument/localization/scan_target.hpp"
+#include "dronument/mcl/global_localizer.hpp"
+#include "dronument/refinement/scan_target.hpp"
 
 namespace dronument::bindings {
 

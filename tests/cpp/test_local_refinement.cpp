@@ -7,8 +7,9 @@
 
 #include "dronument/core/random.hpp"
 #include "dronument/estimation/pose_filter.hpp"
-#include "dronument/localization/icp2d.hpp"
-#include "dronument/localization/local_refinement.hpp"
+#include "dronument/refinement/icp2d.hpp"
+#include "dronument/refinement/bundle.hpp"
+#include "dronument/refinement/vertical.hpp"
 #include "dronument/map/occupancy_map.hpp"
 
 namespace dronument {

@@ -5,9 +5,9 @@
 
 #include "dronument/estimation/inertial_navigator.hpp"
 #include "dronument/estimation/odometry.hpp"
-#include "dronument/localization/global_localizer.hpp"
-#include "dronument/localization/mcl.hpp"
-#include "dronument/localization/scan_target.hpp"
+#include "dronument/mcl/global_localizer.hpp"
+#include "dronument/mcl/mcl.hpp"
+#include "dronument/refinement/scan_target.hpp"
 
 namespace dronument {
 namespace {

@@ -6,7 +6,7 @@
 
 #include <vector>
 
-#include "dronument/localization/icp2d.hpp"
+#include "dronument/refinement/icp2d.hpp"
 
 namespace dronument {
 

@@ -9,7 +9,7 @@
 
 #include "dronument/estimation/inertial_navigator.hpp"
 #include "dronument/estimation/odometry.hpp"
-#include "dronument/localization/mcl.hpp"
+#include "dronument/mcl/mcl.hpp"
 
 namespace dronument {
 

@@ -8,9 +8,11 @@
 #include <vector>
 
 #include "dronument/estimation/pose_filter.hpp"
-#include "dronument/localization/global_localizer.hpp"
-#include "dronument/localization/local_refinement.hpp"
-#include "dronument/localization/scan_target.hpp"
+#include "dronument/mcl/global_localizer.hpp"
+#include "dronument/refinement/icp2d.hpp"
+#include "dronument/refinement/bundle.hpp"
+#include "dronument/refinement/vertical.hpp"
+#include "dronument/refinement/scan_target.hpp"
 
 namespace dronument {
 

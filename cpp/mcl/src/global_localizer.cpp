@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-#include "dronument/localization/global_localizer.hpp"
+#include "dronument/mcl/global_localizer.hpp"
 
 #include <algorithm>
 #include <cmath>

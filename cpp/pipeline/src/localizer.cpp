@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-#include "dronument/localization/localizer.hpp"
+#include "dronument/pipeline/localizer.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-#include "dronument/localization/scan_target.hpp"
+#include "dronument/refinement/scan_target.hpp"
 
 #include <algorithm>
 #include <cmath>

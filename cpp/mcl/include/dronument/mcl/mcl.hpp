@@ -12,8 +12,8 @@
 
 #include "dronument/core/random.hpp"
 #include "dronument/core/pose.hpp"
-#include "dronument/localization/beams.hpp"
-#include "dronument/localization/likelihood_field.hpp"
+#include "dronument/mcl/beams.hpp"
+#include "dronument/mcl/likelihood_field.hpp"
 
 namespace dronument {
 

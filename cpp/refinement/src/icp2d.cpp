@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-#include "dronument/localization/icp2d.hpp"
+#include "dronument/refinement/icp2d.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-#include "dronument/localization/mcl.hpp"
+#include "dronument/mcl/mcl.hpp"
 
 #include <algorithm>
 #include <cmath>

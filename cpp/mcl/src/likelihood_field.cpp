@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: BSD-3-Clause
-#include "dronument/localization/likelihood_field.hpp"
+#include "dronument/mcl/likelihood_field.hpp"
 
 #include <cmath>
 #include <limits>
