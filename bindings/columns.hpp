@@ -43,8 +43,8 @@ class Columns {
     } else {
       constexpr py::ssize_t rows = T::RowsAtCompileTime, cols = T::ColsAtCompileTime;
       static_assert(rows > 0 && cols > 0, "Columns: fixed-size Eigen types only");
-      std::vector<py::ssize_t> shape = cols == 1 ? std::vector<py::ssize_t>{n, rows}
-                                                 : std::vector<py::ssize_t>{n, rows, cols};
+      std::vector<py::ssize_t> shape =
+          cols == 1 ? std::vector<py::ssize_t>{n, rows} : std::vector<py::ssize_t>{n, rows, cols};
       return fill<double>(shape, [&](const Record& r, double* out) {
         const T m = get(r);
         for (py::ssize_t i = 0; i < rows; ++i)

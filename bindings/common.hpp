@@ -18,7 +18,9 @@ inline py::tuple to_tuple(RayHits&& hits) {
   return py::make_tuple(std::move(hits.range_m), std::move(hits.hit_map));
 }
 
-inline py::tuple to_tuple(const Aabb& box) { return py::make_tuple(box.min, box.max); }
+inline py::tuple to_tuple(const Aabb& box) {
+  return py::make_tuple(box.min, box.max);
+}
 
 void define_params(py::module_& m);
 void define_map(py::module_& m);

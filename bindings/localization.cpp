@@ -1,10 +1,10 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include <set>
 
-#include "dronument/core/check.hpp"
-#include "dronument/localization/global_localizer.hpp"
-#include "dronument/localization/scan_target.hpp"
 #include "columns.hpp"
+#include "dronument/core/check.hpp"
+#include "dronument/mcl/global_localizer.hpp"
+#include "dronument/refinement/scan_target.hpp"
 #include "streams.hpp"
 
 namespace dronument::bindings {
@@ -104,7 +104,8 @@ void define_localization(py::module_& m) {
       py::arg("map"), py::arg("q_pla"), py::arg("origin_map"), py::arg("settings"));
   m.def(
       "visible_target_octomap",
-      [](const OccupancyMap& map, const PointsRef& q, const Vec3& o, const Vec3& n, const TargetParams& p) {
+      [](const OccupancyMap& map, const PointsRef& q, const Vec3& o, const Vec3& n,
+         const TargetParams& p) {
         py::gil_scoped_release unlocked;
         return visible_target_octomap(map, q, o, n, p);
       },

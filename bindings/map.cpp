@@ -13,8 +13,8 @@ void define_map(py::module_& m) {
       .def("save", &Map::save, py::arg("path"), release)
       .def("insert_occupied", &Map::insert_occupied, py::arg("p_map"), release)
       .def("insert_free", &Map::insert_free, py::arg("p_map"), release)
-      .def("insert_scan", &Map::insert_scan, py::arg("origin_m"), py::arg("p_map"), py::arg("max_range_m"),
-           release)
+      .def("insert_scan", &Map::insert_scan, py::arg("origin_m"), py::arg("p_map"),
+           py::arg("max_range_m"), release)
       .def_property_readonly("resolution_m", &Map::resolution_m)
       .def("bounds", [](const Map& map) { return to_tuple(map.bounds()); })
       .def("occupied_bounds", [](const Map& map) { return to_tuple(map.occupied_bounds()); })
@@ -44,7 +44,8 @@ void define_map(py::module_& m) {
             return to_tuple(std::move(hits));
           },
           py::arg("origins_m"), py::arg("directions"), py::arg("max_range_m"))
-      .def("prepare_fast_queries", [](const Map& map) { map.ray_caster(); }, release)
+      .def(
+          "prepare_fast_queries", [](const Map& map) { map.ray_caster(); }, release)
       .def(
           "grid_states",
           [](const Map& map) {
@@ -63,7 +64,8 @@ void define_map(py::module_& m) {
             std::copy(f.distances_m().begin(), f.distances_m().end(), out.mutable_data());
             return py::make_tuple(out, f.origin_m());
           },
-          "Distance to the nearest occupied voxel in metres, indexed [z, y, x], and the min corner");
+          "Distance to the nearest occupied voxel in metres, indexed [z, y, x], and the min "
+          "corner");
 }
 
 }  // namespace dronument::bindings

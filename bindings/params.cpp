@@ -2,7 +2,7 @@
 // Every params struct bound once, field by field: the Python settings dataclasses mirror these
 // and dronument.core.settings.to_native copies them in (a test checks that the defaults agree).
 #include "common.hpp"
-#include "dronument/localization/localizer.hpp"
+#include "dronument/pipeline/localizer.hpp"
 #include "dronument/sensors/sensors.hpp"
 #include "dronument/world/church.hpp"
 

@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // The full localization pipeline (MCL, local refinement, Kalman filter) and the ICP it uses.
-#include "dronument/baselines/pcl_icp.hpp"
-#include "dronument/localization/localizer.hpp"
 #include "columns.hpp"
+#include "dronument/baselines/pcl_icp.hpp"
+#include "dronument/pipeline/localizer.hpp"
 #include "streams.hpp"
 
 namespace dronument::bindings {

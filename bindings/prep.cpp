@@ -64,20 +64,24 @@ void define_prep(py::module_& m) {
       py::arg("p_map"), py::arg("params"));
   m.def(
       "ground_fill",
-      [](const PointsRef& p, const Vec3& normal, double offset, double spacing_m, double tolerance_m) {
-        return ground_fill(p, Plane{normal.normalized(), offset / normal.norm()}, spacing_m, tolerance_m);
+      [](const PointsRef& p, const Vec3& normal, double offset, double spacing_m,
+         double tolerance_m) {
+        return ground_fill(p, Plane{normal.normalized(), offset / normal.norm()}, spacing_m,
+                           tolerance_m);
       },
-      py::arg("p_map"), py::arg("normal"), py::arg("offset"), py::arg("spacing_m"), py::arg("tolerance_m"), release);
+      py::arg("p_map"), py::arg("normal"), py::arg("offset"), py::arg("spacing_m"),
+      py::arg("tolerance_m"), release);
   m.def(
       "lzf_decompress",
       [](const py::bytes& data, size_t expected_size) {
         const std::string_view view(data);
-        std::string out = lzf_decompress(reinterpret_cast<const uint8_t*>(view.data()), view.size(), expected_size);
+        std::string out = lzf_decompress(reinterpret_cast<const uint8_t*>(view.data()), view.size(),
+                                         expected_size);
         return py::bytes(out);
       },
       py::arg("data"), py::arg("expected_size"));
-  m.def("integrate_survey", &integrate_survey, py::arg("p_map"), py::arg("station"), py::arg("station_origins_m"),
-        py::arg("resolution_m"), py::arg("max_range_m"), release);
+  m.def("integrate_survey", &integrate_survey, py::arg("p_map"), py::arg("station"),
+        py::arg("station_origins_m"), py::arg("resolution_m"), py::arg("max_range_m"), release);
 }
 
 }  // namespace dronument::bindings

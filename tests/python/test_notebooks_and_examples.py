@@ -34,15 +34,10 @@ def test_notebook_executes(path, tmp_path, monkeypatch):
         timeout=600,
         kernel_name="python3",
         resources={"metadata": {"path": str(tmp_path)}},
-    ).execute()
-    errors = [
-        o
-        for c in notebook.cells
-        if c.cell_type == "code"
-        for o in c.get("outputs", [])
-        if o.output_type == "error"
-    ]
-    assert not errors
+    ).execute()  # raises CellExecutionError at the first cell that fails
+    code = [c for c in notebook.cells if c.cell_type == "code"]
+    assert all(c.get("execution_count") for c in code), "a code cell did not run"
+    assert any(c.get("outputs") for c in code), "the notebook shows nothing"
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)

@@ -97,8 +97,8 @@ struct DepthCameraParams {
 struct SensorSuiteParams {
   LidarParams lidar;
   RangefinderParams range_down;
-  RangefinderParams range_up{100.0, 0.05, 40.0, 0.025, true,
-                             Mount{Vec3(0.0, 0.0, 0.10), Vec3::Zero()}};
+  RangefinderParams range_up{100.0, 0.05, 40.0,
+                             0.025, true, Mount{Vec3(0.0, 0.0, 0.10), Vec3::Zero()}};
   int imu_count = 3;
   ImuParams imu;
   DepthCameraParams depth;

@@ -10,10 +10,10 @@
 
 #include <Eigen/Core>
 
+#include "dronument/core/pose.hpp"
 #include "dronument/core/random.hpp"
-#include "dronument/estimation/odometry.hpp"
-#include "dronument/localization/beams.hpp"
-#include "dronument/localization/likelihood_field.hpp"
+#include "dronument/mcl/beams.hpp"
+#include "dronument/mcl/likelihood_field.hpp"
 
 namespace dronument {
 
