@@ -73,8 +73,10 @@ py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from) {
       .dict();
 }
 
-void define_localization(py::module_& m) {
-  const auto release = py::call_guard<py::gil_scoped_release>();
+namespace {
+
+// The ICP target Q = Q_pla minus Q_occ, and the flight space of a map.
+void define_target(py::module_& m) {
   m.def(
       "slab_points",
       [](const PointsRef& q, const Vec3& o, const Vec3& n, const TargetParams& p) {
@@ -120,9 +122,10 @@ void define_localization(py::module_& m) {
       py::arg("map"), py::arg("clearance_m"), py::arg("min_height_m"), py::arg("max_height_m"),
       "Centres of the free voxels where a vehicle may fly (clearance, height above the floor "
       "below)");
-  m.def("kld_bound", &MonteCarloLocalizer::kld_bound, py::arg("bins"), py::arg("epsilon"),
-        py::arg("z"));
+}
 
+// The inertial navigator (error-state EKF over the averaged IMUs).
+void define_inertial_navigator(py::module_& m) {
   py::class_<InertialNavigator>(m, "InertialNavigator")
       .def(py::init<const InertialParams&>(), py::arg("settings"))
       .def("initialize", &InertialNavigator::initialize, py::arg("t_s"), py::arg("accel_mps2"),
@@ -163,6 +166,13 @@ void define_localization(py::module_& m) {
       .def_property_readonly("accel_bias", &InertialNavigator::accel_bias)
       .def_property_readonly(
           "covariance", [](const InertialNavigator& n) { return Eigen::MatrixXd(n.covariance()); });
+}
+
+// The particle filter itself, for tests and benchmarks.
+void define_monte_carlo_localizer(py::module_& m) {
+  const auto release = py::call_guard<py::gil_scoped_release>();
+  m.def("kld_bound", &MonteCarloLocalizer::kld_bound, py::arg("bins"), py::arg("epsilon"),
+        py::arg("z"));
 
   py::class_<MonteCarloLocalizer>(m, "MonteCarloLocalizer")
       .def(py::init([](const OccupancyMap& map, const MclParams& p, uint64_t seed) {
@@ -233,7 +243,10 @@ void define_localization(py::module_& m) {
             return out;
           },
           py::arg("p_map"));
+}
 
+// MCL with its message-driven front end.
+void define_global_localizer(py::module_& m) {
   py::class_<GlobalLocalizer> global_localizer(m, "GlobalLocalizer");
   def_stream_inputs(global_localizer);
   global_localizer
@@ -280,6 +293,15 @@ void define_localization(py::module_& m) {
         }
         return py::make_tuple(o, d, r, w);
       });
+}
+
+}  // namespace
+
+void define_localization(py::module_& m) {
+  define_target(m);
+  define_inertial_navigator(m);
+  define_monte_carlo_localizer(m);
+  define_global_localizer(m);
 }
 
 }  // namespace dronument::bindings

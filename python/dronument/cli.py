@@ -279,18 +279,28 @@ def localize(
 ) -> None:
     """Localize a flight in a map (the full pipeline, or MCL alone); compare with its ground truth
     (in the log) when there is one."""
-    import numpy as np
+    lmap, flight, out = _run_localizer(map_path, log, initial, seed, config_file, stage)
+    truth = _flight_truth(flight, lmap)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    title = f"{log.name} in {map_path.name}"
+    if stage == "full":
+        _write_pipeline_outputs(output, out, lmap.octree, truth, title)
+        _print_pipeline_summary(output, out, truth)
+    else:
+        _write_global_outputs(output, out, lmap.octree, truth, title)
+        _print_global_summary(output, out, truth)
 
-    from dronument.eval.plotting import localization_figure, pipeline_figure
-    from dronument.eval.reference import Reference
+
+def _run_localizer(
+    map_path: Path,
+    log: Path,
+    initial: str,
+    seed: int,
+    config_file: Optional[Path],
+    stage: str,
+):
+    """The map, the flight and the localizer's output (a PipelineResult or a GlobalTrack)."""
     from dronument.io.flightlog import read_flight
-    from dronument.localization import (
-        FusedStatus,
-        GlobalLocalizer,
-        Localizer,
-        LocalStatus,
-        MclStatus,
-    )
     from dronument.map.localization_map import LocalizationMap
 
     try:
@@ -298,89 +308,129 @@ def localize(
             raise ValueError(f"--stage must be 'full' or 'global', got {stage!r}")
         lmap = LocalizationMap.load(map_path)
         flight = read_flight(log, require=("scan", "imu"))
-        config = _load_config(config_file)
-        if stage == "full":
-            loc = Localizer(
-                lmap, config["pipeline"], config["localizer"], config["target"], seed=seed
-            )
-        else:
-            loc = GlobalLocalizer(lmap, config["localizer"], seed=seed)
+        loc = _make_localizer(lmap, _load_config(config_file), stage, seed)
         if initial:
-            values = [float(v) for v in initial.split(",")]
-            if len(values) != 4:
-                raise ValueError(f"--initial needs x,y,z,yaw, got {initial!r}")
-            loc.set_initial_pose(values[:3], values[3])
+            loc.set_initial_pose(*_initial_pose(initial))
         out = loc.run(flight)
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
-    truth = (
-        Reference.from_flight(flight, lmap.origin_shift_m)
-        if len(flight.truth_stamp_s) >= 2
-        else None
-    )
-    output.parent.mkdir(parents=True, exist_ok=True)
-    if stage == "full":
-        fused = out.fused
-        if len(fused) == 0:
-            _fail(
-                ValueError("MCL never converged: no fused estimate (try --initial or a longer log)")
-            )
-        cov = fused.covariance
-        table = np.column_stack(
-            [
-                fused.t_s,
-                fused.p_map,
-                fused.yaw_rad,
-                fused.status,
-                np.sqrt(cov[:, [0, 1, 2, 3], [0, 1, 2, 3]]),
-            ]
-        )
-        np.savetxt(
-            output,
-            table,
-            delimiter=",",
-            fmt="%.6f",
-            header="t_s,x_m,y_m,z_m,yaw_rad,status,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad",
-            comments="",
-        )
-        pipeline_figure(lmap.octree, out, truth, title=f"{log.name} in {map_path.name}").savefig(
-            output.with_suffix(".png"), dpi=100
-        )
-        from dronument.eval.paper_table import stage_tracks
-        from dronument.io.tum import write_tum
+    return lmap, flight, out
 
-        for name, (t, p, yaw) in stage_tracks(out).items():
-            write_tum(output.with_name(f"{output.stem}_{name}.tum"), t, p, yaw)
-        typer.echo(
-            f"{len(fused)} fused estimates written to {output.resolve()} (figure "
-            f"{output.with_suffix('.png').name}; TUM files {output.stem}_global/local/fused.tum); "
-            "status: "
-            + ", ".join(
-                f"{s.label} {np.mean(fused.status == s):.0%}"
-                for s in FusedStatus
-                if (fused.status == s).any()
-            )
+
+def _make_localizer(lmap, config: dict, stage: str, seed: int):
+    """The full pipeline or, for stage 'global', MCL alone."""
+    from dronument.localization import GlobalLocalizer, Localizer
+
+    if stage == "full":
+        return Localizer(lmap, config["pipeline"], config["localizer"], config["target"], seed=seed)
+    return GlobalLocalizer(lmap, config["localizer"], seed=seed)
+
+
+def _initial_pose(initial: str) -> tuple[list[float], float]:
+    """Position and yaw of an --initial 'x,y,z,yaw'."""
+    values = [float(v) for v in initial.split(",")]
+    if len(values) != 4:
+        raise ValueError(f"--initial needs x,y,z,yaw, got {initial!r}")
+    return values[:3], values[3]
+
+
+def _flight_truth(flight, lmap):
+    """The flight's ground truth in the map frame, or None when the log has none."""
+    from dronument.eval.reference import Reference
+
+    if len(flight.truth_stamp_s) >= 2:
+        return Reference.from_flight(flight, lmap.origin_shift_m)
+    return None
+
+
+def _sigmas(covariance):
+    """Standard deviations of x, y, z and yaw from (N, >=4, >=4) covariances."""
+    import numpy as np
+
+    return np.sqrt(covariance[:, [0, 1, 2, 3], [0, 1, 2, 3]])
+
+
+def _write_pipeline_outputs(output: Path, out, octree, truth, title: str) -> None:
+    """The full pipeline's CSV of fused estimates, its figure and one TUM file per stage."""
+    import numpy as np
+
+    from dronument.eval.plotting import pipeline_figure
+
+    fused = out.fused
+    if len(fused) == 0:
+        _fail(ValueError("MCL never converged: no fused estimate (try --initial or a longer log)"))
+    table = np.column_stack(
+        [fused.t_s, fused.p_map, fused.yaw_rad, fused.status, _sigmas(fused.covariance)]
+    )
+    np.savetxt(
+        output,
+        table,
+        delimiter=",",
+        fmt="%.6f",
+        header="t_s,x_m,y_m,z_m,yaw_rad,status,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad",
+        comments="",
+    )
+    pipeline_figure(octree, out, truth, title=title).savefig(output.with_suffix(".png"), dpi=100)
+    _write_stage_tums(output, out)
+
+
+def _write_stage_tums(output: Path, out) -> None:
+    """OUTPUT_global/local/fused.tum beside the CSV."""
+    from dronument.eval.paper_table import stage_tracks
+    from dronument.io.tum import write_tum
+
+    for name, (t, p, yaw) in stage_tracks(out).items():
+        write_tum(output.with_name(f"{output.stem}_{name}.tum"), t, p, yaw)
+
+
+def _print_pipeline_summary(output: Path, out, truth) -> None:
+    """What was written, the fused status shares, ICP acceptance and the fused errors."""
+    import numpy as np
+
+    from dronument.localization import FusedStatus, LocalStatus
+
+    fused = out.fused
+    typer.echo(
+        f"{len(fused)} fused estimates written to {output.resolve()} (figure "
+        f"{output.with_suffix('.png').name}; TUM files {output.stem}_global/local/fused.tum); "
+        "status: "
+        + ", ".join(
+            f"{s.label} {np.mean(fused.status == s):.0%}"
+            for s in FusedStatus
+            if (fused.status == s).any()
         )
-        typer.echo(
-            f"  local refinement accepted {np.mean(out.local.status == LocalStatus.OK):.0%} of "
-            f"{len(out.local)} runs"
-        )
-        if truth is not None:
-            valid, dp, dyaw = truth.errors(fused.t_s, fused.p_map, fused.yaw_rad)
-            err, dyaw = np.linalg.norm(dp[valid], axis=1), dyaw[valid]
-            typer.echo(
-                f"  fused: position RMSE {np.sqrt(np.mean(err**2)):.3f} m (max {err.max():.3f} m), "
-                f"heading RMSE {np.degrees(np.sqrt(np.mean(dyaw**2))):.2f} deg"
-            )
-        return
-    track = out
+    )
+    typer.echo(
+        f"  local refinement accepted {np.mean(out.local.status == LocalStatus.OK):.0%} of "
+        f"{len(out.local)} runs"
+    )
+    if truth is not None:
+        _print_fused_errors(fused, truth)
+
+
+def _print_fused_errors(fused, truth) -> None:
+    import numpy as np
+
+    valid, dp, dyaw = truth.errors(fused.t_s, fused.p_map, fused.yaw_rad)
+    err, dyaw = np.linalg.norm(dp[valid], axis=1), dyaw[valid]
+    typer.echo(
+        f"  fused: position RMSE {np.sqrt(np.mean(err**2)):.3f} m (max {err.max():.3f} m), "
+        f"heading RMSE {np.degrees(np.sqrt(np.mean(dyaw**2))):.2f} deg"
+    )
+
+
+def _write_global_outputs(output: Path, track, octree, truth, title: str) -> None:
+    """MCL's CSV of estimates and its figure."""
+    import numpy as np
+
+    from dronument.eval.plotting import localization_figure
+
     if len(track) == 0:
         _fail(
             ValueError(
                 "no MCL update happened: the log has no usable scans after its first IMU reading"
             )
         )
-    cov = track.covariance
     table = np.column_stack(
         [
             track.t_s,
@@ -388,7 +438,7 @@ def localize(
             track.yaw_rad,
             track.status,
             track.particles,
-            np.sqrt(cov[:, [0, 1, 2, 3], [0, 1, 2, 3]]),
+            _sigmas(track.covariance),
         ]
     )
     np.savetxt(
@@ -399,8 +449,16 @@ def localize(
         header="t_s,x_m,y_m,z_m,yaw_rad,status,particles,sigma_x_m,sigma_y_m,sigma_z_m,sigma_yaw_rad",
         comments="",
     )
-    figure = localization_figure(lmap.octree, track, truth, title=f"{log.name} in {map_path.name}")
+    figure = localization_figure(octree, track, truth, title=title)
     figure.savefig(output.with_suffix(".png"), dpi=110)
+
+
+def _print_global_summary(output: Path, track, truth) -> None:
+    """What was written, when MCL converged and its errors while converged."""
+    import numpy as np
+
+    from dronument.localization import MclStatus
+
     converged = np.flatnonzero(track.status == MclStatus.CONVERGED)
     typer.echo(
         f"{len(track)} estimates written to {output.resolve()} (figure "
@@ -411,14 +469,22 @@ def localize(
             f"  converged {track.t_s[converged[0]] - track.t_s[0]:.1f} s after the first scan"
         )
     if truth is not None:
-        valid, dp, dyaw = truth.errors(track.t_s, track.p_map, track.yaw_rad)
-        err, yaw_err = np.linalg.norm(dp, axis=1), np.abs(dyaw)
-        done = (track.status == MclStatus.CONVERGED) & valid
-        if done.any():
-            typer.echo(
-                f"  while converged: position RMSE {np.sqrt(np.mean(err[done] ** 2)):.3f} m, "
-                f"heading RMSE {np.degrees(np.sqrt(np.mean(yaw_err[done] ** 2))):.2f} deg"
-            )
+        _print_converged_errors(track, truth)
+
+
+def _print_converged_errors(track, truth) -> None:
+    import numpy as np
+
+    from dronument.localization import MclStatus
+
+    valid, dp, dyaw = truth.errors(track.t_s, track.p_map, track.yaw_rad)
+    err, yaw_err = np.linalg.norm(dp, axis=1), np.abs(dyaw)
+    done = (track.status == MclStatus.CONVERGED) & valid
+    if done.any():
+        typer.echo(
+            f"  while converged: position RMSE {np.sqrt(np.mean(err[done] ** 2)):.3f} m, "
+            f"heading RMSE {np.degrees(np.sqrt(np.mean(yaw_err[done] ** 2))):.2f} deg"
+        )
 
 
 @app.command()
@@ -449,44 +515,29 @@ def evaluate(
 ) -> None:
     """The paper's table for estimates against a reference, plus APE (SE(3)-aligned) and RPE with
     the conventions of the evo package."""
-    import numpy as np
-
-    from dronument.eval.evo import evo_stats, poses_of, yaw_of
-    from dronument.eval.paper_table import (
-        PAPER_TABLE,
-        evaluate_tracks,
-        read_estimates,
-        stage_errors,
-        stage_name,
-        table_markdown,
-        write_metrics,
+    ref, t_ref, poses_ref, tracks, trial = _evaluation_inputs(
+        reference, estimates, map_path, name, max_gap
     )
-    from dronument.eval.reference import Reference
-    from dronument.io.tum import read_tum_poses
+    _print_table(trial)
+    evo = _evo_summaries(tracks, t_ref, poses_ref, max_diff, delta)
+    if output is not None:
+        _write_evaluation(output, trial, evo, tracks, ref, reference, estimates)
+
+
+def _evaluation_inputs(
+    reference: Path,
+    estimates: list[Path],
+    map_path: Optional[Path],
+    name: str,
+    max_gap: float,
+):
+    """The reference (and its stamps and poses), the estimates by stage and their evaluation."""
+    from dronument.eval.paper_table import evaluate_tracks
 
     try:
-        shift = np.zeros(3)
-        if map_path is not None:
-            from dronument.map.localization_map import LocalizationMap
-
-            shift = LocalizationMap.load(map_path).origin_shift_m
-        if reference.is_file() and reference.suffix.lower() in (".txt", ".tum"):
-            t_ref, poses_ref = read_tum_poses(reference)
-            poses_ref[:, :3, 3] -= shift
-            ref = Reference(t_ref, poses_ref[:, :3, 3], yaw_of(poses_ref), max_gap_s=max_gap)
-        else:
-            from dronument.io.flightlog import read_flight
-
-            flight = read_flight(reference, require=("truth",))
-            ref = Reference.from_flight(flight, shift, max_gap_s=max_gap)
-            t_ref = flight.truth_stamp_s
-            poses_ref = poses_of(ref.p_map, q_xyzw=flight.truth_q_world_body)
-        tracks = {}
-        for path in estimates:
-            key = stage_name(path)
-            if key in tracks:
-                raise ValueError(f"two estimates for the stage '{key}': name the files apart")
-            tracks[key] = read_estimates(path)
+        shift = _map_shift(map_path)
+        ref, t_ref, poses_ref = _read_reference(reference, shift, max_gap)
+        tracks = _read_tracks(estimates)
         trial = evaluate_tracks(name or reference.stem, tracks, ref)
         if not trial.stages:
             raise ValueError(
@@ -494,8 +545,67 @@ def evaluate(
             )
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
+    return ref, t_ref, poses_ref, tracks, trial
+
+
+def _map_shift(map_path: Optional[Path]):
+    """The origin shift of the map, or zero without one."""
+    import numpy as np
+
+    shift = np.zeros(3)
+    if map_path is not None:
+        from dronument.map.localization_map import LocalizationMap
+
+        shift = LocalizationMap.load(map_path).origin_shift_m
+    return shift
+
+
+def _read_reference(reference: Path, shift, max_gap: float):
+    """The Reference, its stamps and its 4x4 poses, from a TUM file or a flight log's truth."""
+    from dronument.eval.evo import poses_of, yaw_of
+    from dronument.eval.reference import Reference
+
+    if reference.is_file() and reference.suffix.lower() in (".txt", ".tum"):
+        from dronument.io.tum import read_tum_poses
+
+        t_ref, poses_ref = read_tum_poses(reference)
+        poses_ref[:, :3, 3] -= shift
+        ref = Reference(t_ref, poses_ref[:, :3, 3], yaw_of(poses_ref), max_gap_s=max_gap)
+    else:
+        from dronument.io.flightlog import read_flight
+
+        flight = read_flight(reference, require=("truth",))
+        ref = Reference.from_flight(flight, shift, max_gap_s=max_gap)
+        t_ref = flight.truth_stamp_s
+        poses_ref = poses_of(ref.p_map, q_xyzw=flight.truth_q_world_body)
+    return ref, t_ref, poses_ref
+
+
+def _read_tracks(estimates: list[Path]) -> dict:
+    """The estimate files by stage; two files for one stage are an error."""
+    from dronument.eval.paper_table import read_estimates, stage_name
+
+    tracks = {}
+    for path in estimates:
+        key = stage_name(path)
+        if key in tracks:
+            raise ValueError(f"two estimates for the stage '{key}': name the files apart")
+        tracks[key] = read_estimates(path)
+    return tracks
+
+
+def _print_table(trial) -> None:
+    """The paper's table, with the paper's numbers when the trial is one of the paper's."""
+    from dronument.eval.paper_table import PAPER_TABLE, table_markdown
+
     paper = PAPER_TABLE if trial.name in PAPER_TABLE else None
     typer.echo(table_markdown([trial], paper))
+
+
+def _evo_summaries(tracks: dict, t_ref, poses_ref, max_diff: float, delta: float) -> dict:
+    """evo's APE and RPE per stage, each printed; stages without them are skipped."""
+    from dronument.eval.evo import evo_stats
+
     evo = {}
     for key, (t, p, yaw) in tracks.items():
         try:
@@ -509,24 +619,35 @@ def evaluate(
             f"  {key}: APE (SE(3)-aligned, {stats['pairs']} pairs) rmse "
             f"{stats['ape_m']['rmse']:.4f} m{rpe}"
         )
-    if output is not None:
-        from dronument.eval.plotting import errors_figure
+    return evo
 
-        output.mkdir(parents=True, exist_ok=True)
-        write_metrics(
-            output / "metrics.json",
-            [trial],
-            None,
-            evo=evo,
-            reference=str(reference),
-            estimates=[str(p) for p in estimates],
-        )
-        errors = {k: stage_errors(*v, ref) for k, v in tracks.items()}
-        fig = errors_figure(
-            errors, ref.outages(), title=f"{trial.name}: errors against the reference"
-        )
-        fig.savefig(output / "errors.png", dpi=100)
-        typer.echo(f"metrics and figure written to {output.resolve()}")
+
+def _write_evaluation(
+    output: Path,
+    trial,
+    evo: dict,
+    tracks: dict,
+    ref,
+    reference: Path,
+    estimates: list[Path],
+) -> None:
+    """OUTPUT/metrics.json and OUTPUT/errors.png."""
+    from dronument.eval.paper_table import stage_errors, write_metrics
+    from dronument.eval.plotting import errors_figure
+
+    output.mkdir(parents=True, exist_ok=True)
+    write_metrics(
+        output / "metrics.json",
+        [trial],
+        None,
+        evo=evo,
+        reference=str(reference),
+        estimates=[str(p) for p in estimates],
+    )
+    errors = {k: stage_errors(*v, ref) for k, v in tracks.items()}
+    fig = errors_figure(errors, ref.outages(), title=f"{trial.name}: errors against the reference")
+    fig.savefig(output / "errors.png", dpi=100)
+    typer.echo(f"metrics and figure written to {output.resolve()}")
 
 
 @app.command()

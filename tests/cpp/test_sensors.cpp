@@ -5,22 +5,11 @@
 #include <gtest/gtest.h>
 
 #include "dronument/sensors/sensors.hpp"
+#include "rooms.hpp"
 
 using namespace dronument;
 
 namespace {
-
-// The closed 10 x 6 x 4 m room of the world tests: inner faces x = 0, 10; y = 0, 6; z = 0, 4.
-World box_room() {
-  std::vector<Primitive> p;
-  p.push_back(Primitive::make_box({-0.2, -0.2, -0.2}, {10.2, 6.2, 0.0}));
-  p.push_back(Primitive::make_box({-0.2, -0.2, 4.0}, {10.2, 6.2, 4.2}));
-  p.push_back(Primitive::make_box({-0.2, -0.2, 0.0}, {0.0, 6.2, 4.0}));
-  p.push_back(Primitive::make_box({10.0, -0.2, 0.0}, {10.2, 6.2, 4.0}));
-  p.push_back(Primitive::make_box({0.0, -0.2, 0.0}, {10.0, 0.0, 4.0}));
-  p.push_back(Primitive::make_box({0.0, 6.0, 0.0}, {10.0, 6.2, 4.0}));
-  return World(p, "room");
-}
 
 // Constant acceleration `a` (from rest at p0) and constant yaw, over [0, 2] s.
 Trajectory constant(const Vec3& p0, const Vec3& a, double yaw = 0.0, bool level = false) {
@@ -47,7 +36,7 @@ LidarParams exact_lidar_at_body_origin() {
 }  // namespace
 
 TEST(Sensors, LevelScanMatchesAnalyticRanges) {
-  const World room = box_room();
+  const World room = dronument::testing::box_room(false);
   const Scene scene(room);
   LidarParams params;
   params.noise_fraction = 0.0;
@@ -66,7 +55,7 @@ TEST(Sensors, LevelScanMatchesAnalyticRanges) {
 }
 
 TEST(Sensors, ScanPlaneTiltsWithPitch) {
-  const World room = box_room();
+  const World room = dronument::testing::box_room(false);
   const LidarParams params = exact_lidar_at_body_origin();
   const double pitch = 10.0 * M_PI / 180.0;  // accelerating forward tilts the nose down
   const Trajectory tilted =
@@ -80,7 +69,7 @@ TEST(Sensors, ScanPlaneTiltsWithPitch) {
 TEST(Sensors, LevelVehicleKeepsItsScanPlaneAndFeelsItsAcceleration) {
   // The same forward acceleration on a level vehicle (a ground robot): no tilt, so the forward
   // beam meets the far wall, and the accelerometer reads the acceleration along the body's x.
-  const World room = box_room();
+  const World room = dronument::testing::box_room(false);
   const LidarParams params = exact_lidar_at_body_origin();
   const double a = Trajectory::kGravity * std::tan(10.0 * M_PI / 180.0);
   const Trajectory level = constant({3, 3, 1.0}, Vec3(a, 0, 0), 0.0, true);
@@ -98,7 +87,7 @@ TEST(Sensors, LevelVehicleKeepsItsScanPlaneAndFeelsItsAcceleration) {
 }
 
 TEST(Sensors, RangefinderNoiseAndInvalidReadings) {
-  const World room = box_room();
+  const World room = dronument::testing::box_room(false);
   RangefinderParams down;
   const RangeReadings r =
       simulate_rangefinder(constant({5, 3, 1.5}, Vec3::Zero()), Scene(room), down, 0.0, 2.0, 3);
@@ -129,7 +118,7 @@ TEST(Sensors, ImuHoverReadsGravityWithTheConfiguredNoise) {
 }
 
 TEST(Sensors, DepthCameraAndWalkers) {
-  const World room = box_room();
+  const World room = dronument::testing::box_room(false);
   DepthCameraParams cam;
   cam.noise_fraction = 0.0;
   const DepthImages img =
@@ -170,7 +159,7 @@ TEST(Sensors, SeveralImusReadAsEachAlone) {
 }
 
 TEST(Sensors, DustyCastIsTheSolidRangeThenDust) {
-  const World room = box_room();
+  const World room = dronument::testing::box_room(false);
   const Scene scene(room, {Walker{Vec3(5, 3, 0), Vec3(8, 3, 0), 1.0, 0.25, 1.75}}, Dust{0.3});
   Rng a(9), b(9), directions(10);
   int dusty = 0;
@@ -186,7 +175,7 @@ TEST(Sensors, DustyCastIsTheSolidRangeThenDust) {
 }
 
 TEST(Sensors, BadInputIsRejected) {
-  const World room = box_room();
+  const World room = dronument::testing::box_room(false);
   LidarParams bad;
   bad.rate_hz = -1.0;
   EXPECT_THROW(simulate_lidar(constant({3, 3, 1}, Vec3::Zero()), Scene(room), bad, 0.0, 1.0, 1),

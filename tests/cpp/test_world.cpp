@@ -9,27 +9,12 @@
 #include "dronument/world/church.hpp"
 #include "dronument/world/voxel_world.hpp"
 #include "dronument/world/world.hpp"
+#include "rooms.hpp"
 
 using namespace dronument;
 
-namespace {
-
-// A closed 10 x 6 x 4 m room, walls 0.2 m thick, inner faces at x = 0, 10; y = 0, 6; z = 0, 4.
-World box_room() {
-  std::vector<Primitive> p;
-  p.push_back(Primitive::make_box({-0.2, -0.2, -0.2}, {10.2, 6.2, 0.0}, "floor"));
-  p.push_back(Primitive::make_box({-0.2, -0.2, 4.0}, {10.2, 6.2, 4.2}, "ceiling"));
-  p.push_back(Primitive::make_box({-0.2, -0.2, 0.0}, {0.0, 6.2, 4.0}, "west"));
-  p.push_back(Primitive::make_box({10.0, -0.2, 0.0}, {10.2, 6.2, 4.0}, "east"));
-  p.push_back(Primitive::make_box({0.0, -0.2, 0.0}, {10.0, 0.0, 4.0}, "south"));
-  p.push_back(Primitive::make_box({0.0, 6.0, 0.0}, {10.0, 6.2, 4.0}, "north"));
-  return World(p, "room");
-}
-
-}  // namespace
-
 TEST(World, BoxRoomRangesAreAnalytic) {
-  const World room = box_room();
+  const World room = dronument::testing::box_room();
   const Vec3 o(3.0, 2.0, 1.5);
   for (int i = 0; i < 360; ++i) {
     const double a = i * M_PI / 180.0;

@@ -79,3 +79,22 @@ def near_solid(world, points, reach_m: float):
     for offset in offsets:
         near |= world.contains(points + offset)
     return near
+
+
+#: The closed 10 x 6 x 4 m room of the world and flight tests: walls 0.2 m thick, inner faces at
+#: x = 0, 10; y = 0, 6; z = 0, 4 (the same room as tests/cpp/rooms.hpp).
+ROOM_WALLS = [
+    ([-0.2, -0.2, -0.2], [10.2, 6.2, 0.0]),
+    ([-0.2, -0.2, 4.0], [10.2, 6.2, 4.2]),
+    ([-0.2, -0.2, 0.0], [0.0, 6.2, 4.0]),
+    ([10.0, -0.2, 0.0], [10.2, 6.2, 4.0]),
+    ([0.0, -0.2, 0.0], [10.0, 0.0, 4.0]),
+    ([0.0, 6.0, 0.0], [10.0, 6.2, 4.0]),
+]
+
+
+def box_room_primitives(label: str = ""):
+    """The room's six walls as box primitives."""
+    from dronument.sim import Primitive
+
+    return [Primitive.box(lo, hi, label) for lo, hi in ROOM_WALLS]

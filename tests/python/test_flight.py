@@ -6,6 +6,7 @@ from __future__ import annotations
 import dronument
 import numpy as np
 import pytest
+from conftest import box_room_primitives
 from dronument.cli import app
 from dronument.io import read_flight, write_flight
 from dronument.sim import (
@@ -118,15 +119,7 @@ def test_same_seed_same_bytes(church_world, tmp_path):
 
 
 def _room_with_rope() -> dronument.World:
-    walls = [
-        ([-0.2, -0.2, -0.2], [10.2, 6.2, 0.0]),
-        ([-0.2, -0.2, 4.0], [10.2, 6.2, 4.2]),
-        ([-0.2, -0.2, 0.0], [0.0, 6.2, 4.0]),
-        ([10.0, -0.2, 0.0], [10.2, 6.2, 4.0]),
-        ([0.0, -0.2, 0.0], [10.0, 0.0, 4.0]),
-        ([0.0, 6.0, 0.0], [10.0, 6.2, 4.0]),
-    ]
-    prims = [Primitive.box(lo, hi, "wall") for lo, hi in walls]
+    prims = box_room_primitives("wall")
     prims.append(
         Primitive.cylinder([5.0, 3.0, 0.0], 2, 0.01, 0.0, 4.0, "rope").made_of(
             dronument.sim.world.Material.THIN

@@ -6,20 +6,11 @@ from __future__ import annotations
 import dronument
 import numpy as np
 import pytest
-from conftest import near_solid
-from dronument.sim import Primitive
+from conftest import box_room_primitives, near_solid
 
 
 def box_room() -> dronument.World:
-    walls = [
-        ([-0.2, -0.2, -0.2], [10.2, 6.2, 0.0]),
-        ([-0.2, -0.2, 4.0], [10.2, 6.2, 4.2]),
-        ([-0.2, -0.2, 0.0], [0.0, 6.2, 4.0]),
-        ([10.0, -0.2, 0.0], [10.2, 6.2, 4.0]),
-        ([0.0, -0.2, 0.0], [10.0, 0.0, 4.0]),
-        ([0.0, 6.0, 0.0], [10.0, 6.2, 4.0]),
-    ]
-    return dronument.World([Primitive.box(lo, hi) for lo, hi in walls], "room")
+    return dronument.World(box_room_primitives(), "room")
 
 
 def test_box_room_scan_is_analytic():

@@ -64,13 +64,36 @@ def run(
     progress: bool = True,
 ) -> DemoResult:
     """Run the demo into `output_dir` (created); `seed` is the procedural church's."""
-    from dronument.eval.plotting import nees_figure, pipeline_figure, trials_overview
-
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     steps = tqdm(
         total=2 + len(trials) + int(global_start), desc="demo", unit="step", disable=not progress
     )
+    params, world, lmap, map_s = _map_step(seed, steps)
+    runs, figures = _tracking_trials(world, lmap, trials, output_dir, steps)
+    global_info: dict[str, Any] = {}
+    if global_start:
+        global_info, figure = _global_start_trial(world, lmap, trials[0], output_dir, steps)
+        figures.append(figure)
+    steps.set_postfix_str("figures and report")
+    figures = [_paths_figure(lmap, runs, output_dir), *figures, *_nees_figures(runs, output_dir)]
+    flight_s = sum(r.flight.duration_s for r in runs.values())
+    localize_s = sum(r.localize_s for r in runs.values())
+    realtime_factor = flight_s / localize_s
+    metrics = [r.metrics for r in runs.values()]
+    setup = _setup(params, lmap, map_s, localize_s, flight_s)
+    metrics_path, report = _write_metrics_and_report(
+        output_dir, metrics, runs, realtime_factor, setup, global_info, figures
+    )
+    steps.update()
+    steps.close()
+    return DemoResult(
+        output_dir, report, metrics_path, tuple(figures), tuple(metrics), realtime_factor
+    )
+
+
+def _map_step(seed: int, steps):
+    """The church, its simulated survey and the map prepared from it; and the time it took."""
     steps.set_postfix_str("church, survey and map")
     t0 = time.perf_counter()
     params = ChurchParams(seed=seed)
@@ -78,6 +101,14 @@ def run(
     lmap = church_survey_map(world)
     map_s = time.perf_counter() - t0
     steps.update()
+    return params, world, lmap, map_s
+
+
+def _tracking_trials(
+    world, lmap, trials: tuple[int, ...], output_dir: Path, steps
+) -> tuple[dict[str, TrialRun], list[Path]]:
+    """The trials tracked from their takeoff poses, each with its pipeline figure."""
+    from dronument.eval.plotting import pipeline_figure
 
     runs: dict[str, TrialRun] = {}
     figures: list[Path] = []
@@ -97,72 +128,85 @@ def run(
             )
         )
         steps.update()
+    return runs, figures
 
-    global_info: dict[str, Any] = {}
-    if global_start:
-        steps.set_postfix_str("trial 1 from an unknown start")
-        g = tracking_trial(world, lmap, trials[0], start="global")
-        fix_s = first_global_fix(g)
-        after = {}
-        if fix_s is not None:
-            from dronument.eval.paper_table import evaluate_tracks, stage_tracks
 
-            t_fix = g.flight.scan_stamp_s[0] + fix_s
-            tracks = {
-                k: tuple(a[v[0] >= t_fix] for a in v) for k, v in stage_tracks(g.result).items()
-            }
-            after = {
-                k: asdict(v)
-                for k, v in evaluate_tracks(g.metrics.name, tracks, g.reference).stages.items()
-            }
-        global_info = {
-            "trial": g.metrics.name,
-            "held_within_0.3_m_after_s": fix_s,
-            "stages_after_fix": after,
-            "stages_whole_flight": {k: asdict(v) for k, v in g.metrics.stages.items()},
-            "realtime_factor": g.realtime_factor,
-        }
-        figures.append(
-            _save(
-                pipeline_figure(
-                    lmap.octree,
-                    g.result,
-                    g.reference,
-                    title=f"Trial {trials[0]} from an unknown start (global MCL first)",
-                ),
-                output_dir / "global_start.png",
-            )
-        )
-        steps.update()
+def _global_start_trial(
+    world, lmap, trial: int, output_dir: Path, steps
+) -> tuple[dict[str, Any], Path]:
+    """The trial again from an unknown start: its summary and its figure."""
+    from dronument.eval.plotting import pipeline_figure
 
-    steps.set_postfix_str("figures and report")
+    steps.set_postfix_str("trial 1 from an unknown start")
+    g = tracking_trial(world, lmap, trial, start="global")
+    fix_s = first_global_fix(g)
+    global_info = {
+        "trial": g.metrics.name,
+        "held_within_0.3_m_after_s": fix_s,
+        "stages_after_fix": _stages_after_fix(g, fix_s),
+        "stages_whole_flight": {k: asdict(v) for k, v in g.metrics.stages.items()},
+        "realtime_factor": g.realtime_factor,
+    }
+    figure = _save(
+        pipeline_figure(
+            lmap.octree,
+            g.result,
+            g.reference,
+            title=f"Trial {trial} from an unknown start (global MCL first)",
+        ),
+        output_dir / "global_start.png",
+    )
+    steps.update()
+    return global_info, figure
+
+
+def _stages_after_fix(g: TrialRun, fix_s: float | None) -> dict[str, Any]:
+    """Each stage's metrics from the first global fix on (none without a fix)."""
+    if fix_s is None:
+        return {}
+    from dronument.eval.paper_table import evaluate_tracks, stage_tracks
+
+    t_fix = g.flight.scan_stamp_s[0] + fix_s
+    tracks = {k: tuple(a[v[0] >= t_fix] for a in v) for k, v in stage_tracks(g.result).items()}
+    return {
+        k: asdict(v) for k, v in evaluate_tracks(g.metrics.name, tracks, g.reference).stages.items()
+    }
+
+
+def _paths_figure(lmap, runs: dict[str, TrialRun], output_dir: Path) -> Path:
+    """The flown paths over the map's top view."""
+    from dronument.eval.plotting import trials_overview
+
     paths = {name.replace("trial", "trial "): r.reference.p_map for name, r in runs.items()}
-    figures.insert(0, _save(trials_overview(lmap.octree, paths), output_dir / "paths.png"))
-    figures.append(
-        _save(
-            nees_figure(
-                {n: fused_nees(r.result, r.reference) for n, r in runs.items()},
-                dof=4,
-                title="Fused state (x, y, z, yaw): NEES against the ground truth",
-            ),
-            output_dir / "nees_fused.png",
-        )
+    return _save(trials_overview(lmap.octree, paths), output_dir / "paths.png")
+
+
+def _nees_figures(runs: dict[str, TrialRun], output_dir: Path) -> list[Path]:
+    """NEES of the fused state and of the accepted ICP results."""
+    from dronument.eval.plotting import nees_figure
+
+    fused = _save(
+        nees_figure(
+            {n: fused_nees(r.result, r.reference) for n, r in runs.items()},
+            dof=4,
+            title="Fused state (x, y, z, yaw): NEES against the ground truth",
+        ),
+        output_dir / "nees_fused.png",
     )
-    figures.append(
-        _save(
-            nees_figure(
-                {n: local_nees(r.result, r.reference) for n, r in runs.items()},
-                dof=3,
-                title="Local refinement (ICP x, y, yaw): NEES of the accepted results",
-            ),
-            output_dir / "nees_local.png",
-        )
+    local = _save(
+        nees_figure(
+            {n: local_nees(r.result, r.reference) for n, r in runs.items()},
+            dof=3,
+            title="Local refinement (ICP x, y, yaw): NEES of the accepted results",
+        ),
+        output_dir / "nees_local.png",
     )
-    flight_s = sum(r.flight.duration_s for r in runs.values())
-    localize_s = sum(r.localize_s for r in runs.values())
-    realtime_factor = flight_s / localize_s
-    metrics = [r.metrics for r in runs.values()]
-    setup = {
+    return [fused, local]
+
+
+def _setup(params: ChurchParams, lmap, map_s: float, localize_s: float, flight_s: float) -> dict:
+    """The set-up recorded in metrics.json and quoted by the report."""
+    return {
         "world": asdict(params),
         "map_points": int(len(lmap.points_m)),
         "map_granularity_m": lmap.granularity_m,
@@ -175,6 +219,18 @@ def run(
         "localize_s": localize_s,
         "flight_s": flight_s,
     }
+
+
+def _write_metrics_and_report(
+    output_dir: Path,
+    metrics: list[TrialMetrics],
+    runs: dict[str, TrialRun],
+    realtime_factor: float,
+    setup: dict,
+    global_info: dict,
+    figures: list[Path],
+) -> tuple[Path, Path]:
+    """OUTPUT_DIR/metrics.json and OUTPUT_DIR/report.md."""
     metrics_path = write_metrics(
         output_dir / "metrics.json",
         metrics,
@@ -187,11 +243,7 @@ def run(
     report.write_text(
         _report(metrics, runs, realtime_factor, setup, global_info, figures, output_dir)
     )
-    steps.update()
-    steps.close()
-    return DemoResult(
-        output_dir, report, metrics_path, tuple(figures), tuple(metrics), realtime_factor
-    )
+    return metrics_path, report
 
 
 def _report(
@@ -203,8 +255,20 @@ def _report(
     figures: list[Path],
     output_dir: Path,
 ) -> str:
-    fused = [m.stages["fused"] for m in metrics if "fused" in m.stages]
     lines = [
+        *_intro_lines(setup),
+        *_table_lines(metrics),
+        *_speed_lines(runs, realtime_factor, setup),
+        *_figure_lines(figures, output_dir),
+        *_global_start_lines(global_info),
+        *_REPRODUCE_LINES,
+    ]
+    return "\n".join(lines)
+
+
+def _intro_lines(setup: dict) -> list[str]:
+    """The title, what is simulated and how the trials start."""
+    return [
         "# Dronument: the paper's three trials in the default church",
         "",
         "Simulated flights: the sensors are ray-cast into the procedural church, and the localizer "
@@ -218,6 +282,12 @@ def _report(
         f"{TAKEOFF_SIGMA[2]} m vertically and {np.degrees(TAKEOFF_SIGMA[3]):.1f} deg of heading. "
         "Errors count over the whole flight, takeoff included: 3-D translation, and absolute yaw.",
         "",
+    ]
+
+
+def _table_lines(metrics: list[TrialMetrics]) -> list[str]:
+    """The paper's table, ours beside the paper's, and the range of the fused RMSE."""
+    lines = [
         "## The paper's table",
         "",
         "Ours, with the paper's own numbers in parentheses (the paper reports the fused state). "
@@ -227,6 +297,7 @@ def _report(
         table_markdown(metrics, PAPER_TABLE),
         "",
     ]
+    fused = [m.stages["fused"] for m in metrics if "fused" in m.stages]
     if fused:
         lines += [
             f"Fused RMSE over the trials: {min(f.rmse_translation_m for f in fused):.3f}-"
@@ -235,7 +306,12 @@ def _report(
             "deg; the paper's 0.140-0.230 m and 2.38-2.75 deg.",
             "",
         ]
-    lines += [
+    return lines
+
+
+def _speed_lines(runs: dict[str, TrialRun], realtime_factor: float, setup: dict) -> list[str]:
+    """Localization and map speed, and per trial the ICP acceptance and fused error split."""
+    lines = [
         f"Localization speed: {realtime_factor:.0f}x real time on one core "
         f"({setup['flight_s']:.1f} s of flight in {setup['localize_s']:.2f} s; the per-map set-up "
         f"is not counted). Map preparation: {setup['map_build_s']} s.",
@@ -250,55 +326,65 @@ def _report(
                 f"| {name} | {r.metrics.extra['local_accepted_share']:.0%} | {f.samples} | "
                 f"{f.rmse_lateral_m:.3f} | {f.rmse_vertical_m:.3f} |"
             )
-    lines += ["", "## Figures", ""]
-    captions = {
-        "paths.png": "The three flown paths over the map's top view.",
-        "global_start.png": (
-            "Trial 1 again, from an unknown start: MCL must first find the vehicle."
-        ),
-        "nees_fused.png": (
-            "Consistency of the fused state: NEES (4 DoF) against the chi-square band."
-        ),
-        "nees_local.png": (
-            "Consistency of the ICP covariance: NEES (3 DoF) of the accepted results."
-        ),
-    }
+    return lines
+
+
+_CAPTIONS = {
+    "paths.png": "The three flown paths over the map's top view.",
+    "global_start.png": "Trial 1 again, from an unknown start: MCL must first find the vehicle.",
+    "nees_fused.png": "Consistency of the fused state: NEES (4 DoF) against the chi-square band.",
+    "nees_local.png": "Consistency of the ICP covariance: NEES (3 DoF) of the accepted results.",
+}
+
+
+def _figure_lines(figures: list[Path], output_dir: Path) -> list[str]:
+    """Every figure with its caption (a trial's figure: the paper's figure of the stages)."""
+    lines = ["", "## Figures", ""]
     for path in figures:
-        caption = captions.get(
+        caption = _CAPTIONS.get(
             path.name,
             f"{path.stem.replace('trial', 'Trial ')}: x, y, z and heading over time "
             "for the ground truth, global, local and fused estimates (the paper's figure); "
             "the path from above; the fused error inside its 3-sigma band.",
         )
         lines += [f"![{path.stem}]({path.relative_to(output_dir)})", "", caption, ""]
-    if global_info:
-        held = global_info["held_within_0.3_m_after_s"]
-        lines += ["## From an unknown start", ""]
-        if held is None:
-            lines += [
-                "From an unknown start the fused state did not settle within 0.3 m of the truth by "
-                "the end.",
-                "",
-            ]
-        else:
-            after = global_info["stages_after_fix"].get("fused", {})
-            lines += [
-                "From an unknown start the fused state stays within 0.3 m of the truth from "
-                f"{held:.1f} s after the first scan; from then on its RMSE is "
-                f"{after.get('rmse_translation_m', float('nan')):.3f} m and "
-                f"{after.get('rmse_yaw_deg', float('nan')):.2f} deg (max "
-                f"{after.get('max_translation_error_m', float('nan')):.3f} m).",
-                "",
-            ]
-    lines += [
-        "## Reproduce",
+    return lines
+
+
+def _global_start_lines(global_info: dict) -> list[str]:
+    """When the fused state settled from an unknown start, and its errors from then on."""
+    if not global_info:
+        return []
+    held = global_info["held_within_0.3_m_after_s"]
+    if held is None:
+        return [
+            "## From an unknown start",
+            "",
+            "From an unknown start the fused state did not settle within 0.3 m of the truth by "
+            "the end.",
+            "",
+        ]
+    after = global_info["stages_after_fix"].get("fused", {})
+    return [
+        "## From an unknown start",
         "",
-        "```",
-        "dronument demo -o DIR",
-        "```",
-        "",
-        "The same numbers are asserted by `tests/python/test_pipeline.py` (same world, seeds and "
-        "settings).",
+        "From an unknown start the fused state stays within 0.3 m of the truth from "
+        f"{held:.1f} s after the first scan; from then on its RMSE is "
+        f"{after.get('rmse_translation_m', float('nan')):.3f} m and "
+        f"{after.get('rmse_yaw_deg', float('nan')):.2f} deg (max "
+        f"{after.get('max_translation_error_m', float('nan')):.3f} m).",
         "",
     ]
-    return "\n".join(lines)
+
+
+_REPRODUCE_LINES = (
+    "## Reproduce",
+    "",
+    "```",
+    "dronument demo -o DIR",
+    "```",
+    "",
+    "The same numbers are asserted by `tests/python/test_pipeline.py` (same world, seeds and "
+    "settings).",
+    "",
+)

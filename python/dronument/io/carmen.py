@@ -302,6 +302,294 @@ def _beam_geometry(n: int, rear: bool) -> tuple[float, float]:
     return (math.pi / 2 if rear else -math.pi / 2), increment
 
 
+_LASER_TAGS = {"front": ("FLASER", "ROBOTLASER1"), "rear": ("RLASER", "ROBOTLASER2")}
+_LASER_RECORDS = ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2")
+
+
+@dataclass
+class _Records:
+    """What the line loop of :func:`read_carmen` collects for one laser."""
+
+    old_tag: str  #: FLASER or RLASER
+    new_tag: str  #: ROBOTLASER1 or ROBOTLASER2
+    stats: _Stats = field(default_factory=_Stats)
+    params: dict[str, str] = field(default_factory=dict)
+    redefined: dict[str, list[str]] = field(default_factory=dict)
+    scans: dict[str, list[tuple[int, dict]]] = field(default_factory=dict)
+    odom_rows: list[NDArray[np.float64]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.scans = {self.old_tag: [], self.new_tag: []}
+
+
+@dataclass(frozen=True)
+class _Ranges:
+    """The kept scans' ranges with "no return" set to +inf, and what was set so."""
+
+    range_m: NDArray[np.float64]
+    max_range_m: float
+    max_source: str
+    beyond: NDArray[np.bool_]
+    nonpositive: NDArray[np.bool_]
+    nonfinite: NDArray[np.bool_]
+
+
+def _check_arguments(
+    path: Path, laser: str, max_range_m: Optional[float], laser_offset_m: Optional[float]
+) -> None:
+    if laser not in ("front", "rear"):
+        raise ValueError(f"laser must be 'front' or 'rear', got {laser!r}")
+    if not path.is_file():
+        raise FileNotFoundError(f"no CARMEN log file at '{path}'")
+    if max_range_m is not None and not (math.isfinite(max_range_m) and max_range_m > 0):
+        raise ValueError(f"max_range_m must be a positive number of metres, got {max_range_m}")
+    if laser_offset_m is not None and not math.isfinite(laser_offset_m):
+        raise ValueError(f"laser_offset_m must be a finite number of metres, got {laser_offset_m}")
+
+
+def _read_records(path: Path, old_tag: str, new_tag: str) -> _Records:
+    records = _Records(old_tag, new_tag)
+    for line_no, raw in enumerate(_lines(path), start=1):
+        records.stats.lines += 1
+        _read_line(records, line_no, raw.split())
+    return records
+
+
+def _read_line(records: _Records, line_no: int, tokens: list[str]) -> None:
+    """Count one line in ``records.stats`` and keep what it holds."""
+    stats = records.stats
+    if not tokens:
+        stats.empty += 1
+        return
+    tag = tokens[0]
+    if tag.startswith("#"):
+        stats.comments += 1
+    elif tag in (records.old_tag, records.new_tag):
+        stats.records[tag] += 1
+        _read_scan(records, line_no, tag, tokens)
+    elif tag == "ODOM":
+        stats.records[tag] += 1
+        try:
+            records.odom_rows.append(_parse_odom(tokens))
+        except ValueError as error:
+            stats.bad(line_no, tag, str(error))
+    elif tag == "PARAM":
+        stats.records[tag] += 1
+        _read_param(records, line_no, tokens)
+    elif tag in _IGNORED or tag in _LASER_RECORDS:
+        stats.records[tag] += 1
+    else:
+        stats.unknown[tag[:40]] += 1
+
+
+def _read_scan(records: _Records, line_no: int, tag: str, tokens: list[str]) -> None:
+    parse = _parse_flaser if tag == records.old_tag else _parse_robotlaser
+    try:
+        record = parse(tokens)
+    except (ValueError, IndexError) as error:
+        records.stats.bad(line_no, tag, str(error))
+        return
+    records.scans[tag].append((line_no, record))
+
+
+def _read_param(records: _Records, line_no: int, tokens: list[str]) -> None:
+    if len(tokens) < 3:
+        records.stats.bad(line_no, "PARAM", "truncated: no value")
+        return
+    name, value = tokens[1], tokens[2]
+    params = records.params
+    if name in params and params[name] != value:
+        records.redefined.setdefault(name, [params[name]]).append(value)
+    params[name] = value
+
+
+def _usable_scans(path: Path, laser: str, records: _Records) -> tuple[str, list[tuple[int, dict]]]:
+    """The record type used (FLASER/RLASER if any, else ROBOTLASER) and its scans, or raise."""
+    old_tag, new_tag = records.old_tag, records.new_tag
+    used_tag = old_tag if records.scans[old_tag] else new_tag
+    found = records.scans[used_tag]
+    if not found:
+        stats = records.stats
+        summary = (
+            ", ".join(f"{k} {v}" for k, v in sorted(stats.records.items())) or "no known records"
+        )
+        raise ValueError(
+            f"'{path}' holds no usable {laser} laser scan ({stats.lines} lines: {summary}; "
+            f"{stats.malformed} malformed). Hint: the reader needs {old_tag} or {new_tag} records, "
+            "which carry the robot pose; RAWLASER records carry none"
+        )
+    return used_tag, found
+
+
+def _layout(record: dict) -> tuple:
+    """A scan's beam layout: its beam count, and for ROBOTLASER its (rounded) angles too."""
+    geometry = record["geometry"]
+    return record["n"], geometry and (round(geometry[0], 6), round(geometry[1], 9))
+
+
+def _dominant_layout(
+    found: list[tuple[int, dict]],
+) -> tuple[Counter, list[tuple[int, dict]]]:
+    """The scans per layout, and the scans of the most common one (in file order)."""
+    layouts = Counter(_layout(rec) for _, rec in found)
+    layout = layouts.most_common(1)[0][0]
+    return layouts, [(ln, rec) for ln, rec in found if _layout(rec) == layout]
+
+
+def _beam_angles(kept: list[tuple[int, dict]], old: bool, laser: str) -> tuple[float, float]:
+    """angle_min and increment: SICK defaults for FLASER/RLASER, as recorded for ROBOTLASER."""
+    if old:
+        return _beam_geometry(kept[0][1]["n"], rear=laser == "rear")
+    return kept[0][1]["geometry"]
+
+
+def _log_max_range(
+    kept: list[tuple[int, dict]], used_tag: str, old: bool, laser: str, params: dict[str, str]
+) -> tuple[float, str]:
+    """The maximum range the log states (PARAM, else ROBOTLASER, else SICK) and its source."""
+    param_max = params.get(f"robot_{laser}_laser_max")
+    if param_max is not None and _is_float(param_max) and 0 < float(param_max) < math.inf:
+        return float(param_max), f"PARAM robot_{laser}_laser_max"
+    if old:
+        return SICK_MAX_RANGE_M, "default SICK 81.9 m"
+    return float(np.median([rec["max_range"] for _, rec in kept])), f"{used_tag} maximum_range"
+
+
+def _saturation_max_range(
+    valid: NDArray[np.float64], n_ranges: int, log_max: float, log_source: str
+) -> tuple[float, str]:
+    """The largest valid range if it is repeated on many beams (a "no return" value), else the
+    log's maximum range; with its source."""
+    if valid.size:
+        top = valid.max()
+        repeats = int(np.count_nonzero(valid == top))
+        if top >= SATURATION_MIN_RANGE_M and repeats >= max(20, SATURATION_MIN_SHARE * n_ranges):
+            return float(top), (
+                f"saturation value {top:g} m on {repeats} beams (log maximum {log_max:g} m)"
+            )
+    return log_max, log_source
+
+
+def _no_return_ranges(
+    kept: list[tuple[int, dict]], log_max: float, log_source: str, max_range_m: Optional[float]
+) -> _Ranges:
+    """The kept scans' ranges (scans x beams) with beams beyond the maximum range, non-positive
+    and non-finite ones set to +inf."""
+    ranges = np.stack([rec["ranges"] for _, rec in kept]).astype(np.float64)
+    nonfinite = ~np.isfinite(ranges)
+    nonpositive = ranges <= 0
+    if max_range_m is not None:
+        max_range, max_source = float(max_range_m), "argument max_range_m"
+    else:
+        valid = ranges[~nonfinite & ~nonpositive & (ranges < log_max)]
+        max_range, max_source = _saturation_max_range(valid, ranges.size, log_max, log_source)
+    beyond = ~nonfinite & (ranges >= max_range)
+    ranges[nonfinite | nonpositive | beyond] = np.inf
+    return _Ranges(ranges, max_range, max_source, beyond, nonpositive, nonfinite)
+
+
+def _laser_offset(
+    kept: list[tuple[int, dict]], old: bool, laser_offset_m: Optional[float]
+) -> float:
+    """The laser's forward offset: the argument, else 0 for FLASER/RLASER (their pose is the
+    laser's), else the median ROBOTLASER offset."""
+    if laser_offset_m is not None:
+        return float(laser_offset_m)
+    if old:
+        return 0.0
+    return float(np.median([rec["offset"] for _, rec in kept]))
+
+
+def _offset_param(params: dict[str, str], laser: str) -> Optional[float]:
+    value = params.get(f"robot_{laser}laser_offset")
+    return float(value) if value is not None and _is_float(value) else None
+
+
+def _beam_counts(layouts: Counter, old: bool) -> dict:
+    if old:
+        return {k[0]: v for k, v in layouts.items()}
+    return {f"{k[0]} beams, start {k[1][0]:g}, step {k[1][1]:g}": v for k, v in layouts.items()}
+
+
+def _log_stats(
+    records: _Records,
+    used_tag: str,
+    layouts: Counter,
+    n_found: int,
+    ranges: _Ranges,
+    t: NDArray[np.float64],
+    odom: NDArray[np.float64],
+    laser: str,
+) -> dict:
+    """``CarmenLog.stats``."""
+    stats = records.stats
+    return {
+        "lines": stats.lines,
+        "records": dict(stats.records),
+        "unknown": dict(stats.unknown),
+        "comments": stats.comments,
+        "empty_lines": stats.empty,
+        "malformed": stats.malformed,
+        "malformed_lines": stats.malformed_lines,
+        "laser_record": used_tag,
+        "beam_counts": _beam_counts(layouts, used_tag == records.old_tag),
+        "skipped_other_beam_count": n_found - len(t),
+        "scans": len(t),
+        "beams_beyond_max": int(np.count_nonzero(ranges.beyond)),
+        "nonpositive": int(np.count_nonzero(ranges.nonpositive)),
+        "nonfinite": int(np.count_nonzero(ranges.nonfinite)),
+        "max_range_source": ranges.max_source,
+        "time_reversals": int(np.count_nonzero(np.diff(t) < 0)),
+        "odom_time_reversals": int(np.count_nonzero(np.diff(odom[:, 6]) < 0)),
+        "odom_zero_time": int(np.count_nonzero(odom[:, 6] == 0)),
+        "params_redefined": records.redefined,
+        "laser_offset_param_m": _offset_param(records.params, laser),
+    }
+
+
+def _odom_streams(odom: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+    """``CarmenLog.odom`` from the ODOM rows (x y theta tv rv accel t)."""
+    return {
+        "t_s": odom[:, 6].copy(),
+        "pose": odom[:, 0:3].copy(),
+        "tv": odom[:, 3].copy(),
+        "rv": odom[:, 4].copy(),
+        "accel": odom[:, 5].copy(),
+    }
+
+
+def _sorted_log(
+    path: Path,
+    laser: str,
+    params: dict[str, str],
+    kept: list[tuple[int, dict]],
+    t: NDArray[np.float64],
+    odom: NDArray[np.float64],
+    ranges: _Ranges,
+    angles: tuple[float, float],
+    offset: float,
+    stats: dict,
+) -> CarmenLog:
+    """The CarmenLog of the kept scans (scan times `t`), sorted stably by time."""
+    order = np.argsort(t, kind="stable")
+    return CarmenLog(
+        t_s=t[order],
+        range_m=ranges.range_m[order].astype(np.float32),
+        angle_min_rad=float(angles[0]),
+        angle_increment_rad=float(angles[1]),
+        max_range_m=ranges.max_range_m,
+        pose=np.array([rec["pose"] for _, rec in kept])[order],
+        odom_pose=np.array([rec["odom"] for _, rec in kept])[order],
+        laser_offset_m=offset,
+        odom=_odom_streams(odom),
+        params=params,
+        source=str(path),
+        stats=stats,
+        laser=laser,
+        line=np.array([ln for ln, _ in kept], np.int64)[order],
+    )
+
+
 def read_carmen(
     path: PathLike,
     laser: str = "front",
@@ -317,178 +605,27 @@ def read_carmen(
     a damaged gzip file or a log without a usable scan of that laser.
     """
     path = Path(path)
-    if laser not in ("front", "rear"):
-        raise ValueError(f"laser must be 'front' or 'rear', got {laser!r}")
-    if not path.is_file():
-        raise FileNotFoundError(f"no CARMEN log file at '{path}'")
-    if max_range_m is not None and not (math.isfinite(max_range_m) and max_range_m > 0):
-        raise ValueError(f"max_range_m must be a positive number of metres, got {max_range_m}")
-    if laser_offset_m is not None and not math.isfinite(laser_offset_m):
-        raise ValueError(f"laser_offset_m must be a finite number of metres, got {laser_offset_m}")
-    old_tag, new_tag = ("FLASER", "ROBOTLASER1") if laser == "front" else ("RLASER", "ROBOTLASER2")
-    stats = _Stats()
-    params: dict[str, str] = {}
-    redefined: dict[str, list[str]] = {}
-    scans: dict[str, list[tuple[int, dict]]] = {old_tag: [], new_tag: []}
-    odom_rows: list[NDArray[np.float64]] = []
-
-    for line_no, raw in enumerate(_lines(path), start=1):
-        stats.lines += 1
-        tokens = raw.split()
-        if not tokens:
-            stats.empty += 1
-            continue
-        tag = tokens[0]
-        if tag.startswith("#"):
-            stats.comments += 1
-            continue
-        if tag in (old_tag, new_tag):
-            stats.records[tag] += 1
-            try:
-                record = _parse_flaser(tokens) if tag == old_tag else _parse_robotlaser(tokens)
-            except (ValueError, IndexError) as error:
-                stats.bad(line_no, tag, str(error))
-                continue
-            scans[tag].append((line_no, record))
-        elif tag == "ODOM":
-            stats.records[tag] += 1
-            try:
-                odom_rows.append(_parse_odom(tokens))
-            except ValueError as error:
-                stats.bad(line_no, tag, str(error))
-        elif tag == "PARAM":
-            stats.records[tag] += 1
-            if len(tokens) < 3:
-                stats.bad(line_no, tag, "truncated: no value")
-                continue
-            name, value = tokens[1], tokens[2]
-            if name in params and params[name] != value:
-                redefined.setdefault(name, [params[name]]).append(value)
-            params[name] = value
-        elif tag in _IGNORED or tag in ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2"):
-            stats.records[tag] += 1
-        else:
-            stats.unknown[tag[:40]] += 1
-
-    used_tag = old_tag if scans[old_tag] else new_tag
-    found = scans[used_tag]
-    summary = ", ".join(f"{k} {v}" for k, v in sorted(stats.records.items())) or "no known records"
-    if not found:
-        raise ValueError(
-            f"'{path}' holds no usable {laser} laser scan ({stats.lines} lines: {summary}; "
-            f"{stats.malformed} malformed). Hint: the reader needs {old_tag} or {new_tag} records, "
-            "which carry the robot pose; RAWLASER records carry none"
-        )
-
-    # Keep the dominant beam layout (beam count, and for ROBOTLASER the angles too).
-    layouts = Counter(
-        (rec["n"], rec["geometry"] and (round(rec["geometry"][0], 6), round(rec["geometry"][1], 9)))
-        for _, rec in found
-    )
-    layout = layouts.most_common(1)[0][0]
-    kept = [
-        (ln, rec)
-        for ln, rec in found
-        if (
-            rec["n"],
-            rec["geometry"] and (round(rec["geometry"][0], 6), round(rec["geometry"][1], 9)),
-        )
-        == layout
-    ]
-    n = layout[0]
-
-    if used_tag == old_tag:
-        angle_min, increment = _beam_geometry(n, rear=laser == "rear")
-        offset = 0.0
-        log_max = SICK_MAX_RANGE_M
-        max_source = "default SICK 81.9 m"
-    else:
-        angle_min, increment = kept[0][1]["geometry"]
-        offset = float(np.median([rec["offset"] for _, rec in kept]))
-        log_max = float(np.median([rec["max_range"] for _, rec in kept]))
-        max_source = f"{used_tag} maximum_range"
-    param_max = params.get(f"robot_{laser}_laser_max")
-    if param_max is not None and _is_float(param_max) and 0 < float(param_max) < math.inf:
-        log_max, max_source = float(param_max), f"PARAM robot_{laser}_laser_max"
-
-    offset_param = params.get(f"robot_{laser}laser_offset")
-    offset_param_m = (
-        float(offset_param) if offset_param is not None and _is_float(offset_param) else None
-    )
-    if laser_offset_m is not None:
-        offset = float(laser_offset_m)
-
-    ranges = np.stack([rec["ranges"] for _, rec in kept]).astype(np.float64)
-    nonfinite = ~np.isfinite(ranges)
-    nonpositive = ranges <= 0
-    if max_range_m is not None:
-        max_range, max_source = float(max_range_m), "argument max_range_m"
-    else:
-        max_range = log_max
-        valid = ranges[~nonfinite & ~nonpositive & (ranges < log_max)]
-        if valid.size:
-            top = valid.max()
-            repeats = int(np.count_nonzero(valid == top))
-            if top >= SATURATION_MIN_RANGE_M and repeats >= max(
-                20, SATURATION_MIN_SHARE * ranges.size
-            ):
-                max_range = float(top)
-                max_source = (
-                    f"saturation value {top:g} m on {repeats} beams (log maximum {log_max:g} m)"
-                )
-    beyond = ~nonfinite & (ranges >= max_range)
-    ranges[nonfinite | nonpositive | beyond] = np.inf
-
+    _check_arguments(path, laser, max_range_m, laser_offset_m)
+    records = _read_records(path, *_LASER_TAGS[laser])
+    used_tag, found = _usable_scans(path, laser, records)
+    layouts, kept = _dominant_layout(found)
+    old = used_tag == records.old_tag
+    log_max, log_source = _log_max_range(kept, used_tag, old, laser, records.params)
+    ranges = _no_return_ranges(kept, log_max, log_source, max_range_m)
     t = np.array([rec["t"] for _, rec in kept])
-    order = np.argsort(t, kind="stable")
-    odom = np.array(odom_rows).reshape(-1, 7)
-    odom_reversals = int(np.count_nonzero(np.diff(odom[:, 6]) < 0))
-
-    out_stats = {
-        "lines": stats.lines,
-        "records": dict(stats.records),
-        "unknown": dict(stats.unknown),
-        "comments": stats.comments,
-        "empty_lines": stats.empty,
-        "malformed": stats.malformed,
-        "malformed_lines": stats.malformed_lines,
-        "laser_record": used_tag,
-        "beam_counts": {k[0]: v for k, v in layouts.items()}
-        if used_tag == old_tag
-        else {f"{k[0]} beams, start {k[1][0]:g}, step {k[1][1]:g}": v for k, v in layouts.items()},
-        "skipped_other_beam_count": len(found) - len(kept),
-        "scans": len(kept),
-        "beams_beyond_max": int(np.count_nonzero(beyond)),
-        "nonpositive": int(np.count_nonzero(nonpositive)),
-        "nonfinite": int(np.count_nonzero(nonfinite)),
-        "max_range_source": max_source,
-        "time_reversals": int(np.count_nonzero(np.diff(t) < 0)),
-        "odom_time_reversals": odom_reversals,
-        "odom_zero_time": int(np.count_nonzero(odom[:, 6] == 0)),
-        "params_redefined": redefined,
-        "laser_offset_param_m": offset_param_m,
-    }
-    return CarmenLog(
-        t_s=t[order],
-        range_m=ranges[order].astype(np.float32),
-        angle_min_rad=float(angle_min),
-        angle_increment_rad=float(increment),
-        max_range_m=max_range,
-        pose=np.array([rec["pose"] for _, rec in kept])[order],
-        odom_pose=np.array([rec["odom"] for _, rec in kept])[order],
-        laser_offset_m=offset,
-        odom={
-            "t_s": odom[:, 6].copy(),
-            "pose": odom[:, 0:3].copy(),
-            "tv": odom[:, 3].copy(),
-            "rv": odom[:, 4].copy(),
-            "accel": odom[:, 5].copy(),
-        },
-        params=params,
-        source=str(path),
-        stats=out_stats,
-        laser=laser,
-        line=np.array([ln for ln, _ in kept], np.int64)[order],
+    odom = np.array(records.odom_rows).reshape(-1, 7)
+    stats = _log_stats(records, used_tag, layouts, len(found), ranges, t, odom, laser)
+    return _sorted_log(
+        path,
+        laser,
+        records.params,
+        kept,
+        t,
+        odom,
+        ranges,
+        angles=_beam_angles(kept, old, laser),
+        offset=_laser_offset(kept, old, laser_offset_m),
+        stats=stats,
     )
 
 

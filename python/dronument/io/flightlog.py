@@ -8,8 +8,10 @@ from __future__ import annotations
 import json
 import shutil
 import tempfile
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import Any, Iterator, Optional, Union
 
 import numpy as np
 
@@ -45,140 +47,187 @@ def _header(ts, t_s: float, frame: str):
     return ts.types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame), ns
 
 
+@dataclass(frozen=True)
+class _Topic:
+    """One connection of a bag being written, with its message type."""
+
+    writer: Any
+    ts: Any
+    connection: Any
+    msgtype: str
+
+    def write(self, ns: int, msg: Any) -> None:
+        self.writer.write(self.connection, ns, self.ts.serialize_cdr(msg, self.msgtype))
+
+
+def _topic(writer, ts, topic: str, msgtype: str) -> _Topic:
+    return _Topic(writer, ts, writer.add_connection(topic, msgtype, typestore=ts), msgtype)
+
+
+def _check_new_bag(path: Path) -> None:
+    if path.exists():
+        raise FileExistsError(f"'{path}' exists: a bag is written into a new folder")
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"cannot write '{path}': the folder '{path.parent}' does not exist")
+
+
+@contextmanager
+def _scratch_bag(path: Path) -> Iterator[Path]:
+    """Where to write the bag: a path in a new temporary folder next to `path`, moved to `path`
+    when the block ends without error. The temporary folder is removed either way."""
+    scratch = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    tmp = scratch / path.name  # the bag's file names follow its folder's name
+    try:
+        yield tmp
+        tmp.replace(path)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
 def write_flight(flight: Flight, path: PathLike) -> Path:
     """Write `flight` as a ROS 2 bag (a folder with metadata.yaml and one .mcap file)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     path = Path(path)
-    if path.exists():
-        raise FileExistsError(f"'{path}' exists: a bag is written into a new folder")
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"cannot write '{path}': the folder '{path.parent}' does not exist")
+    _check_new_bag(path)
     ts = _typestore()
-    T = ts.types
-    scratch = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
-    tmp = scratch / path.name  # the bag's file names follow its folder's name
-    try:
+    with _scratch_bag(path) as tmp:
         with Writer(tmp, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
-
-            def channel(topic: str, msgtype: str):
-                return writer.add_connection(topic, msgtype, typestore=ts)
-
-            meta = channel(TOPICS["meta"], "std_msgs/msg/String")
-            t_first = float(flight.truth_stamp_s[0]) if len(flight.truth_stamp_s) else 0.0
-            writer.write(
-                meta,
-                int(round(t_first * 1e9)),
-                ts.serialize_cdr(
-                    T["std_msgs/msg/String"](data=json.dumps(flight.meta)), "std_msgs/msg/String"
-                ),
-            )
-            scan = channel(TOPICS["scan"], "sensor_msgs/msg/LaserScan")
-            beams = flight.scan_range_m.shape[1] if flight.scan_range_m.size else 0
-            for t, ranges in zip(flight.scan_stamp_s, flight.scan_range_m):
-                header, ns = _header(ts, t, "lidar")
-                msg = T["sensor_msgs/msg/LaserScan"](
-                    header=header,
-                    angle_min=flight.scan_angle_min_rad,
-                    angle_max=flight.scan_angle_min_rad
-                    + (beams - 1) * flight.scan_angle_increment_rad,
-                    angle_increment=flight.scan_angle_increment_rad,
-                    time_increment=flight.scan_time_increment_s,
-                    scan_time=flight.scan_time_increment_s * beams,
-                    range_min=float(flight.meta.get("sensors", {}).get("lidar_min_range_m", 0.0)),
-                    range_max=float(flight.meta.get("sensors", {}).get("lidar_max_range_m", 0.0)),
-                    ranges=np.asarray(ranges, np.float32),
-                    intensities=np.zeros(0, np.float32),
-                )
-                writer.write(scan, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
-            for key, stamps, values, frame in (
-                ("range_down", flight.range_down_stamp_s, flight.range_down_m, "range_down"),
-                ("range_up", flight.range_up_stamp_s, flight.range_up_m, "range_up"),
-            ):
-                conn = channel(TOPICS[key], "sensor_msgs/msg/Range")
-                sensors = flight.meta.get("sensors", {})
-                for t, r in zip(stamps, values):
-                    header, ns = _header(ts, t, frame)
-                    msg = T["sensor_msgs/msg/Range"](
-                        header=header,
-                        radiation_type=1,
-                        field_of_view=0.008,
-                        min_range=float(sensors.get("range_min_range_m", 0.0)),
-                        max_range=float(sensors.get("range_max_range_m", 0.0)),
-                        range=float(r),
-                    )
-                    writer.write(conn, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/Range"))
-            for i, imu in enumerate(flight.imu):
-                conn = channel(f"{TOPICS['imu']}{i}", "sensor_msgs/msg/Imu")
-                unknown = np.zeros(9)
-                unknown[0] = -1.0  # orientation not provided (REP 145)
-                for t, g, a in zip(imu["stamp_s"], imu["gyro_rps"], imu["accel_mps2"]):
-                    header, ns = _header(ts, t, f"imu{i}")
-                    msg = T["sensor_msgs/msg/Imu"](
-                        header=header,
-                        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-                        orientation_covariance=unknown,
-                        angular_velocity=T["geometry_msgs/msg/Vector3"](x=g[0], y=g[1], z=g[2]),
-                        angular_velocity_covariance=np.zeros(9),
-                        linear_acceleration=T["geometry_msgs/msg/Vector3"](x=a[0], y=a[1], z=a[2]),
-                        linear_acceleration_covariance=np.zeros(9),
-                    )
-                    writer.write(conn, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/Imu"))
+            _write_meta(writer, ts, flight)
+            _write_scans(writer, ts, flight)
+            _write_ranges(writer, ts, flight)
+            _write_imus(writer, ts, flight)
             if len(flight.depth_stamp_s):
-                conn = channel(TOPICS["depth"], "sensor_msgs/msg/Image")
-                h, w = flight.depth_shape
-                for t, image in zip(flight.depth_stamp_s, flight.depth_m):
-                    header, ns = _header(ts, t, "depth")
-                    msg = T["sensor_msgs/msg/Image"](
-                        header=header,
-                        height=h,
-                        width=w,
-                        encoding="32FC1",
-                        is_bigendian=0,
-                        step=4 * w,
-                        data=np.frombuffer(np.asarray(image, "<f4").tobytes(), np.uint8),
-                    )
-                    writer.write(conn, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/Image"))
+                _write_depth(writer, ts, flight)
             if len(flight.truth_stamp_s):
-                conn = channel(TOPICS["truth"], "nav_msgs/msg/Odometry")
-                for t, p, v, q, w_b in zip(
-                    flight.truth_stamp_s,
-                    flight.truth_p_world,
-                    flight.truth_v_world,
-                    flight.truth_q_world_body,
-                    flight.truth_omega_body,
-                ):
-                    header, ns = _header(ts, t, "map")
-                    v_body = _rotate(q, v, inverse=True)
-                    msg = T["nav_msgs/msg/Odometry"](
-                        header=header,
-                        child_frame_id="base_link",
-                        pose=T["geometry_msgs/msg/PoseWithCovariance"](
-                            pose=T["geometry_msgs/msg/Pose"](
-                                position=T["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2]),
-                                orientation=T["geometry_msgs/msg/Quaternion"](
-                                    x=q[0], y=q[1], z=q[2], w=q[3]
-                                ),
-                            ),
-                            covariance=np.zeros(36),
-                        ),
-                        twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                            twist=T["geometry_msgs/msg/Twist"](
-                                linear=T["geometry_msgs/msg/Vector3"](
-                                    x=v_body[0], y=v_body[1], z=v_body[2]
-                                ),
-                                angular=T["geometry_msgs/msg/Vector3"](
-                                    x=w_b[0], y=w_b[1], z=w_b[2]
-                                ),
-                            ),
-                            covariance=np.zeros(36),
-                        ),
-                    )
-                    writer.write(conn, ns, ts.serialize_cdr(msg, "nav_msgs/msg/Odometry"))
-        tmp.replace(path)
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
+                _write_truth(writer, ts, flight)
     return path
+
+
+def _write_meta(writer, ts, flight: Flight) -> None:
+    """flight.meta as JSON in one std_msgs/String, stamped with the first ground-truth time."""
+    topic = _topic(writer, ts, TOPICS["meta"], "std_msgs/msg/String")
+    t_first = float(flight.truth_stamp_s[0]) if len(flight.truth_stamp_s) else 0.0
+    msg = ts.types["std_msgs/msg/String"](data=json.dumps(flight.meta))
+    topic.write(int(round(t_first * 1e9)), msg)
+
+
+def _write_scans(writer, ts, flight: Flight) -> None:
+    T = ts.types
+    topic = _topic(writer, ts, TOPICS["scan"], "sensor_msgs/msg/LaserScan")
+    beams = flight.scan_range_m.shape[1] if flight.scan_range_m.size else 0
+    for t, ranges in zip(flight.scan_stamp_s, flight.scan_range_m):
+        header, ns = _header(ts, t, "lidar")
+        msg = T["sensor_msgs/msg/LaserScan"](
+            header=header,
+            angle_min=flight.scan_angle_min_rad,
+            angle_max=flight.scan_angle_min_rad + (beams - 1) * flight.scan_angle_increment_rad,
+            angle_increment=flight.scan_angle_increment_rad,
+            time_increment=flight.scan_time_increment_s,
+            scan_time=flight.scan_time_increment_s * beams,
+            range_min=float(flight.meta.get("sensors", {}).get("lidar_min_range_m", 0.0)),
+            range_max=float(flight.meta.get("sensors", {}).get("lidar_max_range_m", 0.0)),
+            ranges=np.asarray(ranges, np.float32),
+            intensities=np.zeros(0, np.float32),
+        )
+        topic.write(ns, msg)
+
+
+def _write_ranges(writer, ts, flight: Flight) -> None:
+    """The downward and upward range finders, one sensor_msgs/Range topic each."""
+    for key, stamps, values in (
+        ("range_down", flight.range_down_stamp_s, flight.range_down_m),
+        ("range_up", flight.range_up_stamp_s, flight.range_up_m),
+    ):
+        topic = _topic(writer, ts, TOPICS[key], "sensor_msgs/msg/Range")
+        sensors = flight.meta.get("sensors", {})
+        for t, r in zip(stamps, values):
+            header, ns = _header(ts, t, key)
+            msg = ts.types["sensor_msgs/msg/Range"](
+                header=header,
+                radiation_type=1,
+                field_of_view=0.008,
+                min_range=float(sensors.get("range_min_range_m", 0.0)),
+                max_range=float(sensors.get("range_max_range_m", 0.0)),
+                range=float(r),
+            )
+            topic.write(ns, msg)
+
+
+def _write_imus(writer, ts, flight: Flight) -> None:
+    """Each IMU on its own topic (/imu0, /imu1, ...), frame imu0, imu1, ..."""
+    T = ts.types
+    for i, imu in enumerate(flight.imu):
+        topic = _topic(writer, ts, f"{TOPICS['imu']}{i}", "sensor_msgs/msg/Imu")
+        unknown = np.zeros(9)
+        unknown[0] = -1.0  # orientation not provided (REP 145)
+        for t, g, a in zip(imu["stamp_s"], imu["gyro_rps"], imu["accel_mps2"]):
+            header, ns = _header(ts, t, f"imu{i}")
+            msg = T["sensor_msgs/msg/Imu"](
+                header=header,
+                orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                orientation_covariance=unknown,
+                angular_velocity=T["geometry_msgs/msg/Vector3"](x=g[0], y=g[1], z=g[2]),
+                angular_velocity_covariance=np.zeros(9),
+                linear_acceleration=T["geometry_msgs/msg/Vector3"](x=a[0], y=a[1], z=a[2]),
+                linear_acceleration_covariance=np.zeros(9),
+            )
+            topic.write(ns, msg)
+
+
+def _write_depth(writer, ts, flight: Flight) -> None:
+    """The depth images as 32FC1 (little-endian float32 metres) sensor_msgs/Image."""
+    topic = _topic(writer, ts, TOPICS["depth"], "sensor_msgs/msg/Image")
+    h, w = flight.depth_shape
+    for t, image in zip(flight.depth_stamp_s, flight.depth_m):
+        header, ns = _header(ts, t, "depth")
+        msg = ts.types["sensor_msgs/msg/Image"](
+            header=header,
+            height=h,
+            width=w,
+            encoding="32FC1",
+            is_bigendian=0,
+            step=4 * w,
+            data=np.frombuffer(np.asarray(image, "<f4").tobytes(), np.uint8),
+        )
+        topic.write(ns, msg)
+
+
+def _write_truth(writer, ts, flight: Flight) -> None:
+    """The ground truth as nav_msgs/Odometry in frame map (twist in the body frame)."""
+    topic = _topic(writer, ts, TOPICS["truth"], "nav_msgs/msg/Odometry")
+    for t, p, v, q, w_b in zip(
+        flight.truth_stamp_s,
+        flight.truth_p_world,
+        flight.truth_v_world,
+        flight.truth_q_world_body,
+        flight.truth_omega_body,
+    ):
+        header, ns = _header(ts, t, "map")
+        topic.write(ns, _odometry(ts.types, header, p, v, q, w_b))
+
+
+def _odometry(T, header, p: np.ndarray, v: np.ndarray, q: np.ndarray, w_b: np.ndarray):
+    """A nav_msgs/Odometry of position p, world velocity v, orientation q and body rate w_b."""
+    v_body = _rotate(q, v, inverse=True)
+    return T["nav_msgs/msg/Odometry"](
+        header=header,
+        child_frame_id="base_link",
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](
+            pose=T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2]),
+                orientation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
+            ),
+            covariance=np.zeros(36),
+        ),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](
+                linear=T["geometry_msgs/msg/Vector3"](x=v_body[0], y=v_body[1], z=v_body[2]),
+                angular=T["geometry_msgs/msg/Vector3"](x=w_b[0], y=w_b[1], z=w_b[2]),
+            ),
+            covariance=np.zeros(36),
+        ),
+    )
 
 
 def _rotate(q: np.ndarray, v: np.ndarray, inverse: bool = False) -> np.ndarray:
