@@ -2,5 +2,5 @@
 # pipeline: the whole localization (MCL, local refinement, Kalman filter) under the supervisor
 # that starts, gates and resets each stage.
 dronument_block(pipeline
-  SOURCES src/localizer.cpp
+  SOURCES src/supervisor.cpp src/localizer.cpp
   PUBLIC dronument::mcl dronument::refinement dronument::estimation)

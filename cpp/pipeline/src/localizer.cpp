@@ -12,10 +12,16 @@ namespace dronument {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kLocalFresh_s = 0.5;     // a fused estimate is "local" this long after an ICP fix
-constexpr double kGlobalFresh_s = 1.0;    // ... and "global" this long after an MCL fix
-constexpr double kFeedInterval_s = 0.1;   // the fused state corrects the navigator this often
-constexpr double kVerticalFresh_s = 2.0;  // MCL's z is used when the vertical estimate is older
+
+SupervisedStages supervised_stages(const PipelineParams& p) {
+  SupervisedStages s;
+  s.mcl_interval_s = p.global.update_interval_s;
+  s.mcl_feeds_navigator = p.global.feed_back;
+  s.vertical_interval_s = p.vertical.interval_s;
+  s.reacquire_after_s = p.vertical.reacquire_after_s;
+  s.stuck_readings = p.vertical.stuck_readings;
+  return s;
+}
 
 }  // namespace
 
@@ -25,15 +31,8 @@ Localizer::Localizer(const OccupancyMap& map, const PointsRef& points_map,
       global_(map, params.global, seed),
       caster_(map.ray_caster()),
       bundle_(params.bundle),
-      filter_(params.fusion) {
-  const SupervisorParams& s = params.supervisor;
-  require(s.icp_interval_s >= 0 && s.global_interval_s >= 0 && s.max_eps_m2 > 0 &&
-              s.max_disagreement_m > 0 && s.max_disagreement_yaw_rad > 0 && s.reset_after >= 1 &&
-              s.mcl_inflation > 0 && s.mcl_gate > 0 && s.icp_gate > 0 && s.target_refresh_m >= 0 &&
-              s.target_cell_m > 0 && s.raster_cell_m > 0 && s.normal_radius_m > 0,
-          "supervisor settings: intervals and refresh distances must be >= 0, gates, factors and "
-          "cells positive, "
-          "reset_after >= 1");
+      filter_(params.fusion),
+      supervisor_(params.supervisor, supervised_stages(params)) {
   require(
       params.vertical.obstacle_gate_m > 0 && params.vertical.gate_m > 0 &&
           params.vertical.sigma_m > 0 && params.vertical.stuck_readings >= 2 &&
@@ -66,6 +65,8 @@ Pose4 Localizer::carried(const Pose4& pose_then, double t_then_s) const {
   return pose_then.compose(odo.at(t_then_s).inverse().compose(odo.pose()));
 }
 
+// ---- Sensor messages ----
+
 void Localizer::add_imu(double t_s, const Vec3& gyro_rps, const Vec3& accel_mps2) {
   const Pose4 before = global_.odometry().pose();
   const bool had_odometry = !global_.odometry().empty();
@@ -80,45 +81,9 @@ void Localizer::add_odometry(double t_s, const Pose4& odom_pose) {
   after_motion(t_s, before, had_odometry);
 }
 
-void Localizer::after_motion(double t_s, const Pose4& before, bool had_odometry) {
-  last_imu_t_ = t_s;
-  if (filter_.initialized() && had_odometry)
-    filter_.predict(t_s, before.inverse().compose(global_.odometry().pose()));
-  take_global_estimates();
-  process_scans();
-  const double last_vertical_t = vertical_.empty() ? -1e300 : vertical_.back().t_s;
-  if (last_range_t_ > last_vertical_t &&
-      t_s - last_vertical_t >= params_.vertical.interval_s - 1e-9) {
-    estimate_vertical(t_s);
-  }
-  if (filter_.initialized() &&
-      (!filter_.pose().p.allFinite() || !std::isfinite(filter_.pose().yaw) ||
-       !filter_.covariance().allFinite())) {
-    filter_.reset();  // never hand out a non-finite state: wait for the next global fix
-  }
-  if (!filter_.initialized()) return;
-  feed_navigator();
-  FusedEstimate f;
-  f.t_s = t_s;
-  f.pose = filter_.pose();
-  f.covariance = filter_.covariance();
-  f.status = t_s - last_local_ok_t_ <= kLocalFresh_s     ? FusedStatus::kLocal
-             : t_s - last_global_ok_t_ <= kGlobalFresh_s ? FusedStatus::kGlobal
-                                                         : FusedStatus::kDeadReckoning;
-  fused_.push_back(f);
-}
-
 void Localizer::add_range(double t_s, bool up, double range_m) {
   global_.add_range(t_s, up, range_m);
-  const int k = up ? 1 : 0;
-  const float r = float(range_m);
-  if (std::isfinite(r) && r == stuck_value_[k]) {
-    ++stuck_count_[k];
-  } else {
-    stuck_value_[k] = std::isfinite(r) ? r : -1.0f;
-    stuck_count_[k] = std::isfinite(r) ? 1 : 0;
-  }
-  last_range_t_ = std::max(last_range_t_, t_s);
+  supervisor_.range_reading(t_s, up, range_m);
 }
 
 void Localizer::add_scan(double t_s, const std::vector<float>& range_m, double angle_min_rad,
@@ -131,68 +96,101 @@ void Localizer::add_scan(double t_s, const std::vector<float>& range_m, double a
   process_scans();
 }
 
-void Localizer::take_global_estimates() {
-  const auto& all = global_.estimates();
-  for (; global_seen_ < all.size(); ++global_seen_) {
-    const GlobalEstimate& e = all[global_seen_];
-    if (e.mcl.status != MclStatus::kConverged) {
-      if (e.mcl.status == MclStatus::kLost) have_global_ = false;
-      continue;
-    }
-    have_global_ = true;
-    last_global_ = e.mcl.pose;
-    last_global_t_ = e.t_s;
-    last_global_cov_ = e.mcl.covariance;
-    const Pose4 now = carried(e.mcl.pose, e.t_s);
-    const Eigen::Matrix4d R = params_.supervisor.mcl_inflation * e.mcl.covariance;
-    if (!filter_.initialized()) {
-      filter_.init(last_imu_t_, now, R);
-      last_global_ok_t_ = last_imu_t_;
-      global_disagreements_ = 0;
-      continue;
-    }
-    // The vertical estimate holds z; MCL's z (which a person under the vehicle biases) is used
-    // only while the vertical estimate is missing.
-    const bool vertical_fresh = last_imu_t_ - last_vertical_ok_t_ <= kVerticalFresh_s;
-    bool accepted;
-    if (vertical_fresh) {
-      Eigen::Matrix3d R3;
-      const int idx[3] = {0, 1, 3};
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) R3(a, b) = R(idx[a], idx[b]);
-      accepted = filter_.update_planar(Eigen::Vector3d(now.p.x(), now.p.y(), now.yaw), R3,
-                                       params_.supervisor.mcl_gate);
-    } else {
-      accepted = filter_.update_pose(now, R, params_.supervisor.mcl_gate);
-    }
-    if (accepted) {
-      last_global_ok_t_ = last_imu_t_;
-      global_disagreements_ = 0;
-    } else if (++global_disagreements_ >= params_.supervisor.reset_after &&
-               last_imu_t_ - last_local_ok_t_ > kLocalFresh_s) {
-      // MCL insists on another pose and the local refinement is not holding the current one.
-      reset_to_global(last_imu_t_);
-    }
+// ---- The filter at IMU rate ----
+
+void Localizer::after_motion(double t_s, const Pose4& before, bool had_odometry) {
+  last_imu_t_ = t_s;
+  if (filter_.initialized() && had_odometry)
+    filter_.predict(t_s, before.inverse().compose(global_.odometry().pose()));
+  take_global_estimates();
+  process_scans();
+  if (supervisor_.vertical_due(t_s)) estimate_vertical(t_s);
+  drop_non_finite_state();
+  if (!filter_.initialized()) return;
+  feed_navigator();
+  publish_fused(t_s);
+}
+
+void Localizer::drop_non_finite_state() {
+  if (filter_.initialized() &&
+      (!filter_.pose().p.allFinite() || !std::isfinite(filter_.pose().yaw) ||
+       !filter_.covariance().allFinite())) {
+    filter_.reset();  // never hand out a non-finite state: wait for the next global fix
   }
 }
 
 void Localizer::feed_navigator() {
   // The fused state (its z held by the rangefinders) corrects the navigator instead of raw MCL
   // fixes, at 10 Hz.
-  if (!params_.supervisor.fused_feeds_navigator || !params_.global.feed_back) return;
+  if (!supervisor_.fused_feeds_navigator()) return;
   global_.set_feed_back(false);
-  if (last_imu_t_ - last_feed_t_ < kFeedInterval_s - 1e-9) return;
-  last_feed_t_ = last_imu_t_;
+  if (!supervisor_.feed_due(last_imu_t_)) return;
+  supervisor_.fed(last_imu_t_);
   const double k = params_.global.fix_inflation;
   global_.correct_navigator(filter_.pose(), k * filter_.covariance().topLeftCorner<3, 3>(),
                             k * filter_.covariance()(3, 3));
+}
+
+void Localizer::publish_fused(double t_s) {
+  FusedEstimate f;
+  f.t_s = t_s;
+  f.pose = filter_.pose();
+  f.covariance = filter_.covariance();
+  f.status = supervisor_.fused_status(t_s);
+  fused_.push_back(f);
+}
+
+// ---- Global localization: MCL fixes ----
+
+void Localizer::take_global_estimates() {
+  const auto& all = global_.estimates();
+  for (; global_seen_ < all.size(); ++global_seen_) take_global(all[global_seen_]);
+}
+
+void Localizer::take_global(const GlobalEstimate& e) {
+  switch (supervisor_.use_mcl(e.mcl.status)) {
+    case MclUse::kForget:
+      have_global_ = false;
+      return;
+    case MclUse::kIgnore:
+      return;
+    case MclUse::kTake:
+      break;
+  }
+  have_global_ = true;
+  last_global_ = e.mcl.pose;
+  last_global_t_ = e.t_s;
+  last_global_cov_ = e.mcl.covariance;
+  const Pose4 now = carried(e.mcl.pose, e.t_s);
+  const Eigen::Matrix4d R = params_.supervisor.mcl_inflation * e.mcl.covariance;
+  if (!filter_.initialized()) {
+    filter_.init(last_imu_t_, now, R);
+    supervisor_.after_mcl(true, last_imu_t_);
+    return;
+  }
+  const bool accepted = correct_with_global(now, R);
+  if (supervisor_.after_mcl(accepted, last_imu_t_) == SupervisorAction::kResetToGlobal)
+    reset_to_global(last_imu_t_);
+}
+
+bool Localizer::correct_with_global(const Pose4& now, const Eigen::Matrix4d& R) {
+  // The vertical estimate holds z; MCL's z (which a person under the vehicle biases) is used
+  // only while the vertical estimate is missing.
+  if (!supervisor_.vertical_holds_z(last_imu_t_))
+    return filter_.update_pose(now, R, params_.supervisor.mcl_gate);
+  Eigen::Matrix3d R3;
+  const int idx[3] = {0, 1, 3};
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) R3(a, b) = R(idx[a], idx[b]);
+  return filter_.update_planar(Eigen::Vector3d(now.p.x(), now.p.y(), now.yaw), R3,
+                               params_.supervisor.mcl_gate);
 }
 
 void Localizer::reset_to_global(double t_s) {
   if (have_global_) {
     Pose4 pose = carried(last_global_, last_global_t_);
     Eigen::Matrix4d cov = params_.supervisor.mcl_inflation * last_global_cov_;
-    if (filter_.initialized() && t_s - last_vertical_ok_t_ <= kVerticalFresh_s) {
+    if (filter_.initialized() && supervisor_.vertical_holds_z(t_s)) {
       // The rangefinders hold the height: keep it.
       pose.p.z() = filter_.pose().p.z();
       cov.row(2).setZero();
@@ -200,64 +198,107 @@ void Localizer::reset_to_global(double t_s) {
       cov(2, 2) = filter_.covariance()(2, 2);
     }
     filter_.init(t_s, pose, cov);
-    last_global_ok_t_ = t_s;
   } else {
     filter_.reset();
   }
-  local_failures_ = 0;
-  global_disagreements_ = 0;
-  target_origin_ = Vec3::Constant(1e300);
+  supervisor_.reset(t_s, have_global_);
   global_.set_feed_back(params_.global.feed_back);
-  global_.set_update_interval(params_.global.update_interval_s);
+  global_.set_update_interval(supervisor_.mcl_interval_s());
 }
 
+// ---- Local refinement: scan bundle and ICP ----
+
 void Localizer::process_scans() {
-  const GlobalLocalizerParams& g = global_.params();
   while (!pending_.empty() && pending_.front().t_end_s <= last_imu_t_ && global_.ready()) {
     const Scan scan = std::move(pending_.front());
     pending_.pop_front();
     const std::vector<int> returns = scan_returns(scan.range_m, params_.bundle);
-    const Mat3 tilt = tilt_of(global_.navigator().R_world_body());
-    const Mat3 R_bl = g.lidar.R_body_sensor();
-    const Odometry& odo = global_.odometry();
-    // The body moves little within a revolution: each beam's pose is interpolated between the
-    // scan's first and last beam.
-    const Pose4 first = odo.at(scan.t_s);
-    const Pose4 across = first.inverse().compose(odo.at(scan.t_end_s));
-    const double span = scan.t_end_s - scan.t_s;
-    const double c0 = std::cos(first.yaw), s0 = std::sin(first.yaw);
-    if (trig_n_ != scan.range_m.size() || trig_min_ != scan.angle_min_rad ||
-        trig_inc_ != scan.angle_increment_rad) {
-      trig_n_ = scan.range_m.size();
-      trig_min_ = scan.angle_min_rad;
-      trig_inc_ = scan.angle_increment_rad;
-      beam_dir_.resize(trig_n_);
-      for (size_t i = 0; i < trig_n_; ++i) {
-        const double a = trig_min_ + double(i) * trig_inc_;
-        beam_dir_[i] = Vec3(std::cos(a), std::sin(a), 0.0);
-      }
-    }
-    const Mat3 M = tilt * R_bl;
-    const Vec3 offset = tilt * g.lidar.p_body_m;
-    std::vector<Vec3> points;
     std::vector<float> ranges;
-    points.reserve(returns.size());
-    ranges.reserve(returns.size());
-    for (int i : returns) {
-      const double r = scan.range_m[size_t(i)];
-      const Vec3 levelled = offset + M * (r * beam_dir_[size_t(i)]);
-      const double f = span > 0 ? (double(i) * scan.time_increment_s) / span : 0.0;
-      // The turn within a revolution is small (a few degrees at most): third-order sine, cosine.
-      const double th = f * across.yaw, c = 1.0 - 0.5 * th * th, sn = th - th * th * th / 6.0;
-      const Vec3 q = f * across.p + Vec3(c * levelled.x() - sn * levelled.y(),
-                                         sn * levelled.x() + c * levelled.y(), levelled.z());
-      points.push_back(first.p + Vec3(c0 * q.x() - s0 * q.y(), s0 * q.x() + c0 * q.y(), q.z()));
-      ranges.push_back(float(r));
-    }
+    std::vector<Vec3> points = deskew(scan, returns, ranges);
     bundle_.add(std::move(points), std::move(ranges));
-    if (scan.t_end_s - last_icp_t_ >= params_.supervisor.icp_interval_s - 1e-9)
-      refine(scan.t_end_s);
+    if (supervisor_.icp_due(scan.t_end_s)) refine(scan.t_end_s);
   }
+}
+
+void Localizer::update_beam_directions(const Scan& scan) {
+  if (trig_n_ == scan.range_m.size() && trig_min_ == scan.angle_min_rad &&
+      trig_inc_ == scan.angle_increment_rad)
+    return;
+  trig_n_ = scan.range_m.size();
+  trig_min_ = scan.angle_min_rad;
+  trig_inc_ = scan.angle_increment_rad;
+  beam_dir_.resize(trig_n_);
+  for (size_t i = 0; i < trig_n_; ++i) {
+    const double a = trig_min_ + double(i) * trig_inc_;
+    beam_dir_[i] = Vec3(std::cos(a), std::sin(a), 0.0);
+  }
+}
+
+std::vector<Vec3> Localizer::deskew(const Scan& scan, const std::vector<int>& returns,
+                                    std::vector<float>& ranges) {
+  const GlobalLocalizerParams& g = global_.params();
+  const Mat3 tilt = tilt_of(global_.navigator().R_world_body());
+  const Odometry& odo = global_.odometry();
+  // The body moves little within a revolution: each beam's pose is interpolated between the
+  // scan's first and last beam.
+  const Pose4 first = odo.at(scan.t_s);
+  const Pose4 across = first.inverse().compose(odo.at(scan.t_end_s));
+  const double span = scan.t_end_s - scan.t_s;
+  const double c0 = std::cos(first.yaw), s0 = std::sin(first.yaw);
+  update_beam_directions(scan);
+  const Mat3 M = tilt * g.lidar.R_body_sensor();
+  const Vec3 offset = tilt * g.lidar.p_body_m;
+  std::vector<Vec3> points;
+  points.reserve(returns.size());
+  ranges.reserve(returns.size());
+  for (int i : returns) {
+    const double r = scan.range_m[size_t(i)];
+    const Vec3 levelled = offset + M * (r * beam_dir_[size_t(i)]);
+    const double f = span > 0 ? (double(i) * scan.time_increment_s) / span : 0.0;
+    // The turn within a revolution is small (a few degrees at most): third-order sine, cosine.
+    const double th = f * across.yaw, c = 1.0 - 0.5 * th * th, sn = th - th * th * th / 6.0;
+    const Vec3 q = f * across.p + Vec3(c * levelled.x() - sn * levelled.y(),
+                                       sn * levelled.x() + c * levelled.y(), levelled.z());
+    points.push_back(first.p + Vec3(c0 * q.x() - s0 * q.y(), s0 * q.x() + c0 * q.y(), q.z()));
+    ranges.push_back(float(r));
+  }
+  return points;
+}
+
+void Localizer::refine(double t_end_s) {
+  supervisor_.icp_ran(t_end_s);
+  LocalEstimate le;
+  le.t_s = t_end_s;
+  if (!filter_.initialized()) {
+    le.status = LocalStatus::kWaiting;
+    local_.push_back(le);
+    return;
+  }
+  const Odometry& odo = global_.odometry();
+  const Pose4 odo_end = odo.at(t_end_s);
+  // The fused state carried back to the scan's end: the initial guess.
+  const Pose4 guess = filter_.pose().compose(odo.pose().inverse().compose(odo_end));
+  update_target(guess);
+  const IcpResult res = align_bundle(odo_end, guess, le);
+  // The latest converged MCL estimate at the scan's end, against the ICP's pose.
+  double disagree_yaw = 0.0;
+  if (have_global_) {
+    const Pose4 mcl_then = last_global_.compose(odo.at(last_global_t_).inverse().compose(odo_end));
+    le.disagreement_m = (mcl_then.p.head<2>() - res.pose.head<2>()).norm();
+    disagree_yaw = std::abs(wrap_angle(mcl_then.yaw - res.pose.z()));
+  }
+  le.status = gate_icp(res, guess, t_end_s, le.disagreement_m, disagree_yaw);
+  conclude_icp(le);
+  local_.push_back(le);
+}
+
+void Localizer::update_target(const Pose4& guess) {
+  const GlobalLocalizerParams& g = global_.params();
+  const Mat3 tilt = tilt_of(global_.navigator().R_world_body());
+  const Mat3 turn = rot_z(guess.yaw);
+  const Vec3 origin = guess.p + turn * (tilt * g.lidar.p_body_m);
+  const Vec3 normal = turn * (tilt * (g.lidar.R_body_sensor() * Vec3::UnitZ()));
+  if (supervisor_.target_due(origin, target_.empty())) rebuild_target(origin, normal);
 }
 
 void Localizer::rebuild_target(const Vec3& origin_map, const Vec3& normal_map) {
@@ -278,30 +319,10 @@ void Localizer::rebuild_target(const Vec3& origin_map, const Vec3& normal_map) {
   const SupervisorParams& s = params_.supervisor;
   target_ = IcpTarget(project_dedup(seen, s.target_cell_m), s.raster_cell_m, s.normal_radius_m,
                       params_.icp.max_correspondence_m);
-  target_origin_ = origin_map;
+  supervisor_.target_built(origin_map);
 }
 
-void Localizer::refine(double t_end_s) {
-  last_icp_t_ = t_end_s;
-  LocalEstimate le;
-  le.t_s = t_end_s;
-  if (!filter_.initialized()) {
-    le.status = LocalStatus::kWaiting;
-    local_.push_back(le);
-    return;
-  }
-  const GlobalLocalizerParams& g = global_.params();
-  const Odometry& odo = global_.odometry();
-  const Pose4 odo_end = odo.at(t_end_s);
-  // The fused state carried back to the scan's end: the initial guess.
-  const Pose4 guess = filter_.pose().compose(odo.pose().inverse().compose(odo_end));
-  const Mat3 tilt = tilt_of(global_.navigator().R_world_body());
-  const Mat3 turn = rot_z(guess.yaw);
-  const Vec3 origin = guess.p + turn * (tilt * g.lidar.p_body_m);
-  const Vec3 normal = turn * (tilt * (g.lidar.R_body_sensor() * Vec3::UnitZ()));
-  if (target_.empty() || (origin - target_origin_).norm() > params_.supervisor.target_refresh_m) {
-    rebuild_target(origin, normal);
-  }
+IcpResult Localizer::align_bundle(const Pose4& odo_end, const Pose4& guess, LocalEstimate& le) {
   bundle_.reference(odo_end, reference_, weights_);
   le.points = int(reference_.size());
   le.target_points = int(target_.size());
@@ -315,96 +336,104 @@ void Localizer::refine(double t_end_s) {
   le.correspondences = res.correspondences;
   le.iterations = res.iterations;
   le.icp_status = res.status;
-  double disagree_yaw = 0.0;
-  if (have_global_) {
-    const Pose4 mcl_then = last_global_.compose(odo.at(last_global_t_).inverse().compose(odo_end));
-    le.disagreement_m = (mcl_then.p.head<2>() - res.pose.head<2>()).norm();
-    disagree_yaw = std::abs(wrap_angle(mcl_then.yaw - res.pose.z()));
+  return res;
+}
+
+LocalStatus Localizer::gate_icp(const IcpResult& res, const Pose4& guess, double t_end_s,
+                                double disagree_m, double disagree_yaw) {
+  const bool usable = res.valid() && res.pose.allFinite() && res.covariance.allFinite();
+  switch (supervisor_.judge_icp(usable, res.eps_m2, disagree_m, disagree_yaw)) {
+    case IcpVerdict::kPassed:
+      break;
+    case IcpVerdict::kInvalid:
+      return LocalStatus::kInvalid;
+    default:  // too large an error, or MCL sees the vehicle elsewhere
+      return LocalStatus::kRejected;
   }
-  const SupervisorParams& s = params_.supervisor;
-  if (!res.valid() || !res.pose.allFinite() || !res.covariance.allFinite()) {
-    le.status = LocalStatus::kInvalid;
-  } else if (res.eps_m2 > s.max_eps_m2 || le.disagreement_m > s.max_disagreement_m ||
-             disagree_yaw > s.max_disagreement_yaw_rad) {
-    le.status = LocalStatus::kRejected;
-  } else {
-    const Pose4 now =
-        carried(Pose4{Vec3(res.pose.x(), res.pose.y(), guess.p.z()), res.pose.z()}, t_end_s);
-    le.status = filter_.update_planar(Eigen::Vector3d(now.p.x(), now.p.y(), now.yaw),
-                                      res.covariance, s.icp_gate)
-                    ? LocalStatus::kOk
-                    : LocalStatus::kRejected;
+  // The filter's own gate, on the ICP pose carried to the navigator's time.
+  const Pose4 now =
+      carried(Pose4{Vec3(res.pose.x(), res.pose.y(), guess.p.z()), res.pose.z()}, t_end_s);
+  return filter_.update_planar(Eigen::Vector3d(now.p.x(), now.p.y(), now.yaw), res.covariance,
+                               params_.supervisor.icp_gate)
+             ? LocalStatus::kOk
+             : LocalStatus::kRejected;
+}
+
+void Localizer::conclude_icp(LocalEstimate& le) {
+  const SupervisorAction next =
+      supervisor_.after_icp(le.status == LocalStatus::kOk, last_imu_t_, have_global_);
+  global_.set_update_interval(supervisor_.mcl_interval_s());
+  if (next != SupervisorAction::kCompareWithMcl) return;
+  const Pose4 mcl_now = carried(last_global_, last_global_t_);
+  const double distance = (mcl_now.p.head<2>() - filter_.pose().p.head<2>()).norm();
+  const double turn = std::abs(wrap_angle(mcl_now.yaw - filter_.pose().yaw));
+  if (supervisor_.compare_with_mcl(distance, turn) == SupervisorAction::kResetToGlobal) {
+    reset_to_global(last_imu_t_);
+    le.status = LocalStatus::kReset;
   }
-  if (le.status == LocalStatus::kOk) {
-    local_failures_ = 0;
-    last_local_ok_t_ = last_imu_t_;
-    global_.set_update_interval(s.global_interval_s);
-  } else {
-    global_.set_update_interval(params_.global.update_interval_s);
-    // Repeated failures reset the filter to MCL, but only when MCL sees the vehicle elsewhere:
-    // too few points (on the ground, say) leave the filter on MCL fixes and dead reckoning.
-    if (++local_failures_ >= s.reset_after && have_global_) {
-      const Pose4 mcl_now = carried(last_global_, last_global_t_);
-      if ((mcl_now.p.head<2>() - filter_.pose().p.head<2>()).norm() > s.max_disagreement_m ||
-          std::abs(wrap_angle(mcl_now.yaw - filter_.pose().yaw)) > s.max_disagreement_yaw_rad) {
-        reset_to_global(last_imu_t_);
-        le.status = LocalStatus::kReset;
-      }
-    }
-  }
-  local_.push_back(le);
+}
+
+// ---- Vertical estimate ----
+
+Localizer::RangeGeometry Localizer::range_geometry() const {
+  const GlobalLocalizerParams& g = global_.params();
+  const Mat3 tilt = tilt_of(global_.navigator().R_world_body());
+  const Mat3 turn = rot_z(filter_.pose().yaw);
+  RangeGeometry out;
+  out.offset_down = turn * (tilt * g.range_down.p_body_m);
+  out.offset_up = turn * (tilt * g.range_up.p_body_m);
+  out.axis_down = turn * (tilt * (g.range_down.R_body_sensor() * Vec3(0, 0, -1.0)));
+  out.axis_up = turn * (tilt * (g.range_up.R_body_sensor() * Vec3(0, 0, 1.0)));
+  return out;
 }
 
 void Localizer::estimate_vertical(double t_s) {
   if (!filter_.initialized()) return;
-  const GlobalLocalizerParams& g = global_.params();
   const VerticalParams& vp = params_.vertical;
   VerticalEstimate ve;
   ve.t_s = t_s;
-  ve.down_stuck = stuck_count_[0] >= vp.stuck_readings;
-  ve.up_stuck = stuck_count_[1] >= vp.stuck_readings;
+  ve.down_stuck = supervisor_.range_stuck(false);
+  ve.up_stuck = supervisor_.range_stuck(true);
   const double r_down = ve.down_stuck ? kNaN : global_.filtered_range(false, t_s);
   const double r_up = ve.up_stuck ? kNaN : global_.filtered_range(true, t_s);
-  const Mat3 tilt = tilt_of(global_.navigator().R_world_body());
-  const Mat3 turn = rot_z(filter_.pose().yaw);
-  const Vec3 off_d = turn * (tilt * g.range_down.p_body_m),
-             off_u = turn * (tilt * g.range_up.p_body_m);
-  const Vec3 ax_d = turn * (tilt * (g.range_down.R_body_sensor() * Vec3(0, 0, -1.0)));
-  const Vec3 ax_u = turn * (tilt * (g.range_up.R_body_sensor() * Vec3(0, 0, 1.0)));
+  const RangeGeometry g = range_geometry();
   // The gate widens with the filter's own height uncertainty (after a stretch without readings).
   VerticalParams gated = vp;
   gated.gate_m = std::clamp(3.0 * std::sqrt(std::max(filter_.covariance()(2, 2), 0.0)), vp.gate_m,
                             1.5 * vp.gate_m);
-  VerticalResult res = estimate_z(caster_, filter_.pose().p, off_d, ax_d, r_down, off_u, ax_u, r_up,
-                                  gated, &surface_);
-  if (res.status == VerticalStatus::kPropagated &&
-      t_s - last_vertical_ok_t_ > vp.reacquire_after_s) {
-    // Without a valid estimate for a while (a wrong start height, a long gap): re-acquire at the
-    // height nearest the prediction, within reacquire_gate_m, where both readings fit the map.
-    for (int k = 1; k <= int(vp.reacquire_gate_m / 0.05); ++k) {
-      for (int sign : {1, -1}) {
-        const Vec3 p = filter_.pose().p + Vec3(0.0, 0.0, sign * 0.05 * k);
-        const VerticalResult r =
-            estimate_z(caster_, p, off_d, ax_d, r_down, off_u, ax_u, r_up, vp, &surface_);
-        if (r.status == VerticalStatus::kBoth) {
-          res = r;
-          k = 1 << 20;
-          break;
-        }
-      }
-    }
-  }
+  VerticalResult res = estimate_z(caster_, filter_.pose().p, g.offset_down, g.axis_down, r_down,
+                                  g.offset_up, g.axis_up, r_up, gated, &surface_);
+  if (res.status == VerticalStatus::kPropagated && supervisor_.vertical_reacquire_due(t_s))
+    res = reacquire_z(g, r_down, r_up, res);
   ve.z_m = res.z_m;
   ve.status = res.status;
   ve.obstacle_below = res.obstacle_below;
-  if (res.status != VerticalStatus::kPropagated) {
+  const bool valid = res.status != VerticalStatus::kPropagated;
+  if (valid) {
     // A lone up reading (a far, sparsely surveyed ceiling) counts for less.
     const double sigma = res.status == VerticalStatus::kUp ? vp.sigma_up_only_m : vp.sigma_m;
     filter_.update_z(res.z_m, sigma * sigma);
-    last_vertical_ok_t_ = t_s;
+  } else {
+    ve.z_m = filter_.pose().p.z();
   }
-  if (res.status == VerticalStatus::kPropagated) ve.z_m = filter_.pose().p.z();
+  supervisor_.vertical_ran(t_s, valid);
   vertical_.push_back(ve);
+}
+
+VerticalResult Localizer::reacquire_z(const RangeGeometry& g, double r_down, double r_up,
+                                      const VerticalResult& fallback) const {
+  // Without a valid estimate for a while (a wrong start height, a long gap): re-acquire at the
+  // height nearest the prediction, within reacquire_gate_m, where both readings fit the map.
+  const VerticalParams& vp = params_.vertical;
+  for (int k = 1; k <= int(vp.reacquire_gate_m / 0.05); ++k) {
+    for (int sign : {1, -1}) {
+      const Vec3 p = filter_.pose().p + Vec3(0.0, 0.0, sign * 0.05 * k);
+      const VerticalResult r = estimate_z(caster_, p, g.offset_down, g.axis_down, r_down,
+                                          g.offset_up, g.axis_up, r_up, vp, &surface_);
+      if (r.status == VerticalStatus::kBoth) return r;
+    }
+  }
+  return fallback;
 }
 
 }  // namespace dronument

@@ -9,30 +9,13 @@
 
 #include "dronument/estimation/pose_filter.hpp"
 #include "dronument/mcl/global_localizer.hpp"
-#include "dronument/refinement/icp2d.hpp"
+#include "dronument/pipeline/supervisor.hpp"
 #include "dronument/refinement/bundle.hpp"
-#include "dronument/refinement/vertical.hpp"
+#include "dronument/refinement/icp2d.hpp"
 #include "dronument/refinement/scan_target.hpp"
+#include "dronument/refinement/vertical.hpp"
 
 namespace dronument {
-
-struct SupervisorParams {
-  double icp_interval_s = 0.1;      ///< local refinement period
-  double global_interval_s = 0.33;  ///< MCL update period while the local refinement holds
-  double max_eps_m2 = 0.01;         ///< ICP mean square error gate (0.1 m rms)
-  double max_disagreement_m = 0.5;  ///< MCL / ICP position disagreement gate
-  double max_disagreement_yaw_rad = 0.2;
-  int reset_after = 3;            ///< consecutive failures of a stage before the filter resets
-  double mcl_inflation = 4.0;     ///< variance factor of MCL fixes in the filter
-  double mcl_gate = 25.0;         ///< squared Mahalanobis gate of MCL fixes
-  double icp_gate = 25.0;         ///< squared Mahalanobis gate of ICP fixes
-  double target_refresh_m = 0.5;  ///< the target is rebuilt when the sensor moved this far
-  double target_cell_m = 0.02;    ///< target points are merged per square of this size
-  double raster_cell_m = 0.05;    ///< pitch of the target's nearest-point raster
-  double normal_radius_m = 0.15;  ///< neighbourhood of the target normals
-  bool fused_feeds_navigator =
-      true;  ///< the fused state (not raw MCL fixes) corrects the navigator
-};
 
 struct PipelineParams {
   GlobalLocalizerParams global;
@@ -45,7 +28,6 @@ struct PipelineParams {
 };
 
 enum class LocalStatus { kWaiting = 0, kOk = 1, kInvalid = 2, kRejected = 3, kReset = 4 };
-enum class FusedStatus { kUninitialized = 0, kGlobal = 1, kLocal = 2, kDeadReckoning = 3 };
 
 struct LocalEstimate {
   double t_s = 0.0;
@@ -97,6 +79,8 @@ class Localizer {
   const IcpTarget& target() const { return target_; }
   const std::vector<Vec2>& last_reference() const { return reference_; }
   const std::vector<double>& last_weights() const { return weights_; }
+  /// The gating and reset rules and their state (times, failure counts).
+  const Supervisor& supervisor() const { return supervisor_; }
 
  private:
   struct Scan {
@@ -104,16 +88,44 @@ class Localizer {
     std::vector<float> range_m;
     double angle_min_rad, angle_increment_rad, time_increment_s;
   };
-  void take_global_estimates();
-  void process_scans();
-  void refine(double t_end_s);
-  void estimate_vertical(double t_s);
-  void reset_to_global(double t_s);
-  void feed_navigator();
+  /// The rangefinders' offsets from the body origin and their unit axes, levelled and turned to
+  /// the fused heading (map frame).
+  struct RangeGeometry {
+    Vec3 offset_down, axis_down, offset_up, axis_up;
+  };
+
+  // Motion and the fused state.
   /// Everything that follows a motion message (IMU or odometry) at `t_s`.
   void after_motion(double t_s, const Pose4& before, bool had_odometry);
+  void drop_non_finite_state();
+  void feed_navigator();
+  void publish_fused(double t_s);
   Pose4 carried(const Pose4& pose_then, double t_then_s) const;  // to the navigator's time
+
+  // Global localization.
+  void take_global_estimates();
+  void take_global(const GlobalEstimate& e);
+  bool correct_with_global(const Pose4& now, const Eigen::Matrix4d& R);
+  void reset_to_global(double t_s);
+
+  // Local refinement.
+  void process_scans();
+  void update_beam_directions(const Scan& scan);
+  std::vector<Vec3> deskew(const Scan& scan, const std::vector<int>& returns,
+                           std::vector<float>& ranges);
+  void refine(double t_end_s);
+  void update_target(const Pose4& guess);
   void rebuild_target(const Vec3& origin_map, const Vec3& normal_map);
+  IcpResult align_bundle(const Pose4& odo_end, const Pose4& guess, LocalEstimate& le);
+  LocalStatus gate_icp(const IcpResult& res, const Pose4& guess, double t_end_s,
+                       double disagree_m, double disagree_yaw);
+  void conclude_icp(LocalEstimate& le);
+
+  // Vertical estimate.
+  void estimate_vertical(double t_s);
+  RangeGeometry range_geometry() const;
+  VerticalResult reacquire_z(const RangeGeometry& g, double r_down, double r_up,
+                             const VerticalResult& fallback) const;
 
   PipelineParams params_;
   GlobalLocalizer global_;
@@ -123,22 +135,17 @@ class Localizer {
   std::vector<double> z_sorted_;
   ScanBundle bundle_;
   IcpTarget target_;
-  Vec3 target_origin_ = Vec3::Constant(1e300);
   std::vector<Vec2> reference_;
   std::vector<double> weights_;
   PoseFilter filter_;
+  Supervisor supervisor_;
   std::deque<Scan> pending_;
   size_t global_seen_ = 0;
-  double last_imu_t_ = -1e300, last_icp_t_ = -1e300, last_range_t_ = -1e300;
-  double last_local_ok_t_ = -1e300, last_global_ok_t_ = -1e300, last_vertical_ok_t_ = -1e300;
+  double last_imu_t_ = -1e300;
   bool have_global_ = false;
   Pose4 last_global_;           // latest converged MCL estimate, carried to ...
   double last_global_t_ = 0.0;  // ... this time (its scan's end)
   Eigen::Matrix4d last_global_cov_ = Eigen::Matrix4d::Identity();
-  int local_failures_ = 0, global_disagreements_ = 0;
-  double last_feed_t_ = -1e300;
-  float stuck_value_[2] = {-1.0f, -1.0f};
-  int stuck_count_[2] = {0, 0};
   size_t trig_n_ = 0;  // beam directions of the last scan geometry
   double trig_min_ = 0.0, trig_inc_ = 0.0;
   std::vector<Vec3> beam_dir_;
