@@ -393,14 +393,27 @@ void MonteCarloLocalizer::resample(const std::vector<double>& w, double z_down_m
   estimate_.injected = random + at_estimate;
 }
 
-void MonteCarloLocalizer::compute_estimate() {
-  // Dominant cluster: the coarse (x, y, z) bin holding the most weight, then every particle near
-  // that bin's weighted mean (position within cluster_radius_m, heading within cluster_yaw_rad).
-  const double r = params_.cluster_radius_m;
-  std::vector<std::pair<uint64_t, uint32_t>> keyed(x_.size());
-  for (size_t i = 0; i < x_.size(); ++i) {
+namespace {
+
+// The particle arrays, read-only.
+struct ParticleView {
+  const std::vector<double>&x, &y, &z, &yaw, &w;
+  size_t size() const { return x.size(); }
+  Vec3 p(size_t i) const { return Vec3(x[i], y[i], z[i]); }
+};
+
+// The centre of a cluster: weighted mean position and heading.
+struct ClusterCentre {
+  Vec3 mean;
+  double yaw;
+};
+
+// The coarse (x, y, z) bin of side `r` holding the most weight, and its weighted mean.
+ClusterCentre heaviest_bin(const ParticleView& P, double r) {
+  std::vector<std::pair<uint64_t, uint32_t>> keyed(P.size());
+  for (size_t i = 0; i < P.size(); ++i) {
     const auto q = [r](double v) { return uint64_t(int64_t(std::floor(v / r)) & 0x1FFFFF); };
-    keyed[i] = {q(x_[i]) | q(y_[i]) << 21 | q(z_[i]) << 42, uint32_t(i)};
+    keyed[i] = {q(P.x[i]) | q(P.y[i]) << 21 | q(P.z[i]) << 42, uint32_t(i)};
   }
   std::sort(keyed.begin(), keyed.end());
   double best_w = -1.0;
@@ -408,7 +421,7 @@ void MonteCarloLocalizer::compute_estimate() {
   for (size_t a = 0; a < keyed.size();) {
     size_t b = a;
     double sum = 0.0;
-    while (b < keyed.size() && keyed[b].first == keyed[a].first) sum += w_[keyed[b++].second];
+    while (b < keyed.size() && keyed[b].first == keyed[a].first) sum += P.w[keyed[b++].second];
     if (sum > best_w) {
       best_w = sum;
       best_begin = a;
@@ -420,58 +433,88 @@ void MonteCarloLocalizer::compute_estimate() {
   double sc = 0.0, ss = 0.0;
   for (size_t k = best_begin; k < best_end; ++k) {
     const size_t i = keyed[k].second;
-    mean += w_[i] * Vec3(x_[i], y_[i], z_[i]);
-    sc += w_[i] * std::cos(yaw_[i]);
-    ss += w_[i] * std::sin(yaw_[i]);
+    mean += P.w[i] * P.p(i);
+    sc += P.w[i] * std::cos(P.yaw[i]);
+    ss += P.w[i] * std::sin(P.yaw[i]);
   }
   mean /= best_w;
-  double yaw_mean = std::atan2(ss, sc);
-  // Two refinement passes over the neighbourhood of the current mean.
+  return {mean, std::atan2(ss, sc)};
+}
+
+// Whether particle i lies near the centre `c`: position within `r`, heading within `yaw_r`.
+inline bool near_centre(const ParticleView& P, size_t i, const ClusterCentre& c, double r,
+                        double yaw_r) {
+  return !((P.p(i) - c.mean).squaredNorm() > r * r ||
+           std::abs(wrap_angle(P.yaw[i] - c.yaw)) > yaw_r);
+}
+
+// Two refinement passes over the neighbourhood of the centre `c`, which moves to the weighted
+// mean of the particles near it; returns their weight (0 when none is near).
+double refine_cluster(const ParticleView& P, ClusterCentre& c, double r, double yaw_r) {
   double cluster_w = 0.0;
-  Eigen::Matrix4d cov = Eigen::Matrix4d::Zero();
   for (int pass = 0; pass < 2; ++pass) {
     Vec3 m = Vec3::Zero();
-    double wsum = 0.0, c = 0.0, s = 0.0;
-    for (size_t i = 0; i < x_.size(); ++i) {
-      const Vec3 p(x_[i], y_[i], z_[i]);
-      if ((p - mean).squaredNorm() > r * r ||
-          std::abs(wrap_angle(yaw_[i] - yaw_mean)) > params_.cluster_yaw_rad)
-        continue;
-      m += w_[i] * p;
-      c += w_[i] * std::cos(yaw_[i]);
-      s += w_[i] * std::sin(yaw_[i]);
-      wsum += w_[i];
+    double wsum = 0.0, cs = 0.0, sn = 0.0;
+    for (size_t i = 0; i < P.size(); ++i) {
+      if (!near_centre(P, i, c, r, yaw_r)) continue;
+      m += P.w[i] * P.p(i);
+      cs += P.w[i] * std::cos(P.yaw[i]);
+      sn += P.w[i] * std::sin(P.yaw[i]);
+      wsum += P.w[i];
     }
     if (wsum <= 0) break;
-    mean = m / wsum;
-    yaw_mean = std::atan2(s, c);
+    c.mean = m / wsum;
+    c.yaw = std::atan2(sn, cs);
     cluster_w = wsum;
   }
-  for (size_t i = 0; i < x_.size() && cluster_w > 0; ++i) {
-    const Vec3 p(x_[i], y_[i], z_[i]);
-    if ((p - mean).squaredNorm() > r * r ||
-        std::abs(wrap_angle(yaw_[i] - yaw_mean)) > params_.cluster_yaw_rad)
-      continue;
-    const Eigen::Vector4d d(p.x() - mean.x(), p.y() - mean.y(), p.z() - mean.z(),
-                            wrap_angle(yaw_[i] - yaw_mean));
-    cov += w_[i] / cluster_w * d * d.transpose();
+  return cluster_w;
+}
+
+// The cluster's weighted covariance over (x, y, z, yaw), plus the floors.
+Eigen::Matrix4d cluster_covariance(const ParticleView& P, const ClusterCentre& c,
+                                   double cluster_w, const MclParams& params) {
+  const double r = params.cluster_radius_m;
+  Eigen::Matrix4d cov = Eigen::Matrix4d::Zero();
+  for (size_t i = 0; i < P.size() && cluster_w > 0; ++i) {
+    if (!near_centre(P, i, c, r, params.cluster_yaw_rad)) continue;
+    const Vec3 p = P.p(i);
+    const Eigen::Vector4d d(p.x() - c.mean.x(), p.y() - c.mean.y(), p.z() - c.mean.z(),
+                            wrap_angle(P.yaw[i] - c.yaw));
+    cov += P.w[i] / cluster_w * d * d.transpose();
   }
   cov.diagonal() += Eigen::Vector4d(
-      std::pow(params_.covariance_floor_xy_m, 2), std::pow(params_.covariance_floor_xy_m, 2),
-      std::pow(params_.covariance_floor_z_m, 2), std::pow(params_.covariance_floor_yaw_rad, 2));
+      std::pow(params.covariance_floor_xy_m, 2), std::pow(params.covariance_floor_xy_m, 2),
+      std::pow(params.covariance_floor_z_m, 2), std::pow(params.covariance_floor_yaw_rad, 2));
+  return cov;
+}
+
+// A tight cluster: it holds converged_weight, and its largest standard deviation in the
+// horizontal plane (eigenvalue of the 2 x 2 block) and its heading's are within the converged
+// sigmas.
+bool tight_cluster(const Eigen::Matrix4d& cov, double cluster_w, const MclParams& params) {
+  const double a = cov(0, 0), b = cov(0, 1), d = cov(1, 1);
+  const double sigma_xy = std::sqrt(0.5 * (a + d) + std::sqrt(0.25 * (a - d) * (a - d) + b * b));
+  return cluster_w >= params.converged_weight && sigma_xy <= params.converged_sigma_xy_m &&
+         std::sqrt(cov(3, 3)) <= params.converged_sigma_yaw_rad;
+}
+
+}  // namespace
+
+void MonteCarloLocalizer::compute_estimate() {
+  // Dominant cluster: the coarse (x, y, z) bin holding the most weight, then every particle near
+  // that bin's weighted mean (position within cluster_radius_m, heading within cluster_yaw_rad).
+  const ParticleView P{x_, y_, z_, yaw_, w_};
+  ClusterCentre centre = heaviest_bin(P, params_.cluster_radius_m);
+  const double cluster_w =
+      refine_cluster(P, centre, params_.cluster_radius_m, params_.cluster_yaw_rad);
   MclEstimate& e = estimate_;
-  e.pose = {mean, yaw_mean};
-  e.covariance = cov;
+  e.pose = {centre.mean, centre.yaw};
+  e.covariance = cluster_covariance(P, centre, cluster_w, params_);
   e.cluster_weight = cluster_w;
   e.particles = int(x_.size());
   // Status: converged = a tight cluster holding most weight whose observations stay as likely
   // as usual; lost = it was converged and is not any more (or the likelihood collapsed).
-  // Largest standard deviation in the horizontal plane (eigenvalue of the 2 x 2 block).
-  const double a = cov(0, 0), b = cov(0, 1), d = cov(1, 1);
-  const double sigma_xy = std::sqrt(0.5 * (a + d) + std::sqrt(0.25 * (a - d) * (a - d) + b * b));
-  const bool tight = cluster_w >= params_.converged_weight &&
-                     sigma_xy <= params_.converged_sigma_xy_m &&
-                     std::sqrt(cov(3, 3)) <= params_.converged_sigma_yaw_rad;
+  const bool tight = tight_cluster(e.covariance, cluster_w, params_);
   const double ratio = e.w_slow > 0 ? e.w_fast / e.w_slow : 1.0;
   low_ratio_updates_ = ratio < params_.lost_ratio ? low_ratio_updates_ + 1 : 0;
   low_fit_updates_ = e.fit < params_.min_fit ? low_fit_updates_ + 1 : 0;

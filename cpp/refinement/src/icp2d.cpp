@@ -185,8 +185,10 @@ Eigen::Matrix3d icp_covariance(const std::vector<Vec2>& reference, const IcpTarg
   return C + floor;
 }
 
-IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, const Pose2& guess,
-                const IcpParams& params, const std::vector<double>* weights) {
+namespace {
+
+void check_icp_inputs(const std::vector<Vec2>& reference, const Pose2& guess,
+                      const IcpParams& params, const std::vector<double>* weights) {
   require(
       params.max_iterations >= 1 && params.max_correspondence_m > 0 && params.median_factor > 0 &&
           params.ransac_iterations >= 1 && params.ransac_sample >= 2 &&
@@ -200,154 +202,176 @@ IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, con
     for (double w : *weights)
       require(std::isfinite(w) && w > 0, "ICP: weights must be finite and positive");
   }
-  IcpResult res;
-  res.pose = guess;
-  if (int(reference.size()) < params.min_correspondences || target.size() < 3) return res;
+}
 
-  std::vector<Pair> pairs, kept;
-  std::vector<int32_t> owner(target.size(),
-                             -1);  // one-to-one: index into `pairs` of a target point's pair
-  std::vector<double> dists;
-  const double max_d = params.max_correspondence_m;
+// A rigid correction of the RANSAC rejector and the number of probe pairs that agree with it.
+struct Hypothesis {
+  int count = -1;
+  double yaw = 0.0;
+  Vec2 t = Vec2::Zero();
+};
 
-  auto associate = [&](const Pose2& pose, bool with_ransac, bool with_one_to_one) {
+// Whether pair `c` agrees with the rigid correction (R, t) to within sqrt(thr2).
+inline bool agrees(const Eigen::Matrix2d& R, const Vec2& t, const Pair& c, const IcpTarget& target,
+                   double thr2) {
+  return (R * c.src + t - target.points()[size_t(c.tgt)]).squaredNorm() <= thr2;
+}
+
+// RANSAC: the rigid correction, from two pairs at a time, that most of a fixed random probe of
+// the pairs agrees with.
+Hypothesis best_hypothesis(const std::vector<Pair>& pairs, const IcpTarget& target,
+                           const IcpParams& params) {
+  Rng rng(params.seed);  // the same hypotheses at each call
+  const int m = int(pairs.size());
+  const int sample = std::min(m, params.ransac_sample);
+  std::vector<int> probe(static_cast<size_t>(sample));
+  for (int k = 0; k < sample; ++k) probe[size_t(k)] = sample == m ? k : int(rng.uniform() * m) % m;
+  const double thr2 = params.ransac_threshold_m * params.ransac_threshold_m;
+  Hypothesis best;
+  for (int it = 0; it < params.ransac_iterations; ++it) {
+    const Pair& p = pairs[size_t(int(rng.uniform() * m) % m)];
+    const Pair& q = pairs[size_t(int(rng.uniform() * m) % m)];
+    const Vec2 sa = p.src, sb = q.src, ta = target.points()[size_t(p.tgt)],
+               tb = target.points()[size_t(q.tgt)];
+    const Vec2 u = sb - sa, v = tb - ta;
+    if (u.squaredNorm() < 0.25) continue;  // too close together to fix a rotation
+    const double yaw = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
+    const Eigen::Matrix2d Rh = rot2(yaw);
+    const Vec2 t = ta - Rh * sa;
+    int count = 0;
+    for (int k : probe) count += agrees(Rh, t, pairs[size_t(k)], target, thr2);
+    if (count > best.count) best = {count, yaw, t};
+  }
+  return best;
+}
+
+// The correspondences of the ICP and their rejectors, with working buffers kept across
+// iterations.
+class Associator {
+ public:
+  Associator(const std::vector<Vec2>& reference, const IcpTarget& target, const IcpParams& params)
+      : reference_(reference), target_(target), params_(params), owner_(target.size(), -1) {}
+
+  // Pairs at `pose`: nearest target points, then the median rejector, optionally the duplicate
+  // rejector and the RANSAC rejector.
+  const std::vector<Pair>& associate(const Pose2& pose, bool with_ransac, bool with_one_to_one) {
+    nearest_pairs(pose);
+    if (!pairs_.empty()) reject_far_from_median();
+    if (with_one_to_one) reject_duplicates();
+    if (with_ransac && int(pairs_.size()) >= params_.min_correspondences) reject_by_ransac();
+    return pairs_;
+  }
+
+ private:
+  void nearest_pairs(const Pose2& pose) {
     const Eigen::Matrix2d R = rot2(pose.z());
-    pairs.clear();
-    for (size_t i = 0; i < reference.size(); ++i) {
+    pairs_.clear();
+    for (size_t i = 0; i < reference_.size(); ++i) {
       double d2 = 0.0;
-      const Vec2 src = R * reference[i] + pose.head<2>();
-      const int j = target.nearest(src, max_d, d2);
-      if (j >= 0) pairs.push_back({int(i), j, d2, src});
-    }
-    // Median distance rejector.
-    if (!pairs.empty()) {
-      dists.resize(pairs.size());
-      for (size_t k = 0; k < pairs.size(); ++k) dists[k] = pairs[k].d2;
-      std::nth_element(dists.begin(), dists.begin() + dists.size() / 2, dists.end());
-      const double med = std::sqrt(dists[dists.size() / 2]);
-      const double lim = std::max(params.median_factor * med, params.median_floor_m);
-      pairs.erase(std::remove_if(pairs.begin(), pairs.end(),
-                                 [&](const Pair& p) { return p.d2 > lim * lim; }),
-                  pairs.end());
-    }
-    // Duplicate rejector: each target point keeps its closest reference point.
-    if (with_one_to_one) {
-      kept.clear();
-      for (const Pair& p : pairs) {
-        int32_t& o = owner[size_t(p.tgt)];
-        if (o < 0) {
-          o = int32_t(kept.size());
-          kept.push_back(p);
-        } else if (p.d2 < kept[size_t(o)].d2) {
-          kept[size_t(o)] = p;
-        }
-      }
-      for (const Pair& p : kept) owner[size_t(p.tgt)] = -1;
-      pairs.swap(kept);
-    }
-    // RANSAC rejector: the rigid correction that most pairs agree with, from two pairs at a time.
-    if (with_ransac && int(pairs.size()) >= params.min_correspondences) {
-      Rng rng(params.seed);  // the same hypotheses at each call
-      auto src = [](const Pair& p) -> const Vec2& { return p.src; };
-      const int m = int(pairs.size());
-      const int sample = std::min(m, params.ransac_sample);
-      std::vector<int> probe(static_cast<size_t>(sample));
-      for (int k = 0; k < sample; ++k)
-        probe[size_t(k)] = sample == m ? k : int(rng.uniform() * m) % m;
-      const double thr2 = params.ransac_threshold_m * params.ransac_threshold_m;
-      int best_count = -1;
-      double best_yaw = 0.0;
-      Vec2 best_t = Vec2::Zero();
-      for (int it = 0; it < params.ransac_iterations; ++it) {
-        const Pair& p = pairs[size_t(int(rng.uniform() * m) % m)];
-        const Pair& q = pairs[size_t(int(rng.uniform() * m) % m)];
-        const Vec2 sa = src(p), sb = src(q), ta = target.points()[size_t(p.tgt)],
-                   tb = target.points()[size_t(q.tgt)];
-        const Vec2 u = sb - sa, v = tb - ta;
-        if (u.squaredNorm() < 0.25) continue;  // too close together to fix a rotation
-        const double yaw = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
-        const Eigen::Matrix2d Rh = rot2(yaw);
-        const Vec2 t = ta - Rh * sa;
-        int count = 0;
-        for (int k : probe) {
-          const Pair& c = pairs[size_t(k)];
-          count += (Rh * src(c) + t - target.points()[size_t(c.tgt)]).squaredNorm() <= thr2;
-        }
-        if (count > best_count) {
-          best_count = count;
-          best_yaw = yaw;
-          best_t = t;
-        }
-      }
-      if (best_count > 0) {
-        const Eigen::Matrix2d Rh = rot2(best_yaw);
-        kept.clear();
-        for (const Pair& c : pairs) {
-          if ((Rh * src(c) + best_t - target.points()[size_t(c.tgt)]).squaredNorm() <= thr2)
-            kept.push_back(c);
-        }
-        if (int(kept.size()) >= params.min_correspondences) pairs.swap(kept);
-      }
-    }
-  };
-
-  Pose2 pose = guess;
-  res.status = IcpStatus::kNotConverged;
-  for (int it = 0; it < params.max_iterations; ++it) {
-    // RANSAC removes gross outliers where the guess is least certain (the first association)
-    // and in the final pairs; the duplicate rejector thins the final pairs (applied at every
-    // iteration it slows convergence: the pairs it keeps are those already aligned); the
-    // median rejector acts at every iteration.
-    associate(pose, params.ransac && it == 0, false);
-    res.iterations = it + 1;
-    if (int(pairs.size()) < params.min_correspondences) {
-      res.status = IcpStatus::kTooFewCorrespondences;
-      break;
-    }
-    // Weighted Procrustes in one pass over the pairs (centred sums from raw ones).
-    const double k2 = params.kernel_m * params.kernel_m;
-    double sw = 0.0, sx = 0.0, sd = 0.0;
-    Vec2 sa = Vec2::Zero(), sb = Vec2::Zero();
-    for (const Pair& pr : pairs) {
-      const double wk = (params.kernel_m > 0 ? 1.0 / (1.0 + pr.d2 / k2) : 1.0) *
-                        (weights ? (*weights)[size_t(pr.ref)] : 1.0);
-      const Vec2& av = pr.src;
-      const Vec2& bv = target.points()[size_t(pr.tgt)];
-      sw += wk;
-      sa += wk * av;
-      sb += wk * bv;
-      sx += wk * (av.x() * bv.y() - av.y() * bv.x());
-      sd += wk * av.dot(bv);
-    }
-    if (!(sw > 0.0)) {
-      res.status = IcpStatus::kTooFewCorrespondences;
-      break;
-    }
-    const Vec2 ca = sa / sw, cb = sb / sw;
-    const double cross = sx - sw * (ca.x() * cb.y() - ca.y() * cb.x());
-    const double dot = sd - sw * ca.dot(cb);
-    const double dyaw = std::atan2(cross, dot);
-    const Vec2 dt = cb - rot2(dyaw) * ca;
-    // pose <- (dyaw, dt) o pose. The step is judged by how far the pose itself moved (dt alone
-    // also holds the turn's lever about the map origin).
-    const Vec2 before = pose.head<2>();
-    pose.head<2>() = rot2(dyaw) * pose.head<2>() + dt;
-    pose.z() = std::remainder(pose.z() + dyaw, 2.0 * M_PI);
-    if ((pose.head<2>() - before).norm() < params.translation_epsilon_m &&
-        std::abs(dyaw) < params.rotation_epsilon_rad) {
-      res.status = IcpStatus::kOk;
-      break;
+      const Vec2 src = R * reference_[i] + pose.head<2>();
+      const int j = target_.nearest(src, params_.max_correspondence_m, d2);
+      if (j >= 0) pairs_.push_back({int(i), j, d2, src});
     }
   }
-  if (res.status == IcpStatus::kTooFewCorrespondences) return res;
-  // Final pairs at the solution: the error and the covariance.
-  associate(pose, params.ransac, params.one_to_one);
+
+  // Median distance rejector.
+  void reject_far_from_median() {
+    dists_.resize(pairs_.size());
+    for (size_t k = 0; k < pairs_.size(); ++k) dists_[k] = pairs_[k].d2;
+    std::nth_element(dists_.begin(), dists_.begin() + dists_.size() / 2, dists_.end());
+    const double med = std::sqrt(dists_[dists_.size() / 2]);
+    const double lim = std::max(params_.median_factor * med, params_.median_floor_m);
+    pairs_.erase(std::remove_if(pairs_.begin(), pairs_.end(),
+                                [&](const Pair& p) { return p.d2 > lim * lim; }),
+                 pairs_.end());
+  }
+
+  // Duplicate rejector: each target point keeps its closest reference point.
+  void reject_duplicates() {
+    kept_.clear();
+    for (const Pair& p : pairs_) {
+      int32_t& o = owner_[size_t(p.tgt)];
+      if (o < 0) {
+        o = int32_t(kept_.size());
+        kept_.push_back(p);
+      } else if (p.d2 < kept_[size_t(o)].d2) {
+        kept_[size_t(o)] = p;
+      }
+    }
+    for (const Pair& p : kept_) owner_[size_t(p.tgt)] = -1;
+    pairs_.swap(kept_);
+  }
+
+  // RANSAC rejector: the pairs that agree with the best rigid correction, if enough do.
+  void reject_by_ransac() {
+    const Hypothesis best = best_hypothesis(pairs_, target_, params_);
+    if (best.count <= 0) return;
+    const Eigen::Matrix2d Rh = rot2(best.yaw);
+    const double thr2 = params_.ransac_threshold_m * params_.ransac_threshold_m;
+    kept_.clear();
+    for (const Pair& c : pairs_) {
+      if (agrees(Rh, best.t, c, target_, thr2)) kept_.push_back(c);
+    }
+    if (int(kept_.size()) >= params_.min_correspondences) pairs_.swap(kept_);
+  }
+
+  const std::vector<Vec2>& reference_;
+  const IcpTarget& target_;
+  const IcpParams& params_;
+  std::vector<Pair> pairs_, kept_;
+  std::vector<int32_t> owner_;  // one-to-one: index into kept_ of a target point's pair
+  std::vector<double> dists_;
+};
+
+// Weighted Procrustes in one pass over the pairs (centred sums from raw ones): the rigid
+// correction (dyaw, dt) that best maps the pairs' reference points onto their target points.
+// False when the pairs carry no weight.
+bool procrustes(const std::vector<Pair>& pairs, const IcpTarget& target, const IcpParams& params,
+                const std::vector<double>* weights, double& dyaw, Vec2& dt) {
+  const double k2 = params.kernel_m * params.kernel_m;
+  double sw = 0.0, sx = 0.0, sd = 0.0;
+  Vec2 sa = Vec2::Zero(), sb = Vec2::Zero();
+  for (const Pair& pr : pairs) {
+    const double wk = (params.kernel_m > 0 ? 1.0 / (1.0 + pr.d2 / k2) : 1.0) *
+                      (weights ? (*weights)[size_t(pr.ref)] : 1.0);
+    const Vec2& av = pr.src;
+    const Vec2& bv = target.points()[size_t(pr.tgt)];
+    sw += wk;
+    sa += wk * av;
+    sb += wk * bv;
+    sx += wk * (av.x() * bv.y() - av.y() * bv.x());
+    sd += wk * av.dot(bv);
+  }
+  if (!(sw > 0.0)) return false;
+  const Vec2 ca = sa / sw, cb = sb / sw;
+  const double cross = sx - sw * (ca.x() * cb.y() - ca.y() * cb.x());
+  const double dot = sd - sw * ca.dot(cb);
+  dyaw = std::atan2(cross, dot);
+  dt = cb - rot2(dyaw) * ca;
+  return true;
+}
+
+// pose <- (dyaw, dt) o pose. True when the step is below the epsilons: it is judged by how far
+// the pose itself moved (dt alone also holds the turn's lever about the map origin).
+bool step_converged(Pose2& pose, double dyaw, const Vec2& dt, const IcpParams& params) {
+  const Vec2 before = pose.head<2>();
+  pose.head<2>() = rot2(dyaw) * pose.head<2>() + dt;
+  pose.z() = std::remainder(pose.z() + dyaw, 2.0 * M_PI);
+  return (pose.head<2>() - before).norm() < params.translation_epsilon_m &&
+         std::abs(dyaw) < params.rotation_epsilon_rad;
+}
+
+// The final pairs at the solution `pose` (all rejectors): the error, the inlier share and the
+// covariance.
+void finish(const std::vector<Pair>& pairs, const std::vector<Vec2>& reference,
+            const IcpTarget& target, const Pose2& pose, const IcpParams& params,
+            const std::vector<double>* weights, IcpResult& res) {
   res.pose = pose;
   res.correspondences = int(pairs.size());
   res.inlier_share = double(pairs.size()) / double(reference.size());
   if (int(pairs.size()) < params.min_correspondences) {
     res.status = IcpStatus::kTooFewCorrespondences;
-    return res;
+    return;
   }
   double sum = 0.0;
   std::vector<std::pair<int, int>> ij;
@@ -361,6 +385,41 @@ IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, con
   if (res.inlier_share < params.min_inlier_share && res.status == IcpStatus::kOk) {
     res.status = IcpStatus::kTooFewCorrespondences;
   }
+}
+
+}  // namespace
+
+IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, const Pose2& guess,
+                const IcpParams& params, const std::vector<double>* weights) {
+  check_icp_inputs(reference, guess, params, weights);
+  IcpResult res;
+  res.pose = guess;
+  if (int(reference.size()) < params.min_correspondences || target.size() < 3) return res;
+  Associator associator(reference, target, params);
+  Pose2 pose = guess;
+  res.status = IcpStatus::kNotConverged;
+  for (int it = 0; it < params.max_iterations; ++it) {
+    // RANSAC removes gross outliers where the guess is least certain (the first association)
+    // and in the final pairs; the duplicate rejector thins the final pairs (applied at every
+    // iteration it slows convergence: the pairs it keeps are those already aligned); the
+    // median rejector acts at every iteration.
+    const std::vector<Pair>& pairs = associator.associate(pose, params.ransac && it == 0, false);
+    res.iterations = it + 1;
+    double dyaw = 0.0;
+    Vec2 dt = Vec2::Zero();
+    if (int(pairs.size()) < params.min_correspondences ||
+        !procrustes(pairs, target, params, weights, dyaw, dt)) {
+      res.status = IcpStatus::kTooFewCorrespondences;
+      break;
+    }
+    if (step_converged(pose, dyaw, dt, params)) {
+      res.status = IcpStatus::kOk;
+      break;
+    }
+  }
+  if (res.status == IcpStatus::kTooFewCorrespondences) return res;
+  finish(associator.associate(pose, params.ransac, params.one_to_one), reference, target, pose,
+         params, weights, res);
   return res;
 }
 
