@@ -60,7 +60,8 @@ MonteCarloLocalizer::MonteCarloLocalizer(const OccupancyMap& map, const MclParam
 
 int MonteCarloLocalizer::kld_bound(int bins, double epsilon, double z) {
   if (bins <= 1) return 1;
-  // Eq. (KLD), Wilson-Hilferty approximation of the chi-square quantile (Fox 2001).
+  // KLD-sampling bound (Fox 2003), with the Wilson-Hilferty approximation of the chi-square
+  // quantile.
   const double k = bins - 1, a = 2.0 / (9.0 * k);
   return int(std::ceil(k / (2.0 * epsilon) * std::pow(1.0 - a + std::sqrt(a) * z, 3)));
 }
@@ -333,7 +334,8 @@ const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_do
     fit += w_[i] * std::exp(log_w[i] / total_weight);
   }
   estimate_.fit = fit;
-  // Eq. (Augmented MCL): short- and long-term averages of the observation likelihood.
+  // Augmented MCL (Thrun et al., "Probabilistic Robotics", table 8.3): short- and long-term
+  // averages of the observation likelihood.
   MclEstimate& e = estimate_;
   if (e.w_slow <= 0.0) e.w_slow = e.w_fast = w_avg;
   e.w_slow += params_.alpha_slow * (w_avg - e.w_slow);
@@ -349,8 +351,9 @@ const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_do
 }
 
 void MonteCarloLocalizer::resample(const std::vector<double>& w, double z_down_m) {
-  // Eq. (KLD): particles for the bins the resampled set would occupy, counted on a support
-  // drawn by the same resampling, grown until it is at least twice the bound it implies.
+  // KLD-sampling bound (Fox 2003): particles for the bins the resampled set would occupy,
+  // counted on a support drawn by the same resampling, grown until it is at least twice the
+  // bound it implies.
   const int floor = estimate_.status == MclStatus::kConverged
                         ? params_.min_particles
                         : std::max(params_.min_particles, params_.search_min_particles);
@@ -365,7 +368,8 @@ void MonteCarloLocalizer::resample(const std::vector<double>& w, double z_down_m
   const int m = std::clamp(bound, std::min(floor, params_.max_particles), params_.max_particles);
   const double ratio = estimate_.w_slow > 0 ? estimate_.w_fast / estimate_.w_slow : 1.0;
   const int cap = int(params_.injection_cap * m);
-  const int random = std::min(cap, int(m * std::max(0.0, 1.0 - ratio)));  // Eq. (M_new)
+  // Random particles: a share max(0, 1 - w_fast / w_slow) of them (Augmented MCL).
+  const int random = std::min(cap, int(m * std::max(0.0, 1.0 - ratio)));
   const int at_estimate = have_estimate_ ? std::min(params_.static_injection, cap - random) : 0;
   const auto keep = low_variance(w, size_t(m - random - at_estimate), rng_);
   const size_t count = static_cast<size_t>(m);

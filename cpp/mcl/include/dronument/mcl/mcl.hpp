@@ -41,7 +41,7 @@ struct BeamModelParams {
 enum class MclStatus : int { kUninitialized = 0, kSearching = 1, kConverged = 2, kLost = 3 };
 
 struct MclParams {
-  // KLD sampling (Fox 2001): bins and bound.
+  // KLD sampling (Fox 2001, 2003): bins and bound.
   int min_particles = 300;
   int max_particles = 100000;
   int search_min_particles = 5000;  ///< lower bound while not converged: rival modes keep particles
@@ -133,7 +133,7 @@ class MonteCarloLocalizer {
   const LikelihoodField& field() const { return field_; }
   LikelihoodField& field() { return field_; }
   const MclParams& params() const { return params_; }
-  /// Eq. (KLD): particles needed for `bins` occupied bins.
+  /// KLD-sampling bound (Fox 2003): particles needed for `bins` occupied bins.
   static int kld_bound(int bins, double epsilon, double z);
 
  private:

@@ -63,7 +63,7 @@ struct Primitive {
   double intersect(const Vec3& o, const Vec3& d, double t_max) const;
   /// Whether the solid touches the axis-aligned voxel `cell` (sampled test, 27 points).
   bool touches(const Aabb& cell) const;
-  /// Tight bounds (before clipping) used by the BVH.
+  /// Tight bounds (before clipping), by which the uniform grid (PrimitiveGrid) lists the solid.
   Aabb bounds() const;
 };
 
