@@ -293,8 +293,9 @@ int MonteCarloLocalizer::count_bins(const std::vector<uint32_t>& pick) const {
   return int(std::unique(keys.begin(), keys.end()) - keys.begin());
 }
 
-const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_down_m) {
-  require(!x_.empty(), "mcl: initialize (init_global or init_pose) before update");
+namespace {
+
+void check_beams(const BeamSet& beams) {
   require(beams.size() > 0, "mcl: the observation has no beams");
   for (size_t j = 0; j < beams.size(); ++j) {
     require(beams.offset_h[j].allFinite() && beams.dir_h[j].allFinite() &&
@@ -303,50 +304,80 @@ const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_do
             "mcl: beam " + std::to_string(j) +
                 " has a NaN or negative value (drop invalid readings before the update)");
   }
-  // Likelihood width from the current spread (see MclParams::sigma_search_m).
-  const double spread = std::sqrt(0.5 * (estimate_.covariance(0, 0) + estimate_.covariance(1, 1)));
-  const double sigma = std::clamp(estimate_.cluster_weight >= 0.5 ? spread : params_.sigma_search_m,
-                                  params_.field.sigma_hit_m, params_.sigma_search_m);
+}
+
+// Likelihood width from the current spread (see MclParams::sigma_search_m).
+double likelihood_width(const MclEstimate& e, const MclParams& params) {
+  const double spread = std::sqrt(0.5 * (e.covariance(0, 0) + e.covariance(1, 1)));
+  return std::clamp(e.cluster_weight >= 0.5 ? spread : params.sigma_search_m,
+                    params.field.sigma_hit_m, params.sigma_search_m);
+}
+
+// The beams' total weight (those the observation model uses), at least 1: a particle's
+// log-likelihood over it is its mean per-beam log-likelihood.
+double beam_weight(const BeamSet& beams, ObservationModel model) {
+  double total_weight = 0.0;
+  for (size_t j = 0; j < beams.size(); ++j) {
+    if (std::isfinite(beams.range_m[j]) || model != ObservationModel::kLikelihoodField)
+      total_weight += beams.weight[j];
+  }
+  return std::max(total_weight, 1.0);
+}
+
+// Weights times the tempered likelihoods exp(beta (log_w - top)), normalized (uniform when
+// they vanish). Returns the prior-weighted mean per-beam likelihood, in (0, 1], and sets `fit`
+// to the posterior-weighted one.
+double reweigh(std::vector<double>& w, const std::vector<double>& log_w, double beta, double top,
+               double total_weight, double& fit) {
+  double sum = 0.0, w_avg = 0.0;
+  for (size_t i = 0; i < log_w.size(); ++i) {
+    w_avg += w[i] * std::exp(log_w[i] / total_weight);
+    w[i] *= std::exp(beta * (log_w[i] - top));
+    sum += w[i];
+  }
+  if (!(sum > 0) || !std::isfinite(sum)) std::fill(w.begin(), w.end(), 1.0);
+  sum = std::accumulate(w.begin(), w.end(), 0.0);
+  fit = 0.0;
+  for (size_t i = 0; i < w.size(); ++i) {
+    w[i] /= sum;
+    fit += w[i] * std::exp(log_w[i] / total_weight);
+  }
+  return w_avg;
+}
+
+// Effective sample size 1 / sum w^2 of normalized weights.
+double effective_size(const std::vector<double>& w) {
+  double sum_sq = 0.0;
+  for (double v : w) sum_sq += v * v;
+  return 1.0 / sum_sq;
+}
+
+}  // namespace
+
+const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_down_m) {
+  require(!x_.empty(), "mcl: initialize (init_global or init_pose) before update");
+  check_beams(beams);
+  const double sigma = likelihood_width(estimate_, params_);
   if (std::abs(sigma - field_.sigma_m()) > 0.05 * field_.sigma_m()) field_.set_sigma(sigma);
   std::vector<double> log_w;
   weigh(beams, log_w);
   // Weights: tempered likelihood times prior weight, normalized with the maximum taken out.
-  double total_weight = 0.0;
-  for (size_t j = 0; j < beams.size(); ++j) {
-    if (std::isfinite(beams.range_m[j]) || params_.model != ObservationModel::kLikelihoodField)
-      total_weight += beams.weight[j];
-  }
-  total_weight = std::max(total_weight, 1.0);
+  const double total_weight = beam_weight(beams, params_.model);
   const double top = *std::max_element(log_w.begin(), log_w.end());
   const double beta = tempering(log_w, top);
-  double sum = 0.0, w_avg = 0.0;
-  for (size_t i = 0; i < log_w.size(); ++i) {
-    w_avg += w_[i] * std::exp(log_w[i] / total_weight);  // mean per-beam likelihood, in (0, 1]
-    w_[i] *= std::exp(beta * (log_w[i] - top));
-    sum += w_[i];
-  }
-  estimate_.exponent = beta;
-  if (!(sum > 0) || !std::isfinite(sum)) std::fill(w_.begin(), w_.end(), 1.0);
-  sum = std::accumulate(w_.begin(), w_.end(), 0.0);
-  double fit = 0.0;
-  for (size_t i = 0; i < w_.size(); ++i) {
-    w_[i] /= sum;
-    fit += w_[i] * std::exp(log_w[i] / total_weight);
-  }
-  estimate_.fit = fit;
+  MclEstimate& e = estimate_;
+  e.exponent = beta;
+  const double w_avg = reweigh(w_, log_w, beta, top, total_weight, e.fit);
   // Augmented MCL (Thrun et al., "Probabilistic Robotics", table 8.3): short- and long-term
   // averages of the observation likelihood.
-  MclEstimate& e = estimate_;
   if (e.w_slow <= 0.0) e.w_slow = e.w_fast = w_avg;
   e.w_slow += params_.alpha_slow * (w_avg - e.w_slow);
   e.w_fast += params_.alpha_fast * (w_avg - e.w_fast);
   compute_estimate();
-  double sum_sq = 0.0;
-  for (double w : w_) sum_sq += w * w;
-  const double n_eff = 1.0 / sum_sq;
   const double ratio = e.w_slow > 0 ? e.w_fast / e.w_slow : 1.0;
-  estimate_.injected = 0;
-  if (n_eff < params_.resample_threshold * double(w_.size()) || ratio < 1.0) resample(w_, z_down_m);
+  e.injected = 0;
+  if (effective_size(w_) < params_.resample_threshold * double(w_.size()) || ratio < 1.0)
+    resample(w_, z_down_m);
   return estimate_;
 }
 

@@ -87,74 +87,111 @@ double map_range(const RayCaster& caster, const Vec3& origin, const Vec3& axis, 
   return r[2];
 }
 
+// The map's side of the vertical estimate: ranges along a rangefinder's axis.
+struct MapRanges {
+  const RayCaster& caster;
+  const SurfacePoints* surface;
+  const VerticalParams& params;
+  double bias;  // map ranges end this far inside the hit voxel
+
+  // The range from `origin` along `axis`, refined to the survey points; `hit` is false when the
+  // casts met nothing within max_range_m.
+  double along(const Vec3& origin, const Vec3& axis, bool& hit) const {
+    const double m = map_range(caster, origin, axis, params.max_range_m, params.ray_spread_m);
+    hit = std::isfinite(m);
+    return surface && hit ? surface->refine(origin, axis, m + bias, params.ray_spread_m) : m + bias;
+  }
+};
+
+// The alpha-weighted least squares of the heights the readings imply: sum c^2 z_i / sum c^2,
+// c the vertical component of a sensor's axis.
+struct HeightFit {
+  double num = 0.0, den = 0.0;
+  void add(double c, double z_i) {
+    num += c * c * z_i;
+    den += c * c;
+  }
+};
+
+// Down: a longer reading than the map's means the vehicle is higher (axis z < 0); one shorter by
+// more than obstacle_gate_m is something under the vehicle that the map lacks. True when the
+// reading passes the gate and joins the fit.
+bool fit_down(const MapRanges& map, const Vec3& p, const Vec3& offset, const Vec3& axis,
+              double range_m, double z, VerticalResult& out, HeightFit& fit) {
+  bool hit = false;
+  out.map_down_m = map.along(p + offset, axis, hit);
+  if (!hit) return false;
+  const double r = range_m - out.map_down_m;
+  if (r < -map.params.obstacle_gate_m) {
+    out.obstacle_below = true;
+    return false;
+  }
+  if (!(std::abs(r) <= map.params.gate_m)) return false;
+  const double c = -axis.z();
+  fit.add(c, z + c * r);
+  return true;
+}
+
+// Up: a longer reading than the map's means the vehicle is lower (axis z > 0).
+bool fit_up(const MapRanges& map, const Vec3& p, const Vec3& offset, const Vec3& axis,
+            double range_m, double z, VerticalResult& out, HeightFit& fit) {
+  bool hit = false;
+  out.map_up_m = map.along(p + offset, axis, hit);
+  if (!hit) return false;
+  const double r = range_m - out.map_up_m;
+  if (!(std::abs(r) <= map.params.gate_m)) return false;
+  const double c = axis.z();
+  fit.add(c, z - c * r);
+  return true;
+}
+
+// Both readings disagree with the map at the height z, but they may agree with each other at
+// another height (the prediction is off): true and that height in `z_new` when they do.
+bool agree_elsewhere(const VerticalResult& out, double z, const Vec3& axis_down,
+                     double range_down_m, const Vec3& axis_up, double range_up_m,
+                     const VerticalParams& params, double& z_new) {
+  if (!(std::isfinite(range_down_m) && std::isfinite(range_up_m) &&
+        std::isfinite(out.map_down_m) && std::isfinite(out.map_up_m) && axis_down.z() < -0.5 &&
+        axis_up.z() > 0.5))
+    return false;
+  const double z_down = z + (-axis_down.z()) * (range_down_m - out.map_down_m);
+  const double z_up = z - axis_up.z() * (range_up_m - out.map_up_m);
+  if (!(std::abs(z_down - z_up) <= params.agree_m)) return false;
+  z_new = 0.5 * (z_down + z_up);
+  return true;
+}
+
 }  // namespace
 
 VerticalResult estimate_z(const RayCaster& caster, const Vec3& p_pred_map, const Vec3& offset_down,
                           const Vec3& axis_down, double range_down_m, const Vec3& offset_up,
                           const Vec3& axis_up, double range_up_m, const VerticalParams& params,
                           const SurfacePoints* surface) {
+  const MapRanges map{caster, surface, params, params.voxel_offset * caster.resolution_m()};
   VerticalResult out;
   out.z_m = p_pred_map.z();
-  const double bias = params.voxel_offset * caster.resolution_m();
   double z = p_pred_map.z();
   for (int iteration = 0; iteration < 3; ++iteration) {
+    // Linearized around z: each valid reading implies a height, and the fit weighs them.
     const Vec3 p(p_pred_map.x(), p_pred_map.y(), z);
-    double num = 0.0, den = 0.0;
-    bool down_ok = false, up_ok = false;
+    HeightFit fit;
     out.obstacle_below = false;
-    // Down: a longer reading than the map's means the vehicle is higher (axis z < 0).
-    if (std::isfinite(range_down_m) && axis_down.z() < -0.5) {
-      const double m =
-          map_range(caster, p + offset_down, axis_down, params.max_range_m, params.ray_spread_m);
-      out.map_down_m = surface && std::isfinite(m) ? surface->refine(p + offset_down, axis_down,
-                                                                     m + bias, params.ray_spread_m)
-                                                   : m + bias;
-      if (std::isfinite(m)) {
-        const double r = range_down_m - out.map_down_m;
-        if (r < -params.obstacle_gate_m) {
-          out.obstacle_below = true;  // something under the vehicle that the map lacks
-        } else if (std::abs(r) <= params.gate_m) {
-          const double c = -axis_down.z();
-          num += c * c * (z + c * r);
-          den += c * c;
-          down_ok = true;
-        }
-      }
+    const bool down_ok = std::isfinite(range_down_m) && axis_down.z() < -0.5 &&
+                         fit_down(map, p, offset_down, axis_down, range_down_m, z, out, fit);
+    const bool up_ok = std::isfinite(range_up_m) && axis_up.z() > 0.5 &&
+                       fit_up(map, p, offset_up, axis_up, range_up_m, z, out, fit);
+    double z_new = 0.0;
+    if (fit.den == 0.0 && iteration == 0 &&
+        agree_elsewhere(out, z, axis_down, range_down_m, axis_up, range_up_m, params, z_new)) {
+      z = z_new;  // take that height and check it
+      continue;
     }
-    if (std::isfinite(range_up_m) && axis_up.z() > 0.5) {
-      const double m =
-          map_range(caster, p + offset_up, axis_up, params.max_range_m, params.ray_spread_m);
-      out.map_up_m = surface && std::isfinite(m)
-                         ? surface->refine(p + offset_up, axis_up, m + bias, params.ray_spread_m)
-                         : m + bias;
-      if (std::isfinite(m)) {
-        const double r = range_up_m - out.map_up_m;
-        if (std::abs(r) <= params.gate_m) {
-          const double c = axis_up.z();
-          num += c * c * (z - c * r);
-          den += c * c;
-          up_ok = true;
-        }
-      }
-    }
-    if (den == 0.0 && iteration == 0 && std::isfinite(range_down_m) && std::isfinite(range_up_m) &&
-        std::isfinite(out.map_down_m) && std::isfinite(out.map_up_m) && axis_down.z() < -0.5 &&
-        axis_up.z() > 0.5) {
-      // Both readings disagree with the map at the predicted height, but they may agree with
-      // each other at another height (the prediction is off): take that height and check it.
-      const double z_down = z + (-axis_down.z()) * (range_down_m - out.map_down_m);
-      const double z_up = z - axis_up.z() * (range_up_m - out.map_up_m);
-      if (std::abs(z_down - z_up) <= params.agree_m) {
-        z = 0.5 * (z_down + z_up);
-        continue;
-      }
-    }
-    if (den == 0.0) {
+    if (fit.den == 0.0) {
       out.status = VerticalStatus::kPropagated;
       out.z_m = p_pred_map.z();
       return out;
     }
-    z = num / den;
+    z = fit.num / fit.den;
     out.z_m = z;
     out.status = down_ok && up_ok ? VerticalStatus::kBoth
                  : down_ok        ? VerticalStatus::kDown
