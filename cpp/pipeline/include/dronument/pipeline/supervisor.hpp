@@ -64,12 +64,14 @@ enum class SupervisorAction {
 
 class Supervisor {
  public:
-  static constexpr double kLocalFresh_s = 0.5;  ///< the fused state is "local" this long after
-                                                ///< an accepted ICP fix (and ICP holds it)
-  static constexpr double kGlobalFresh_s = 1.0;  ///< ... "global" this long after an MCL fix
-  static constexpr double kFeedInterval_s = 0.1;  ///< the fused state corrects the navigator
-                                                  ///< this often
-  static constexpr double kVerticalFresh_s = 2.0;  ///< the vertical estimate holds z this long
+  /// The fused state is "local" this long after an accepted ICP fix (and ICP holds it) ...
+  static constexpr double kLocalFresh_s = 0.5;
+  /// ... and "global" this long after an MCL fix.
+  static constexpr double kGlobalFresh_s = 1.0;
+  /// The fused state corrects the navigator this often.
+  static constexpr double kFeedInterval_s = 0.1;
+  /// A valid vertical estimate holds z this long.
+  static constexpr double kVerticalFresh_s = 2.0;
 
   /// Throws std::invalid_argument for negative intervals or distances, non-positive gates,
   /// factors or cells, or reset_after < 1.
