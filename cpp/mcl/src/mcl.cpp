@@ -60,7 +60,8 @@ MonteCarloLocalizer::MonteCarloLocalizer(const OccupancyMap& map, const MclParam
 
 int MonteCarloLocalizer::kld_bound(int bins, double epsilon, double z) {
   if (bins <= 1) return 1;
-  // Eq. (KLD), Wilson-Hilferty approximation of the chi-square quantile (Fox 2001).
+  // KLD-sampling bound (Fox 2003), with the Wilson-Hilferty approximation of the chi-square
+  // quantile.
   const double k = bins - 1, a = 2.0 / (9.0 * k);
   return int(std::ceil(k / (2.0 * epsilon) * std::pow(1.0 - a + std::sqrt(a) * z, 3)));
 }
@@ -292,8 +293,9 @@ int MonteCarloLocalizer::count_bins(const std::vector<uint32_t>& pick) const {
   return int(std::unique(keys.begin(), keys.end()) - keys.begin());
 }
 
-const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_down_m) {
-  require(!x_.empty(), "mcl: initialize (init_global or init_pose) before update");
+namespace {
+
+void check_beams(const BeamSet& beams) {
   require(beams.size() > 0, "mcl: the observation has no beams");
   for (size_t j = 0; j < beams.size(); ++j) {
     require(beams.offset_h[j].allFinite() && beams.dir_h[j].allFinite() &&
@@ -302,55 +304,87 @@ const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_do
             "mcl: beam " + std::to_string(j) +
                 " has a NaN or negative value (drop invalid readings before the update)");
   }
-  // Likelihood width from the current spread (see MclParams::sigma_search_m).
-  const double spread = std::sqrt(0.5 * (estimate_.covariance(0, 0) + estimate_.covariance(1, 1)));
-  const double sigma = std::clamp(estimate_.cluster_weight >= 0.5 ? spread : params_.sigma_search_m,
-                                  params_.field.sigma_hit_m, params_.sigma_search_m);
+}
+
+// Likelihood width from the current spread (see MclParams::sigma_search_m).
+double likelihood_width(const MclEstimate& e, const MclParams& params) {
+  const double spread = std::sqrt(0.5 * (e.covariance(0, 0) + e.covariance(1, 1)));
+  return std::clamp(e.cluster_weight >= 0.5 ? spread : params.sigma_search_m,
+                    params.field.sigma_hit_m, params.sigma_search_m);
+}
+
+// The beams' total weight (those the observation model uses), at least 1: a particle's
+// log-likelihood over it is its mean per-beam log-likelihood.
+double beam_weight(const BeamSet& beams, ObservationModel model) {
+  double total_weight = 0.0;
+  for (size_t j = 0; j < beams.size(); ++j) {
+    if (std::isfinite(beams.range_m[j]) || model != ObservationModel::kLikelihoodField)
+      total_weight += beams.weight[j];
+  }
+  return std::max(total_weight, 1.0);
+}
+
+// Weights times the tempered likelihoods exp(beta (log_w - top)), normalized (uniform when
+// they vanish). Returns the prior-weighted mean per-beam likelihood, in (0, 1], and sets `fit`
+// to the posterior-weighted one.
+double reweigh(std::vector<double>& w, const std::vector<double>& log_w, double beta, double top,
+               double total_weight, double& fit) {
+  double sum = 0.0, w_avg = 0.0;
+  for (size_t i = 0; i < log_w.size(); ++i) {
+    w_avg += w[i] * std::exp(log_w[i] / total_weight);
+    w[i] *= std::exp(beta * (log_w[i] - top));
+    sum += w[i];
+  }
+  if (!(sum > 0) || !std::isfinite(sum)) std::fill(w.begin(), w.end(), 1.0);
+  sum = std::accumulate(w.begin(), w.end(), 0.0);
+  fit = 0.0;
+  for (size_t i = 0; i < w.size(); ++i) {
+    w[i] /= sum;
+    fit += w[i] * std::exp(log_w[i] / total_weight);
+  }
+  return w_avg;
+}
+
+// Effective sample size 1 / sum w^2 of normalized weights.
+double effective_size(const std::vector<double>& w) {
+  double sum_sq = 0.0;
+  for (double v : w) sum_sq += v * v;
+  return 1.0 / sum_sq;
+}
+
+}  // namespace
+
+const MclEstimate& MonteCarloLocalizer::update(const BeamSet& beams, double z_down_m) {
+  require(!x_.empty(), "mcl: initialize (init_global or init_pose) before update");
+  check_beams(beams);
+  const double sigma = likelihood_width(estimate_, params_);
   if (std::abs(sigma - field_.sigma_m()) > 0.05 * field_.sigma_m()) field_.set_sigma(sigma);
   std::vector<double> log_w;
   weigh(beams, log_w);
   // Weights: tempered likelihood times prior weight, normalized with the maximum taken out.
-  double total_weight = 0.0;
-  for (size_t j = 0; j < beams.size(); ++j) {
-    if (std::isfinite(beams.range_m[j]) || params_.model != ObservationModel::kLikelihoodField)
-      total_weight += beams.weight[j];
-  }
-  total_weight = std::max(total_weight, 1.0);
+  const double total_weight = beam_weight(beams, params_.model);
   const double top = *std::max_element(log_w.begin(), log_w.end());
   const double beta = tempering(log_w, top);
-  double sum = 0.0, w_avg = 0.0;
-  for (size_t i = 0; i < log_w.size(); ++i) {
-    w_avg += w_[i] * std::exp(log_w[i] / total_weight);  // mean per-beam likelihood, in (0, 1]
-    w_[i] *= std::exp(beta * (log_w[i] - top));
-    sum += w_[i];
-  }
-  estimate_.exponent = beta;
-  if (!(sum > 0) || !std::isfinite(sum)) std::fill(w_.begin(), w_.end(), 1.0);
-  sum = std::accumulate(w_.begin(), w_.end(), 0.0);
-  double fit = 0.0;
-  for (size_t i = 0; i < w_.size(); ++i) {
-    w_[i] /= sum;
-    fit += w_[i] * std::exp(log_w[i] / total_weight);
-  }
-  estimate_.fit = fit;
-  // Eq. (Augmented MCL): short- and long-term averages of the observation likelihood.
   MclEstimate& e = estimate_;
+  e.exponent = beta;
+  const double w_avg = reweigh(w_, log_w, beta, top, total_weight, e.fit);
+  // Augmented MCL (Thrun et al., "Probabilistic Robotics", table 8.3): short- and long-term
+  // averages of the observation likelihood.
   if (e.w_slow <= 0.0) e.w_slow = e.w_fast = w_avg;
   e.w_slow += params_.alpha_slow * (w_avg - e.w_slow);
   e.w_fast += params_.alpha_fast * (w_avg - e.w_fast);
   compute_estimate();
-  double sum_sq = 0.0;
-  for (double w : w_) sum_sq += w * w;
-  const double n_eff = 1.0 / sum_sq;
   const double ratio = e.w_slow > 0 ? e.w_fast / e.w_slow : 1.0;
-  estimate_.injected = 0;
-  if (n_eff < params_.resample_threshold * double(w_.size()) || ratio < 1.0) resample(w_, z_down_m);
+  e.injected = 0;
+  if (effective_size(w_) < params_.resample_threshold * double(w_.size()) || ratio < 1.0)
+    resample(w_, z_down_m);
   return estimate_;
 }
 
 void MonteCarloLocalizer::resample(const std::vector<double>& w, double z_down_m) {
-  // Eq. (KLD): particles for the bins the resampled set would occupy, counted on a support
-  // drawn by the same resampling, grown until it is at least twice the bound it implies.
+  // KLD-sampling bound (Fox 2003): particles for the bins the resampled set would occupy,
+  // counted on a support drawn by the same resampling, grown until it is at least twice the
+  // bound it implies.
   const int floor = estimate_.status == MclStatus::kConverged
                         ? params_.min_particles
                         : std::max(params_.min_particles, params_.search_min_particles);
@@ -365,7 +399,8 @@ void MonteCarloLocalizer::resample(const std::vector<double>& w, double z_down_m
   const int m = std::clamp(bound, std::min(floor, params_.max_particles), params_.max_particles);
   const double ratio = estimate_.w_slow > 0 ? estimate_.w_fast / estimate_.w_slow : 1.0;
   const int cap = int(params_.injection_cap * m);
-  const int random = std::min(cap, int(m * std::max(0.0, 1.0 - ratio)));  // Eq. (M_new)
+  // Random particles: a share max(0, 1 - w_fast / w_slow) of them (Augmented MCL).
+  const int random = std::min(cap, int(m * std::max(0.0, 1.0 - ratio)));
   const int at_estimate = have_estimate_ ? std::min(params_.static_injection, cap - random) : 0;
   const auto keep = low_variance(w, size_t(m - random - at_estimate), rng_);
   const size_t count = static_cast<size_t>(m);
@@ -393,14 +428,27 @@ void MonteCarloLocalizer::resample(const std::vector<double>& w, double z_down_m
   estimate_.injected = random + at_estimate;
 }
 
-void MonteCarloLocalizer::compute_estimate() {
-  // Dominant cluster: the coarse (x, y, z) bin holding the most weight, then every particle near
-  // that bin's weighted mean (position within cluster_radius_m, heading within cluster_yaw_rad).
-  const double r = params_.cluster_radius_m;
-  std::vector<std::pair<uint64_t, uint32_t>> keyed(x_.size());
-  for (size_t i = 0; i < x_.size(); ++i) {
+namespace {
+
+// The particle arrays, read-only.
+struct ParticleView {
+  const std::vector<double>&x, &y, &z, &yaw, &w;
+  size_t size() const { return x.size(); }
+  Vec3 p(size_t i) const { return Vec3(x[i], y[i], z[i]); }
+};
+
+// The centre of a cluster: weighted mean position and heading.
+struct ClusterCentre {
+  Vec3 mean;
+  double yaw;
+};
+
+// The coarse (x, y, z) bin of side `r` holding the most weight, and its weighted mean.
+ClusterCentre heaviest_bin(const ParticleView& P, double r) {
+  std::vector<std::pair<uint64_t, uint32_t>> keyed(P.size());
+  for (size_t i = 0; i < P.size(); ++i) {
     const auto q = [r](double v) { return uint64_t(int64_t(std::floor(v / r)) & 0x1FFFFF); };
-    keyed[i] = {q(x_[i]) | q(y_[i]) << 21 | q(z_[i]) << 42, uint32_t(i)};
+    keyed[i] = {q(P.x[i]) | q(P.y[i]) << 21 | q(P.z[i]) << 42, uint32_t(i)};
   }
   std::sort(keyed.begin(), keyed.end());
   double best_w = -1.0;
@@ -408,7 +456,7 @@ void MonteCarloLocalizer::compute_estimate() {
   for (size_t a = 0; a < keyed.size();) {
     size_t b = a;
     double sum = 0.0;
-    while (b < keyed.size() && keyed[b].first == keyed[a].first) sum += w_[keyed[b++].second];
+    while (b < keyed.size() && keyed[b].first == keyed[a].first) sum += P.w[keyed[b++].second];
     if (sum > best_w) {
       best_w = sum;
       best_begin = a;
@@ -420,58 +468,88 @@ void MonteCarloLocalizer::compute_estimate() {
   double sc = 0.0, ss = 0.0;
   for (size_t k = best_begin; k < best_end; ++k) {
     const size_t i = keyed[k].second;
-    mean += w_[i] * Vec3(x_[i], y_[i], z_[i]);
-    sc += w_[i] * std::cos(yaw_[i]);
-    ss += w_[i] * std::sin(yaw_[i]);
+    mean += P.w[i] * P.p(i);
+    sc += P.w[i] * std::cos(P.yaw[i]);
+    ss += P.w[i] * std::sin(P.yaw[i]);
   }
   mean /= best_w;
-  double yaw_mean = std::atan2(ss, sc);
-  // Two refinement passes over the neighbourhood of the current mean.
+  return {mean, std::atan2(ss, sc)};
+}
+
+// Whether particle i lies near the centre `c`: position within `r`, heading within `yaw_r`.
+inline bool near_centre(const ParticleView& P, size_t i, const ClusterCentre& c, double r,
+                        double yaw_r) {
+  return !((P.p(i) - c.mean).squaredNorm() > r * r ||
+           std::abs(wrap_angle(P.yaw[i] - c.yaw)) > yaw_r);
+}
+
+// Two refinement passes over the neighbourhood of the centre `c`, which moves to the weighted
+// mean of the particles near it; returns their weight (0 when none is near).
+double refine_cluster(const ParticleView& P, ClusterCentre& c, double r, double yaw_r) {
   double cluster_w = 0.0;
-  Eigen::Matrix4d cov = Eigen::Matrix4d::Zero();
   for (int pass = 0; pass < 2; ++pass) {
     Vec3 m = Vec3::Zero();
-    double wsum = 0.0, c = 0.0, s = 0.0;
-    for (size_t i = 0; i < x_.size(); ++i) {
-      const Vec3 p(x_[i], y_[i], z_[i]);
-      if ((p - mean).squaredNorm() > r * r ||
-          std::abs(wrap_angle(yaw_[i] - yaw_mean)) > params_.cluster_yaw_rad)
-        continue;
-      m += w_[i] * p;
-      c += w_[i] * std::cos(yaw_[i]);
-      s += w_[i] * std::sin(yaw_[i]);
-      wsum += w_[i];
+    double wsum = 0.0, cs = 0.0, sn = 0.0;
+    for (size_t i = 0; i < P.size(); ++i) {
+      if (!near_centre(P, i, c, r, yaw_r)) continue;
+      m += P.w[i] * P.p(i);
+      cs += P.w[i] * std::cos(P.yaw[i]);
+      sn += P.w[i] * std::sin(P.yaw[i]);
+      wsum += P.w[i];
     }
     if (wsum <= 0) break;
-    mean = m / wsum;
-    yaw_mean = std::atan2(s, c);
+    c.mean = m / wsum;
+    c.yaw = std::atan2(sn, cs);
     cluster_w = wsum;
   }
-  for (size_t i = 0; i < x_.size() && cluster_w > 0; ++i) {
-    const Vec3 p(x_[i], y_[i], z_[i]);
-    if ((p - mean).squaredNorm() > r * r ||
-        std::abs(wrap_angle(yaw_[i] - yaw_mean)) > params_.cluster_yaw_rad)
-      continue;
-    const Eigen::Vector4d d(p.x() - mean.x(), p.y() - mean.y(), p.z() - mean.z(),
-                            wrap_angle(yaw_[i] - yaw_mean));
-    cov += w_[i] / cluster_w * d * d.transpose();
+  return cluster_w;
+}
+
+// The cluster's weighted covariance over (x, y, z, yaw), plus the floors.
+Eigen::Matrix4d cluster_covariance(const ParticleView& P, const ClusterCentre& c,
+                                   double cluster_w, const MclParams& params) {
+  const double r = params.cluster_radius_m;
+  Eigen::Matrix4d cov = Eigen::Matrix4d::Zero();
+  for (size_t i = 0; i < P.size() && cluster_w > 0; ++i) {
+    if (!near_centre(P, i, c, r, params.cluster_yaw_rad)) continue;
+    const Vec3 p = P.p(i);
+    const Eigen::Vector4d d(p.x() - c.mean.x(), p.y() - c.mean.y(), p.z() - c.mean.z(),
+                            wrap_angle(P.yaw[i] - c.yaw));
+    cov += P.w[i] / cluster_w * d * d.transpose();
   }
   cov.diagonal() += Eigen::Vector4d(
-      std::pow(params_.covariance_floor_xy_m, 2), std::pow(params_.covariance_floor_xy_m, 2),
-      std::pow(params_.covariance_floor_z_m, 2), std::pow(params_.covariance_floor_yaw_rad, 2));
+      std::pow(params.covariance_floor_xy_m, 2), std::pow(params.covariance_floor_xy_m, 2),
+      std::pow(params.covariance_floor_z_m, 2), std::pow(params.covariance_floor_yaw_rad, 2));
+  return cov;
+}
+
+// A tight cluster: it holds converged_weight, and its largest standard deviation in the
+// horizontal plane (eigenvalue of the 2 x 2 block) and its heading's are within the converged
+// sigmas.
+bool tight_cluster(const Eigen::Matrix4d& cov, double cluster_w, const MclParams& params) {
+  const double a = cov(0, 0), b = cov(0, 1), d = cov(1, 1);
+  const double sigma_xy = std::sqrt(0.5 * (a + d) + std::sqrt(0.25 * (a - d) * (a - d) + b * b));
+  return cluster_w >= params.converged_weight && sigma_xy <= params.converged_sigma_xy_m &&
+         std::sqrt(cov(3, 3)) <= params.converged_sigma_yaw_rad;
+}
+
+}  // namespace
+
+void MonteCarloLocalizer::compute_estimate() {
+  // Dominant cluster: the coarse (x, y, z) bin holding the most weight, then every particle near
+  // that bin's weighted mean (position within cluster_radius_m, heading within cluster_yaw_rad).
+  const ParticleView P{x_, y_, z_, yaw_, w_};
+  ClusterCentre centre = heaviest_bin(P, params_.cluster_radius_m);
+  const double cluster_w =
+      refine_cluster(P, centre, params_.cluster_radius_m, params_.cluster_yaw_rad);
   MclEstimate& e = estimate_;
-  e.pose = {mean, yaw_mean};
-  e.covariance = cov;
+  e.pose = {centre.mean, centre.yaw};
+  e.covariance = cluster_covariance(P, centre, cluster_w, params_);
   e.cluster_weight = cluster_w;
   e.particles = int(x_.size());
   // Status: converged = a tight cluster holding most weight whose observations stay as likely
   // as usual; lost = it was converged and is not any more (or the likelihood collapsed).
-  // Largest standard deviation in the horizontal plane (eigenvalue of the 2 x 2 block).
-  const double a = cov(0, 0), b = cov(0, 1), d = cov(1, 1);
-  const double sigma_xy = std::sqrt(0.5 * (a + d) + std::sqrt(0.25 * (a - d) * (a - d) + b * b));
-  const bool tight = cluster_w >= params_.converged_weight &&
-                     sigma_xy <= params_.converged_sigma_xy_m &&
-                     std::sqrt(cov(3, 3)) <= params_.converged_sigma_yaw_rad;
+  const bool tight = tight_cluster(e.covariance, cluster_w, params_);
   const double ratio = e.w_slow > 0 ? e.w_fast / e.w_slow : 1.0;
   low_ratio_updates_ = ratio < params_.lost_ratio ? low_ratio_updates_ + 1 : 0;
   low_fit_updates_ = e.fit < params_.min_fit ? low_fit_updates_ + 1 : 0;
