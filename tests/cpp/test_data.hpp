@@ -9,12 +9,15 @@
 
 namespace dronument::testing {
 
-inline bool file_exists(const std::string& path) { return std::ifstream(path).good(); }
+inline bool file_exists(const std::string& path) {
+  return std::ifstream(path).good();
+}
 
 /// Path of geb079.bt, or "" when no copy is found.
 inline std::string geb079_path() {
   std::string candidates[3];
-  if (const char* data = std::getenv("DRONUMENT_DATA")) candidates[0] = std::string(data) + "/octomap/geb079.bt";
+  if (const char* data = std::getenv("DRONUMENT_DATA"))
+    candidates[0] = std::string(data) + "/octomap/geb079.bt";
   if (const char* src = std::getenv("DRONUMENT_SOURCE_DIR")) {
     candidates[1] = std::string(src) + "/../shared/data/octomap/geb079.bt";
   }

@@ -23,7 +23,8 @@ TEST(DistanceField, MatchesBruteForceOnRandomVoxels) {
   for (int k = 0; k < grid.dims().z(); ++k)
     for (int j = 0; j < grid.dims().y(); ++j)
       for (int i = 0; i < grid.dims().x(); ++i)
-        if (grid.state({i, j, k}) == CellState::kOccupied) sites.push_back(grid.center_of({i, j, k}));
+        if (grid.state({i, j, k}) == CellState::kOccupied)
+          sites.push_back(grid.center_of({i, j, k}));
   ASSERT_GE(sites.size(), 30u);
   size_t checked = 0;
   for (int k = 0; k < grid.dims().z(); k += 2)

@@ -7,10 +7,10 @@
 
 #include "dronument/core/random.hpp"
 #include "dronument/estimation/pose_filter.hpp"
-#include "dronument/refinement/icp2d.hpp"
-#include "dronument/refinement/bundle.hpp"
-#include "dronument/refinement/vertical.hpp"
 #include "dronument/map/occupancy_map.hpp"
+#include "dronument/refinement/bundle.hpp"
+#include "dronument/refinement/icp2d.hpp"
+#include "dronument/refinement/vertical.hpp"
 
 namespace dronument {
 namespace {

@@ -13,7 +13,8 @@ using namespace dronument;
 
 TEST(OccupancyMap, RealBuildingFacts) {
   const std::string geb = dronument::testing::geb079_path();
-  if (geb.empty()) GTEST_SKIP() << "geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)";
+  if (geb.empty())
+    GTEST_SKIP() << "geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)";
   const OccupancyMap map = OccupancyMap::load(geb);
   EXPECT_NEAR(map.resolution_m(), 0.08, 1e-9);
   EXPECT_EQ(map.num_occupied_leaves(), 143729u);
@@ -75,7 +76,8 @@ TEST(OccupancyMap, EmptyMapHasNoGrid) {
 
 TEST(OccupancyMap, FromGridRebuildsTheSameTree) {
   const std::string geb = dronument::testing::geb079_path();
-  if (geb.empty()) GTEST_SKIP() << "geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)";
+  if (geb.empty())
+    GTEST_SKIP() << "geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)";
   const OccupancyMap map = OccupancyMap::load(geb);
   const OccupancyMap rebuilt = OccupancyMap::from_grid(map.grid());
   EXPECT_EQ(rebuilt.num_occupied_leaves(), map.num_occupied_leaves());

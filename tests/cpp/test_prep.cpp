@@ -52,7 +52,8 @@ TEST(CloudFilters, MedianFilterReducesRangeNoise) {
   double before = 0, after = 0;
   int n = 0;
   for (Eigen::Index i = 0; i < p.rows(); ++i) {
-    if (p(i, 0) < 0.2 || p(i, 0) > 3.8 || p(i, 1) < 0.2 || p(i, 1) > 3.8) continue;  // floor interior
+    if (p(i, 0) < 0.2 || p(i, 0) > 3.8 || p(i, 1) < 0.2 || p(i, 1) > 3.8)
+      continue;  // floor interior
     before += p(i, 2) * p(i, 2);
     after += smooth(i, 2) * smooth(i, 2);
     ++n;
@@ -66,7 +67,8 @@ TEST(CloudFilters, StatisticalOutliersAreRemoved) {
   const Eigen::Index n = p.rows();
   Points with(n + 20, 3);
   with.topRows(n) = p;
-  for (int i = 0; i < 20; ++i) with.row(n + i) << 2.0 + 0.3 * i, -3.0 - 0.2 * i, 5.0;  // dust far away
+  for (int i = 0; i < 20; ++i)
+    with.row(n + i) << 2.0 + 0.3 * i, -3.0 - 0.2 * i, 5.0;  // dust far away
   const MaskVector keep = statistical_inliers(nearest_neighbours(with, 8), 2.0);
   EXPECT_EQ(keep.tail(20).count(), 0);
   EXPECT_GT(double(keep.head(n).count()), 0.97 * n);

@@ -18,7 +18,8 @@ struct Agreement {
 };
 
 // Random rays from free points inside `box`; compares hit or miss and hit positions.
-Agreement compare(const OccupancyMap& map, const Aabb& box, int n, double max_range, uint32_t seed) {
+Agreement compare(const OccupancyMap& map, const Aabb& box, int n, double max_range,
+                  uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   std::normal_distribution<double> g(0.0, 1.0);
@@ -65,7 +66,8 @@ TEST(RayCaster, AgreesWithCastRayInTheChurch) {
 
 TEST(RayCaster, AgreesWithCastRayInRealBuilding) {
   const std::string geb = dronument::testing::geb079_path();
-  if (geb.empty()) GTEST_SKIP() << "geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)";
+  if (geb.empty())
+    GTEST_SKIP() << "geb079.bt not found (set DRONUMENT_DATA or install liboctomap-dev)";
   const OccupancyMap map = OccupancyMap::load(geb);
   Aabb inside{Vec3(-7.0, -6.5, 0.2), Vec3(30.0, 6.5, 2.5)};
   const Agreement a = compare(map, inside, 20000, 30.0, 2);
@@ -115,7 +117,8 @@ TEST(RayCaster, AxisAlignedAndGrazingRaysTerminateAndAgree) {
     for (int j = 0; j < 60; ++j) cells.emplace_back(0.05 + 0.1 * i, 0.05 + 0.1 * j, 0.05);
   for (int j = 0; j < 60; ++j)
     for (int k = 0; k < 30; ++k) cells.emplace_back(5.55, 0.05 + 0.1 * j, 0.05 + 0.1 * k);
-  map.insert_occupied(Eigen::Map<const Points>(cells.data()->data(), Eigen::Index(cells.size()), 3));
+  map.insert_occupied(
+      Eigen::Map<const Points>(cells.data()->data(), Eigen::Index(cells.size()), 3));
   Points o(6, 3), d(6, 3);
   o << 0.4, 0.4, 0.4, 0.8, 1.2, 1.6, 0.4, 0.4, 0.15, 1.0, 1.0, 2.0, 0.5, 0.5, 0.5, 0.8, 0.8, 0.8;
   d << 1, 0, 0, 1, 1e-13, 0, 1, 0, 1e-15, 1, 1, 0, 1, 0, -1e-12, 0, 1, 0;

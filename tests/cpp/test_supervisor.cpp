@@ -318,7 +318,7 @@ TEST(SupervisorVertical, FlagsAStuckRangefinder) {
   EXPECT_FALSE(s.range_stuck(false));
   s.range_reading(0.19, false, 2.25);  // the 20th identical reading
   EXPECT_TRUE(s.range_stuck(false));
-  EXPECT_FALSE(s.range_stuck(true));  // the other sensor is counted apart
+  EXPECT_FALSE(s.range_stuck(true));   // the other sensor is counted apart
   s.range_reading(0.20, false, 2.26);  // a new value restarts the count
   EXPECT_FALSE(s.range_stuck(false));
   for (int k = 0; k < 25; ++k) s.range_reading(0.21 + 0.01 * k, true, 7.0);
@@ -352,7 +352,7 @@ TEST(SupervisorFused, LocalThenGlobalThenDeadReckoning) {
   s.after_icp(true, 2.0, true);
   EXPECT_EQ(s.fused_status(2.5), FusedStatus::kLocal);
   EXPECT_EQ(s.fused_status(2.51), FusedStatus::kDeadReckoning);  // the MCL fix is old too
-  s.after_icp(false, 2.6, true);  // a failure does not refresh it
+  s.after_icp(false, 2.6, true);                                 // a failure does not refresh it
   EXPECT_EQ(s.fused_status(2.6), FusedStatus::kDeadReckoning);
   s.reset(3.0, true);  // a reset to MCL counts as an MCL fix
   EXPECT_EQ(s.fused_status(3.5), FusedStatus::kGlobal);

@@ -12,11 +12,16 @@
 namespace dronument {
 namespace {
 
-octomap::point3d to_octomap(const Vec3& p) { return {float(p.x()), float(p.y()), float(p.z())}; }
-Vec3 to_eigen(const octomap::point3d& p) { return {p.x(), p.y(), p.z()}; }
+octomap::point3d to_octomap(const Vec3& p) {
+  return {float(p.x()), float(p.y()), float(p.z())};
+}
+Vec3 to_eigen(const octomap::point3d& p) {
+  return {p.x(), p.y(), p.z()};
+}
 
 // Throws unless `p_map` is representable in the octree's key range.
-void require_in_key_range(const octomap::OcTree& tree, const PointsRef& p_map, const std::string& name) {
+void require_in_key_range(const octomap::OcTree& tree, const PointsRef& p_map,
+                          const std::string& name) {
   require_finite(p_map, name);
   octomap::OcTreeKey key;
   for (Eigen::Index i = 0; i < p_map.rows(); ++i) {
@@ -64,12 +69,14 @@ class GridCounts {
   size_t size() const { return size_t(n_.x() + 1) * (n_.y() + 1) * (n_.z() + 1); }
   size_t at(int x, int y, int z) const { return (size_t(z) * (n_.y() + 1) + y) * (n_.x() + 1) + x; }
   void accumulate(std::vector<int32_t>& t, int x, int y, int z, int32_t v) {
-    t[at(x + 1, y + 1, z + 1)] = v + t[at(x, y + 1, z + 1)] + t[at(x + 1, y, z + 1)] + t[at(x + 1, y + 1, z)] -
-                                 t[at(x, y, z + 1)] - t[at(x, y + 1, z)] - t[at(x + 1, y, z)] + t[at(x, y, z)];
+    t[at(x + 1, y + 1, z + 1)] = v + t[at(x, y + 1, z + 1)] + t[at(x + 1, y, z + 1)] +
+                                 t[at(x + 1, y + 1, z)] - t[at(x, y, z + 1)] - t[at(x, y + 1, z)] -
+                                 t[at(x + 1, y, z)] + t[at(x, y, z)];
   }
   int64_t box(const std::vector<int32_t>& t, const Vec3i& lo, const Vec3i& hi) const {
-    return int64_t(t[at(hi.x(), hi.y(), hi.z())]) - t[at(lo.x(), hi.y(), hi.z())] - t[at(hi.x(), lo.y(), hi.z())] -
-           t[at(hi.x(), hi.y(), lo.z())] + t[at(lo.x(), lo.y(), hi.z())] + t[at(lo.x(), hi.y(), lo.z())] +
+    return int64_t(t[at(hi.x(), hi.y(), hi.z())]) - t[at(lo.x(), hi.y(), hi.z())] -
+           t[at(hi.x(), lo.y(), hi.z())] - t[at(hi.x(), hi.y(), lo.z())] +
+           t[at(lo.x(), lo.y(), hi.z())] + t[at(lo.x(), hi.y(), lo.z())] +
            t[at(hi.x(), lo.y(), lo.z())] - t[at(lo.x(), lo.y(), lo.z())];
   }
   Vec3i n_;
@@ -93,8 +100,8 @@ class GridTree : public octomap::OcTree {
 
  private:
   // `node` at `depth` covers keys [key0, key0 + 2^(16 - depth)) per axis.
-  void fill_node(octomap::OcTreeNode* node, unsigned depth, const Vec3i& key0, const VoxelGrid& grid,
-                 const GridCounts& counts) {
+  void fill_node(octomap::OcTreeNode* node, unsigned depth, const Vec3i& key0,
+                 const VoxelGrid& grid, const GridCounts& counts) {
     const int half = 1 << (tree_depth - depth - 1);
     const int64_t volume = int64_t(half) * half * half;
     for (unsigned i = 0; i < 8; ++i) {
@@ -135,9 +142,13 @@ OccupancyMap::OccupancyMap(OccupancyMap&&) noexcept = default;
 OccupancyMap& OccupancyMap::operator=(OccupancyMap&&) noexcept = default;
 OccupancyMap::~OccupancyMap() = default;
 
-OccupancyMap OccupancyMap::load(const std::string& path) { return OccupancyMap(read_octree_file(path)); }
+OccupancyMap OccupancyMap::load(const std::string& path) {
+  return OccupancyMap(read_octree_file(path));
+}
 
-void OccupancyMap::save(const std::string& path) const { write_octree_file(*tree_, path); }
+void OccupancyMap::save(const std::string& path) const {
+  write_octree_file(*tree_, path);
+}
 
 void OccupancyMap::invalidate() {
   std::lock_guard<std::mutex> lock(*cache_mutex_);
@@ -173,18 +184,25 @@ void OccupancyMap::insert_scan(const Vec3& origin_m, const PointsRef& p_map, dou
   invalidate();
   octomap::Pointcloud cloud;
   cloud.reserve(p_map.rows());
-  for (Eigen::Index i = 0; i < p_map.rows(); ++i) cloud.push_back(to_octomap(p_map.row(i).transpose()));
-  tree_->insertPointCloud(cloud, to_octomap(origin_m), max_range_m, /*lazy_eval=*/true, /*discretize=*/true);
+  for (Eigen::Index i = 0; i < p_map.rows(); ++i)
+    cloud.push_back(to_octomap(p_map.row(i).transpose()));
+  tree_->insertPointCloud(cloud, to_octomap(origin_m), max_range_m, /*lazy_eval=*/true,
+                          /*discretize=*/true);
   tree_->updateInnerOccupancy();
   tree_->prune();
 }
 
-Aabb OccupancyMap::bounds() const { return leaf_bounds(*tree_, false); }
-Aabb OccupancyMap::occupied_bounds() const { return leaf_bounds(*tree_, true); }
+Aabb OccupancyMap::bounds() const {
+  return leaf_bounds(*tree_, false);
+}
+Aabb OccupancyMap::occupied_bounds() const {
+  return leaf_bounds(*tree_, true);
+}
 
 size_t OccupancyMap::num_occupied_leaves() const {
   size_t n = 0;
-  for (auto it = tree_->begin_leafs(), end = tree_->end_leafs(); it != end; ++it) n += tree_->isNodeOccupied(*it);
+  for (auto it = tree_->begin_leafs(), end = tree_->end_leafs(); it != end; ++it)
+    n += tree_->isNodeOccupied(*it);
   return n;
 }
 
@@ -197,7 +215,8 @@ Points OccupancyMap::occupied_voxel_centers() const {
     const Vec3 corner = to_eigen(it.getCoordinate()) - Vec3::Constant(0.5 * it.getSize());
     for (int k = 0; k < edge; ++k)
       for (int j = 0; j < edge; ++j)
-        for (int i = 0; i < edge; ++i) centers.push_back(corner + (Vec3(i, j, k).array() + 0.5).matrix() * res);
+        for (int i = 0; i < edge; ++i)
+          centers.push_back(corner + (Vec3(i, j, k).array() + 0.5).matrix() * res);
   }
   Points out(centers.size(), 3);
   for (size_t i = 0; i < centers.size(); ++i) out.row(i) = centers[i].transpose();
@@ -220,14 +239,16 @@ OccupancyVector OccupancyMap::occupancy(const PointsRef& p_map) const {
 RayHits OccupancyMap::cast_rays_octomap(const PointsRef& origins_m, const PointsRef& directions,
                                         double max_range_m) const {
   require_in_key_range(*tree_, origins_m, "origins");
-  return cast_batch(origins_m, directions, max_range_m, [&](const Vec3& o, const Vec3& d, Vec3& hit) {
-    octomap::point3d end;
-    if (!tree_->castRay(to_octomap(o), to_octomap(d), end, /*ignoreUnknownCells=*/true, max_range_m)) {
-      return std::numeric_limits<double>::infinity();
-    }
-    hit = to_eigen(end);
-    return (hit - o).norm();
-  });
+  return cast_batch(origins_m, directions, max_range_m,
+                    [&](const Vec3& o, const Vec3& d, Vec3& hit) {
+                      octomap::point3d end;
+                      if (!tree_->castRay(to_octomap(o), to_octomap(d), end,
+                                          /*ignoreUnknownCells=*/true, max_range_m)) {
+                        return std::numeric_limits<double>::infinity();
+                      }
+                      hit = to_eigen(end);
+                      return (hit - o).norm();
+                    });
 }
 
 RayHits OccupancyMap::cast_rays(const PointsRef& origins_m, const PointsRef& directions,

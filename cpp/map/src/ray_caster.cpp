@@ -14,7 +14,8 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Ray/box slab test in grid units; returns false when the ray misses [0, box_max].
-bool clip_to_box(const Vec3& o, const Vec3& d, const Vec3& inv_d, const Vec3& box_max, double& t0, double& t1) {
+bool clip_to_box(const Vec3& o, const Vec3& d, const Vec3& inv_d, const Vec3& box_max, double& t0,
+                 double& t1) {
   t0 = 0.0;
   t1 = kInf;
   for (int a = 0; a < 3; ++a) {
@@ -31,11 +32,11 @@ bool clip_to_box(const Vec3& o, const Vec3& d, const Vec3& inv_d, const Vec3& bo
   return t0 <= t1;
 }
 
-
 // floor() for coordinates inside the grid box (>= 0 up to rounding, which the clamp absorbs):
 // truncation, without a libm call.
-int cell_index(double x, int hi) { return std::clamp(static_cast<int>(x), 0, hi); }
-
+int cell_index(double x, int hi) {
+  return std::clamp(static_cast<int>(x), 0, hi);
+}
 
 }  // namespace
 
@@ -50,7 +51,8 @@ RayCaster::RayCaster(const VoxelGrid& grid)
     for (int j = 0; j < n.y(); ++j)
       for (int i = 0; i < n.x(); ++i) {
         if (states[grid.index(i, j, k)] != static_cast<uint8_t>(CellState::kOccupied)) continue;
-        masks_[brick_index(i / kBrick, j / kBrick, k / kBrick)] |= uint64_t{1} << (((k & 3) << 4) | ((j & 3) << 2) | (i & 3));
+        masks_[brick_index(i / kBrick, j / kBrick, k / kBrick)] |=
+            uint64_t{1} << (((k & 3) << 4) | ((j & 3) << 2) | (i & 3));
       }
   compute_empty_boxes();
 }
@@ -79,7 +81,9 @@ struct Axis {
     t_delta = std::abs(inv_d);
   }
   // Parameter at which the ray leaves cell c of size `size` along this axis.
-  double leave(int c, int size) const { return step != 0 ? ((c + (step > 0)) * size - o) * inv_d : kInf; }
+  double leave(int c, int size) const {
+    return step != 0 ? ((c + (step > 0)) * size - o) * inv_d : kInf;
+  }
   // Parameter at which the ray crosses the boundary `plane` (in cells of `size`).
   double cross(int plane, int size) const { return step != 0 ? (plane * size - o) * inv_d : kInf; }
 };
@@ -88,7 +92,8 @@ struct Axis {
 // next is unpredictable): mx, my, mz are exclusive, ties go to x, then y.
 struct NextAxis {
   bool x, y, z;
-  NextAxis(double tx, double ty, double tz) : x(tx <= ty && tx <= tz), y(!x && ty <= tz), z(!x && !y) {}
+  NextAxis(double tx, double ty, double tz)
+      : x(tx <= ty && tx <= tz), y(!x && ty <= tz), z(!x && !y) {}
   double pick(double tx, double ty, double tz) const { return x ? tx : (y ? ty : tz); }
   int index() const { return x ? 0 : (y ? 1 : 2); }
 };
@@ -96,13 +101,15 @@ struct NextAxis {
 }  // namespace
 
 double RayCaster::cast(const Vec3& origin_m, const Vec3& direction, double max_range_m) const {
-  // Grid units: voxel (i, j, k) spans [i, i+1) x [j, j+1) x [k, k+1); brick b spans 4 b ... 4 b + 4.
+  // Grid units: voxel (i, j, k) spans [i, i+1) x [j, j+1) x [k, k+1); brick b spans 4 b ... 4 b
+  // + 4.
   const double inv_res = 1.0 / resolution_m_;
   const Vec3 o = (origin_m - origin_m_) * inv_res;
   const Axis X(o.x(), direction.x(), bricks_.x()), Y(o.y(), direction.y(), bricks_.y()),
       Z(o.z(), direction.z(), bricks_.z());
   double t, t_exit;
-  if (!clip_to_box(o, direction, Vec3(X.inv_d, Y.inv_d, Z.inv_d), dims_.cast<double>(), t, t_exit)) return kInf;
+  if (!clip_to_box(o, direction, Vec3(X.inv_d, Y.inv_d, Z.inv_d), dims_.cast<double>(), t, t_exit))
+    return kInf;
   t_exit = std::min(t_exit, max_range_m * inv_res);
   if (t > t_exit) return kInf;
 
@@ -126,7 +133,8 @@ double RayCaster::cast(const Vec3& origin_m, const Vec3& direction, double max_r
     if (box.leap) {
       // Leap to where the ray leaves the empty box, then restart the walk there.
       auto face = [&](const Axis& A, int c, int axis) {
-        return A.cross(A.step > 0 ? c + box.reach[2 * axis + 1] + 1 : c - box.reach[2 * axis], kBrick);
+        return A.cross(A.step > 0 ? c + box.reach[2 * axis + 1] + 1 : c - box.reach[2 * axis],
+                       kBrick);
       };
       t = std::max(t, std::min({face(X, bx, 0), face(Y, by, 1), face(Z, bz, 2)}));
       if (t > t_exit) return kInf;
@@ -170,14 +178,17 @@ double RayCaster::cast(const Vec3& origin_m, const Vec3& direction, double max_r
     bx += sx ? X.step : 0;
     by += sy ? Y.step : 0;
     bz += sz ? Z.step : 0;
-    if (unsigned(bx) >= unsigned(X.n) || unsigned(by) >= unsigned(Y.n) || unsigned(bz) >= unsigned(Z.n)) return kInf;
+    if (unsigned(bx) >= unsigned(X.n) || unsigned(by) >= unsigned(Y.n) ||
+        unsigned(bz) >= unsigned(Z.n))
+      return kInf;
     nx += sx ? X.t_delta * kBrick : 0.0;
     ny += sy ? Y.t_delta * kBrick : 0.0;
     nz += sz ? Z.t_delta * kBrick : 0.0;
   }
 }
 
-double RayCaster::cast(const Vec3& origin_m, const Vec3& direction, double max_range_m, Vec3& hit_m) const {
+double RayCaster::cast(const Vec3& origin_m, const Vec3& direction, double max_range_m,
+                       Vec3& hit_m) const {
   const double r = cast(origin_m, direction, max_range_m);
   if (std::isfinite(r)) hit_m = origin_m + r * direction;
   return r;
@@ -185,8 +196,9 @@ double RayCaster::cast(const Vec3& origin_m, const Vec3& direction, double max_r
 
 RayHits RayCaster::cast_rays(const PointsRef& origins_m, const PointsRef& directions,
                              double max_range_m) const {
-  return cast_batch(origins_m, directions, max_range_m,
-                    [&](const Vec3& o, const Vec3& d, Vec3& hit) { return cast(o, d, max_range_m, hit); });
+  return cast_batch(
+      origins_m, directions, max_range_m,
+      [&](const Vec3& o, const Vec3& d, Vec3& hit) { return cast(o, d, max_range_m, hit); });
 }
 
 }  // namespace dronument

@@ -9,7 +9,7 @@ namespace dronument {
 namespace {
 constexpr size_t kMaxCells = size_t{1} << 31;  // 2 GiB of states: beyond this use a coarser map
 constexpr int kKeyOffset = 1 << 15;            // OctoMap's tree_max_val at depth 16
-}
+}  // namespace
 
 void VoxelGrid::allocate() {
   const double cells = static_cast<double>(dims_.x()) * dims_.y() * dims_.z();
@@ -35,8 +35,10 @@ VoxelGrid::VoxelGrid(double resolution_m, const Aabb& box_m) : resolution_m_(res
   allocate();
 }
 
-VoxelGrid::VoxelGrid(const octomap::OcTree& tree, int margin_cells) : resolution_m_(tree.getResolution()) {
-  if (tree.getNumLeafNodes() == 0) throw std::invalid_argument("the octree is empty: nothing to rasterize");
+VoxelGrid::VoxelGrid(const octomap::OcTree& tree, int margin_cells)
+    : resolution_m_(tree.getResolution()) {
+  if (tree.getNumLeafNodes() == 0)
+    throw std::invalid_argument("the octree is empty: nothing to rasterize");
   const unsigned max_depth = tree.getTreeDepth();
   octomap::OcTreeKey lo(std::numeric_limits<uint16_t>::max(), std::numeric_limits<uint16_t>::max(),
                         std::numeric_limits<uint16_t>::max());
@@ -60,7 +62,8 @@ VoxelGrid::VoxelGrid(const octomap::OcTree& tree, int margin_cells) : resolution
   for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
     const int edge = 1 << (max_depth - it.getDepth());
     const octomap::OcTreeKey key = it.getKey();
-    const auto state = static_cast<uint8_t>(tree.isNodeOccupied(*it) ? CellState::kOccupied : CellState::kFree);
+    const auto state =
+        static_cast<uint8_t>(tree.isNodeOccupied(*it) ? CellState::kOccupied : CellState::kFree);
     Vec3i c0;
     for (int a = 0; a < 3; ++a) c0[a] = key[a] - (edge >> 1) - first_key_[a];
     for (int k = c0.z(); k < c0.z() + edge; ++k) {

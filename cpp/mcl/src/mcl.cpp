@@ -506,8 +506,8 @@ double refine_cluster(const ParticleView& P, ClusterCentre& c, double r, double 
 }
 
 // The cluster's weighted covariance over (x, y, z, yaw), plus the floors.
-Eigen::Matrix4d cluster_covariance(const ParticleView& P, const ClusterCentre& c,
-                                   double cluster_w, const MclParams& params) {
+Eigen::Matrix4d cluster_covariance(const ParticleView& P, const ClusterCentre& c, double cluster_w,
+                                   const MclParams& params) {
   const double r = params.cluster_radius_m;
   Eigen::Matrix4d cov = Eigen::Matrix4d::Zero();
   for (size_t i = 0; i < P.size() && cluster_w > 0; ++i) {

@@ -33,9 +33,9 @@ void check_cloud(const PointsRef& p, double voxel_m, const std::string& what) {
   require_finite(p, "points");
   require_positive(voxel_m, "voxel size");
   const double limit = double(kKeyHalf - 1) * voxel_m;
-  require(p.cwiseAbs().maxCoeff() < limit, what + ": coordinates exceed +-" + std::to_string(limit) +
-                                               " m for a voxel of " + std::to_string(voxel_m) +
-                                               " m; shift the cloud to a local origin first");
+  require(p.cwiseAbs().maxCoeff() < limit,
+          what + ": coordinates exceed +-" + std::to_string(limit) + " m for a voxel of " +
+              std::to_string(voxel_m) + " m; shift the cloud to a local origin first");
 }
 
 // Sorts point indices by key and calls visit(first, last) for each run of equal keys.
@@ -57,21 +57,26 @@ struct CloudAdaptor {
   size_t kdtree_get_point_count() const { return size_t(p.rows()); }
   double kdtree_get_pt(size_t i, size_t dim) const { return p(Eigen::Index(i), Eigen::Index(dim)); }
   template <class Box>
-  bool kdtree_get_bbox(Box&) const { return false; }
+  bool kdtree_get_bbox(Box&) const {
+    return false;
+  }
 };
-using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, CloudAdaptor>,
-                                                   CloudAdaptor, 3, uint32_t>;
+using KdTree =
+    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, CloudAdaptor>,
+                                        CloudAdaptor, 3, uint32_t>;
 
 }  // namespace
 
-LabelledPoints voxel_average(const PointsRef& p, const Eigen::Ref<const IndexVector>& labels, double voxel_m) {
+LabelledPoints voxel_average(const PointsRef& p, const Eigen::Ref<const IndexVector>& labels,
+                             double voxel_m) {
   check_cloud(p, voxel_m, "voxel_average");
   require(labels.size() == p.rows(), "labels must hold one entry per point");
   require(labels.size() == 0 || (labels.minCoeff() >= 0 && labels.maxCoeff() < 1024),
           "labels (station indices) must lie in [0, 1023]");
   std::vector<uint64_t> keys(size_t(p.rows()));
   const double inv = 1.0 / voxel_m;
-  for (Eigen::Index i = 0; i < p.rows(); ++i) keys[i] = voxel_key(p.row(i).transpose(), inv, uint32_t(labels[i]));
+  for (Eigen::Index i = 0; i < p.rows(); ++i)
+    keys[i] = voxel_key(p.row(i).transpose(), inv, uint32_t(labels[i]));
   std::vector<Vec3> points;
   std::vector<int32_t> out_labels;
   for_each_voxel(keys, [&](const uint32_t* first, const uint32_t* last) {
@@ -92,8 +97,8 @@ LabelledPoints voxel_average(const PointsRef& p, const Eigen::Ref<const IndexVec
 
 Neighbours nearest_neighbours(const PointsRef& p, int k) {
   require(k >= 2, "the neighbourhood needs k >= 2");
-  require(p.rows() >= k, "the cloud has fewer points (" + std::to_string(p.rows()) + ") than k = " +
-                             std::to_string(k));
+  require(p.rows() >= k, "the cloud has fewer points (" + std::to_string(p.rows()) +
+                             ") than k = " + std::to_string(k));
   require_finite(p, "points");
   const CloudAdaptor cloud{p};
   KdTree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
@@ -136,7 +141,8 @@ MaskVector statistical_inliers(const Neighbours& nn, double std_ratio) {
   require(n > 0 && k >= 2, "statistical_inliers needs neighbourhoods of at least two points");
   Eigen::VectorXd mean_distance(n);
   for (Eigen::Index i = 0; i < n; ++i) {
-    mean_distance[i] = nn.distance_m.row(i).tail(k - 1).cast<double>().mean();  // without the point itself
+    mean_distance[i] =
+        nn.distance_m.row(i).tail(k - 1).cast<double>().mean();  // without the point itself
   }
   const double mu = mean_distance.mean();
   const double sigma = std::sqrt((mean_distance.array() - mu).square().mean());
@@ -151,9 +157,11 @@ IndexVector uniform_sample(const PointsRef& p, double voxel_m) {
   for (Eigen::Index i = 0; i < p.rows(); ++i) keys[i] = voxel_key(p.row(i).transpose(), inv, 0);
   std::vector<int32_t> kept;
   for_each_voxel(keys, [&](const uint32_t* first, const uint32_t* last) {
-    const Vec3 center = ((p.row(*first).transpose() * inv).array().floor() + 0.5).matrix() * voxel_m;
+    const Vec3 center =
+        ((p.row(*first).transpose() * inv).array().floor() + 0.5).matrix() * voxel_m;
     const uint32_t* best = std::min_element(first, last, [&](uint32_t a, uint32_t b) {
-      return (p.row(a).transpose() - center).squaredNorm() < (p.row(b).transpose() - center).squaredNorm();
+      return (p.row(a).transpose() - center).squaredNorm() <
+             (p.row(b).transpose() - center).squaredNorm();
     });
     kept.push_back(int32_t(*best));
   });

@@ -6,12 +6,12 @@
 #include <deque>
 #include <vector>
 
-#include <Eigen/Eigenvalues>
 #include <pcl/console/print.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/sample_consensus/ransac.h>
 #include <pcl/sample_consensus/sac_model_perpendicular_plane.h>
+#include <Eigen/Eigenvalues>
 
 #include "dronument/core/check.hpp"
 
@@ -49,8 +49,9 @@ GroundFit fit_ground_plane(const PointsRef& p_map, const GroundFitParams& params
   }
   const size_t min_candidates = 50;
   if (candidates.size() < min_candidates) {
-    throw std::invalid_argument("no floor found: only " + std::to_string(candidates.size()) +
-                                " points lie near the survey's lowest level (a survey needs points on the floor)");
+    throw std::invalid_argument(
+        "no floor found: only " + std::to_string(candidates.size()) +
+        " points lie near the survey's lowest level (a survey needs points on the floor)");
   }
   Vec3 shift = Vec3::Zero();
   for (const auto& c : candidates) shift += c;
@@ -73,9 +74,10 @@ GroundFit fit_ground_plane(const PointsRef& p_map, const GroundFitParams& params
   std::vector<int> inliers;
   if (ok) ransac.getInliers(inliers);
   if (!ok || double(inliers.size()) < params.min_inlier_fraction * double(candidates.size())) {
-    throw std::invalid_argument("no floor found: no near-horizontal plane fits the survey's lowest points (" +
-                                std::to_string(inliers.size()) + " of " + std::to_string(candidates.size()) +
-                                " candidates); check that the cloud is z-up and includes the floor");
+    throw std::invalid_argument(
+        "no floor found: no near-horizontal plane fits the survey's lowest points (" +
+        std::to_string(inliers.size()) + " of " + std::to_string(candidates.size()) +
+        " candidates); check that the cloud is z-up and includes the floor");
   }
   std::vector<Vec3> inlier_points;
   inlier_points.reserve(inliers.size());
@@ -90,20 +92,26 @@ GroundFit fit_ground_plane(const PointsRef& p_map, const GroundFitParams& params
   return fit;
 }
 
-Points ground_fill(const PointsRef& p_map, const Plane& plane, double spacing_m, double tolerance_m) {
+Points ground_fill(const PointsRef& p_map, const Plane& plane, double spacing_m,
+                   double tolerance_m) {
   require(p_map.rows() > 0, "ground fill: the cloud is empty");
   require_finite(p_map, "points");
   require_positive(spacing_m, "spacing_m");
   require_positive(tolerance_m, "tolerance_m");
   require(plane.normal.z() > 0.5, "ground fill: the plane is not near-horizontal");
   // Columns of cells one cell beyond the cloud's bounds on every side.
-  const Eigen::Vector2d lo = p_map.leftCols(2).colwise().minCoeff().transpose().array() - 1.5 * spacing_m;
-  const Eigen::Vector2d hi = p_map.leftCols(2).colwise().maxCoeff().transpose().array() + 1.5 * spacing_m;
-  const int nx = int(std::ceil((hi.x() - lo.x()) / spacing_m)), ny = int(std::ceil((hi.y() - lo.y()) / spacing_m));
-  require(double(nx) * ny < 4e8, "ground fill: the footprint grid is too large; use a larger spacing");
+  const Eigen::Vector2d lo =
+      p_map.leftCols(2).colwise().minCoeff().transpose().array() - 1.5 * spacing_m;
+  const Eigen::Vector2d hi =
+      p_map.leftCols(2).colwise().maxCoeff().transpose().array() + 1.5 * spacing_m;
+  const int nx = int(std::ceil((hi.x() - lo.x()) / spacing_m)),
+            ny = int(std::ceil((hi.y() - lo.y()) / spacing_m));
+  require(double(nx) * ny < 4e8,
+          "ground fill: the footprint grid is too large; use a larger spacing");
   std::vector<uint8_t> covered(size_t(nx) * ny, 0), floor(size_t(nx) * ny, 0);
   for (Eigen::Index i = 0; i < p_map.rows(); ++i) {
-    const int cx = int((p_map(i, 0) - lo.x()) / spacing_m), cy = int((p_map(i, 1) - lo.y()) / spacing_m);
+    const int cx = int((p_map(i, 0) - lo.x()) / spacing_m),
+              cy = int((p_map(i, 1) - lo.y()) / spacing_m);
     const size_t c = size_t(cy) * nx + cx;
     covered[c] = 1;
     if (std::abs(plane.signed_distance(p_map.row(i).transpose())) <= tolerance_m) floor[c] = 1;

@@ -13,7 +13,8 @@ std::string lzf_decompress(const uint8_t* data, size_t size, size_t expected_siz
     const unsigned ctrl = data[i++];
     if (ctrl < 32) {  // a run of ctrl + 1 literal bytes
       const size_t n = ctrl + 1;
-      if (i + n > size || out.size() + n > expected_size) throw std::runtime_error("corrupt LZF data: literal run overflows");
+      if (i + n > size || out.size() + n > expected_size)
+        throw std::runtime_error("corrupt LZF data: literal run overflows");
       out.append(reinterpret_cast<const char*>(data + i), n);
       i += n;
       continue;
@@ -33,8 +34,8 @@ std::string lzf_decompress(const uint8_t* data, size_t size, size_t expected_siz
     for (size_t k = 0; k < length; ++k) out.push_back(out[out.size() - offset]);  // may overlap
   }
   if (out.size() != expected_size) {
-    throw std::runtime_error("corrupt LZF data: decompressed " + std::to_string(out.size()) + " bytes, expected " +
-                             std::to_string(expected_size));
+    throw std::runtime_error("corrupt LZF data: decompressed " + std::to_string(out.size()) +
+                             " bytes, expected " + std::to_string(expected_size));
   }
   return out;
 }

@@ -150,9 +150,8 @@ bool fit_up(const MapRanges& map, const Vec3& p, const Vec3& offset, const Vec3&
 bool agree_elsewhere(const VerticalResult& out, double z, const Vec3& axis_down,
                      double range_down_m, const Vec3& axis_up, double range_up_m,
                      const VerticalParams& params, double& z_new) {
-  if (!(std::isfinite(range_down_m) && std::isfinite(range_up_m) &&
-        std::isfinite(out.map_down_m) && std::isfinite(out.map_up_m) && axis_down.z() < -0.5 &&
-        axis_up.z() > 0.5))
+  if (!(std::isfinite(range_down_m) && std::isfinite(range_up_m) && std::isfinite(out.map_down_m) &&
+        std::isfinite(out.map_up_m) && axis_down.z() < -0.5 && axis_up.z() > 0.5))
     return false;
   const double z_down = z + (-axis_down.z()) * (range_down_m - out.map_down_m);
   const double z_up = z - axis_up.z() * (range_up_m - out.map_up_m);

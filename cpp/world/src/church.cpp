@@ -28,11 +28,14 @@ class Builder {
   // [z0, z1] in height, cut by non-overlapping rectangular openings (doors, windows).
   void wall(int along, double s0, double s1, double c0, double c1, double z0, double z1,
             std::vector<Opening> openings, const std::string& label) {
-    std::sort(openings.begin(), openings.end(), [](const Opening& a, const Opening& b) { return a.s0 < b.s0; });
+    std::sort(openings.begin(), openings.end(),
+              [](const Opening& a, const Opening& b) { return a.s0 < b.s0; });
     auto piece = [&](double a0, double a1, double h0, double h1) {
       if (a1 - a0 < 1e-6 || h1 - h0 < 1e-6) return;
-      if (along == 0) box({a0, c0, h0}, {a1, c1, h1}, label);
-      else box({c0, a0, h0}, {c1, a1, h1}, label);
+      if (along == 0)
+        box({a0, c0, h0}, {a1, c1, h1}, label);
+      else
+        box({c0, a0, h0}, {c1, a1, h1}, label);
     };
     double s = s0;
     const double mid = 0.5 * (c0 + c1);
@@ -62,8 +65,8 @@ void add_pews(Builder& b, const ChurchParams& p, Rng& rng) {
       if (rng.chance(0.04)) continue;  // a pew taken away
       const double y_in = side * 0.8, y_out = side * (half - 0.6);
       const double y0 = std::min(y_in, y_out), y1 = std::max(y_in, y_out);
-      b.box({x, y0, 0.40}, {x + 0.42, y1, 0.47}, "pew");           // seat
-      b.box({x + 0.42, y0, 0.40}, {x + 0.48, y1, 0.95}, "pew");    // back rest
+      b.box({x, y0, 0.40}, {x + 0.42, y1, 0.47}, "pew");               // seat
+      b.box({x + 0.42, y0, 0.40}, {x + 0.48, y1, 0.95}, "pew");        // back rest
       b.box({x - 0.02, y0, 0.0}, {x + 0.48, y0 + 0.06, 0.95}, "pew");  // end panels
       b.box({x - 0.02, y1 - 0.06, 0.0}, {x + 0.48, y1, 0.95}, "pew");
     }
@@ -74,10 +77,11 @@ void add_shell(Builder& b, const ChurchParams& p) {
   const double L = p.nave_length_m, half = 0.5 * p.nave_width_m;
   const double W = half + p.aisle_width_m;  // half width inside the outer walls
   const double crown = p.nave_height_m + half;
-  b.box({-kWall - 1.0, -W - kWall - 1.0, -0.3}, {L + half + kWall + 1.0, W + kWall + 1.0, 0.0}, "floor");
+  b.box({-kWall - 1.0, -W - kWall - 1.0, -0.3}, {L + half + kWall + 1.0, W + kWall + 1.0, 0.0},
+        "floor");
   // West facade with the main door.
-  b.wall(1, -W - kWall, W + kWall, -kWall, 0.0, 0.0, crown + 0.6,
-         {{-1.3, 1.3, 0.0, 4.2}}, "facade");
+  b.wall(1, -W - kWall, W + kWall, -kWall, 0.0, 0.0, crown + 0.6, {{-1.3, 1.3, 0.0, 4.2}},
+         "facade");
   // Outer side walls with a window per bay; a side door on the south (-y) wall.
   const double bay = L / p.bays;
   for (const double side : {-1.0, 1.0}) {
@@ -104,14 +108,16 @@ void add_shell(Builder& b, const ChurchParams& p) {
     }
     b.wall(0, 0.0, L, w0, w0 + 0.6, p.aisle_height_m, p.nave_height_m, clerestory, "clerestory");
     // East walls closing the aisles beside the apse.
-    b.box({L, side > 0 ? half : -W - kWall, 0.0}, {L + kWall, side > 0 ? W + kWall : -half,
-          p.aisle_height_m + 0.5}, "wall");
+    b.box({L, side > 0 ? half : -W - kWall, 0.0},
+          {L + kWall, side > 0 ? W + kWall : -half, p.aisle_height_m + 0.5}, "wall");
   }
   // Barrel vault over the nave, apse wall and half dome.
-  b.prims.push_back(Primitive::make_cylinder_shell({0.0, 0.0, p.nave_height_m}, 0, half, 0.5, -0.1, L, "vault")
-                        .clipped({Vec3::UnitZ(), p.nave_height_m}));
-  b.prims.push_back(Primitive::make_cylinder_shell({L, 0.0, 0.0}, 2, half, kWall, 0.0, p.nave_height_m, "apse")
-                        .clipped({Vec3::UnitX(), L}));
+  b.prims.push_back(
+      Primitive::make_cylinder_shell({0.0, 0.0, p.nave_height_m}, 0, half, 0.5, -0.1, L, "vault")
+          .clipped({Vec3::UnitZ(), p.nave_height_m}));
+  b.prims.push_back(
+      Primitive::make_cylinder_shell({L, 0.0, 0.0}, 2, half, kWall, 0.0, p.nave_height_m, "apse")
+          .clipped({Vec3::UnitX(), L}));
   b.prims.push_back(Primitive::make_sphere_shell({L, 0.0, p.nave_height_m}, half, 0.5, "apse dome")
                         .clipped({Vec3::UnitZ(), p.nave_height_m})
                         .clipped({Vec3::UnitX(), L}));
@@ -183,7 +189,8 @@ void add_furnishings(Builder& b, const ChurchParams& p, Rng& rng) {
     for (int i = 1; i < p.bays; ++i) {
       if (!rng.chance(0.8)) continue;
       const double x = i * bay + rng.uniform(-0.3, 0.3), w = rng.uniform(0.35, 0.6);
-      const double z0 = rng.uniform(1.2, 3.0), z1 = z0 + rng.uniform(1.0, 2.5), depth = rng.uniform(0.15, 0.45);
+      const double z0 = rng.uniform(1.2, 3.0), z1 = z0 + rng.uniform(1.0, 2.5),
+                   depth = rng.uniform(0.15, 0.45);
       const double y0 = side > 0 ? W - depth : -W, y1 = side > 0 ? W : -W + depth;
       b.box({x - w, y0, z0}, {x + w, y1, std::min(z1, p.aisle_height_m - 0.3)}, "epitaph");
     }
@@ -192,10 +199,11 @@ void add_furnishings(Builder& b, const ChurchParams& p, Rng& rng) {
   for (int i = 1; i < p.bays; ++i) {
     for (const double side : {-1.0, 1.0}) {
       if (!rng.chance(0.5)) continue;
-      const double x = i * bay, face = rng.chance(0.5) ? 1.0 : -1.0;  // towards the aisle or the nave
+      const double x = i * bay,
+                   face = rng.chance(0.5) ? 1.0 : -1.0;  // towards the aisle or the nave
       const double y = side * (half + 0.3) + face * side * 0.5, z0 = rng.uniform(1.5, 3.5);
-      b.box({x - 0.3, std::min(y, y + face * side * 0.12), z0}, {x + 0.3, std::max(y, y + face * side * 0.12), z0 + 0.8},
-            "plaque");
+      b.box({x - 0.3, std::min(y, y + face * side * 0.12), z0},
+            {x + 0.3, std::max(y, y + face * side * 0.12), z0 + 0.8}, "plaque");
     }
   }
   b.box({L - 1.2, half + 0.6, 0.0}, {L - 0.2, W - 0.4, 1.1}, "side altar");
@@ -205,13 +213,16 @@ void add_furnishings(Builder& b, const ChurchParams& p, Rng& rng) {
 }  // namespace
 
 World make_church(const ChurchParams& p) {
-  require(p.nave_length_m >= 12.0 && p.nave_length_m <= 200.0, "nave_length_m must lie in [12, 200] m");
+  require(p.nave_length_m >= 12.0 && p.nave_length_m <= 200.0,
+          "nave_length_m must lie in [12, 200] m");
   require(p.nave_width_m >= 5.0 && p.nave_width_m <= 40.0, "nave_width_m must lie in [5, 40] m");
   require(p.aisle_width_m >= 2.0 && p.aisle_width_m <= 20.0, "aisle_width_m must lie in [2, 20] m");
   require(p.aisle_height_m >= 4.0, "aisle_height_m must be at least 4 m");
-  require(p.nave_height_m >= p.aisle_height_m + 2.0, "nave_height_m must exceed aisle_height_m by 2 m or more");
+  require(p.nave_height_m >= p.aisle_height_m + 2.0,
+          "nave_height_m must exceed aisle_height_m by 2 m or more");
   require(p.bays >= 2 && p.bays <= 40, "bays must lie in [2, 40]");
-  require(p.nave_length_m / p.bays >= 2.5, "bays are too narrow: nave_length_m / bays must be >= 2.5 m");
+  require(p.nave_length_m / p.bays >= 2.5,
+          "bays are too narrow: nave_length_m / bays must be >= 2.5 m");
   Rng rng(p.seed);
   Builder b;
   add_shell(b, p);

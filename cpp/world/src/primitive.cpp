@@ -19,7 +19,9 @@ struct Interval {
   static Interval all() { return {-kInf, kInf}; }
   static Interval none() { return {kInf, -kInf}; }
   bool empty() const { return lo > hi; }
-  Interval operator&(const Interval& other) const { return {std::max(lo, other.lo), std::min(hi, other.hi)}; }
+  Interval operator&(const Interval& other) const {
+    return {std::max(lo, other.lo), std::min(hi, other.hi)};
+  }
 };
 
 // Parameters at which o + t d lies in [lo, hi] along one axis.
@@ -72,8 +74,8 @@ Primitive Primitive::make_box(const Vec3& min, const Vec3& max, std::string labe
   return p;
 }
 
-Primitive Primitive::make_cylinder(const Vec3& center, int axis, double radius, double lo, double hi,
-                                   std::string label) {
+Primitive Primitive::make_cylinder(const Vec3& center, int axis, double radius, double lo,
+                                   double hi, std::string label) {
   require(axis >= 0 && axis <= 2, "cylinder axis must be 0 (x), 1 (y) or 2 (z)");
   require_positive(radius, "cylinder radius");
   require(hi > lo, "a cylinder needs hi > lo (" + label + ")");
@@ -88,8 +90,9 @@ Primitive Primitive::make_cylinder(const Vec3& center, int axis, double radius, 
   return p;
 }
 
-Primitive Primitive::make_cylinder_shell(const Vec3& center, int axis, double radius, double thickness,
-                                         double lo, double hi, std::string label) {
+Primitive Primitive::make_cylinder_shell(const Vec3& center, int axis, double radius,
+                                         double thickness, double lo, double hi,
+                                         std::string label) {
   Primitive p = make_cylinder(center, axis, radius, lo, hi, std::move(label));
   require_positive(thickness, "shell thickness");
   p.kind = Kind::kCylinderShell;
@@ -97,7 +100,8 @@ Primitive Primitive::make_cylinder_shell(const Vec3& center, int axis, double ra
   return p;
 }
 
-Primitive Primitive::make_sphere_shell(const Vec3& center, double radius, double thickness, std::string label) {
+Primitive Primitive::make_sphere_shell(const Vec3& center, double radius, double thickness,
+                                       std::string label) {
   require_positive(radius, "sphere radius");
   require_positive(thickness, "shell thickness");
   Primitive p;
@@ -172,8 +176,8 @@ double Primitive::intersect(const Vec3& o, const Vec3& d, double t_max) const {
   // Shells: remove the open interior of the inner surface.
   const Interval inner = quadric(o - center, d, kind == Kind::kSphereShell ? -1 : axis, radius);
   if (inner.empty() || inner.hi <= solid.lo || inner.lo >= solid.hi) return solid.lo;
-  if (inner.lo > solid.lo) return solid.lo;          // enters the shell before the hollow
-  if (inner.hi < solid.hi) return inner.hi;          // leaves the hollow into the shell
+  if (inner.lo > solid.lo) return solid.lo;  // enters the shell before the hollow
+  if (inner.hi < solid.hi) return inner.hi;  // leaves the hollow into the shell
   return kInf;
 }
 

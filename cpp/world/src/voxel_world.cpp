@@ -14,7 +14,8 @@ struct Rect {
 };
 
 // Occupied runs along x of row (y, z), merged with the open rectangles of the row before.
-void merge_row(const VoxelGrid& g, int y, int z, std::map<std::pair<int, int>, Rect>& open, std::vector<Rect>& done) {
+void merge_row(const VoxelGrid& g, int y, int z, std::map<std::pair<int, int>, Rect>& open,
+               std::vector<Rect>& done) {
   std::map<std::pair<int, int>, Rect> next;
   for (int x = 0; x < g.dims().x();) {
     if (g.state({x, y, z}) != CellState::kOccupied) {
@@ -48,7 +49,8 @@ World voxel_world(const OccupancyMap& map, const std::string& name) {
   std::vector<Primitive> boxes;
   const auto emit = [&](const Key& k, int z0, int z1) {
     const auto [x0, x1, y0, y1] = k;
-    const Vec3 lo = g.origin_m() + Vec3(x0, y0, z0) * res, hi = g.origin_m() + Vec3(x1 + 1, y1 + 1, z1 + 1) * res;
+    const Vec3 lo = g.origin_m() + Vec3(x0, y0, z0) * res,
+               hi = g.origin_m() + Vec3(x1 + 1, y1 + 1, z1 + 1) * res;
     boxes.push_back(Primitive::make_box(lo, hi, "voxels"));
   };
   for (int z = 0; z < g.dims().z(); ++z) {

@@ -21,13 +21,14 @@ double World::cast(const Vec3& origin_m, const Vec3& direction, double max_range
   return grid_->first_hit(primitives_, origin_m, direction, max_range_m, hit_index, pass_materials);
 }
 
-RayHits World::cast_rays(const PointsRef& origins_m, const PointsRef& directions, double max_range_m,
-                         uint8_t pass_materials) const {
-  return cast_batch(origins_m, directions, max_range_m, [&](const Vec3& o, const Vec3& d, Vec3& hit) {
-    const double r = cast(o, d, max_range_m, nullptr, pass_materials);
-    if (std::isfinite(r)) hit = o + r * d;
-    return r;
-  });
+RayHits World::cast_rays(const PointsRef& origins_m, const PointsRef& directions,
+                         double max_range_m, uint8_t pass_materials) const {
+  return cast_batch(origins_m, directions, max_range_m,
+                    [&](const Vec3& o, const Vec3& d, Vec3& hit) {
+                      const double r = cast(o, d, max_range_m, nullptr, pass_materials);
+                      if (std::isfinite(r)) hit = o + r * d;
+                      return r;
+                    });
 }
 
 MaskVector World::contains(const PointsRef& p_map) const {
@@ -59,7 +60,8 @@ OccupancyMap World::voxelize(double resolution_m) const {
         }
   }
   if (!centers.empty()) {
-    map.insert_occupied(Eigen::Map<const Points>(centers.data()->data(), Eigen::Index(centers.size()), 3));
+    map.insert_occupied(
+        Eigen::Map<const Points>(centers.data()->data(), Eigen::Index(centers.size()), 3));
   }
   return map;
 }

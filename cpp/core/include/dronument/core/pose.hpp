@@ -16,7 +16,9 @@ using Vec2 = Eigen::Vector2d;
 using Pose2 = Eigen::Vector3d;
 
 /// Angle wrapped to (-pi, pi].
-inline double wrap_angle(double a) { return std::remainder(a, 2.0 * M_PI); }
+inline double wrap_angle(double a) {
+  return std::remainder(a, 2.0 * M_PI);
+}
 
 /// Position (metres) and heading (radians) in some frame: the MCL's state.
 struct Pose4 {
@@ -24,9 +26,7 @@ struct Pose4 {
   double yaw = 0.0;
 
   /// this * other: `other` expressed in this pose's heading frame, applied after it.
-  Pose4 compose(const Pose4& other) const {
-    return {apply(other.p), wrap_angle(yaw + other.yaw)};
-  }
+  Pose4 compose(const Pose4& other) const { return {apply(other.p), wrap_angle(yaw + other.yaw)}; }
   /// The pose that undoes this one.
   Pose4 inverse() const {
     const double c = std::cos(yaw), s = std::sin(yaw);

@@ -34,8 +34,8 @@ class InertialNavigator {
 
   /// Starts at rest: roll and pitch from the specific force `accel_mps2` (body frame), the given
   /// heading, position and their 1-sigma uncertainties.
-  void initialize(double t_s, const Vec3& accel_mps2, double yaw_rad, const Vec3& p_world, double sigma_p_m,
-                  double sigma_yaw_rad);
+  void initialize(double t_s, const Vec3& accel_mps2, double yaw_rad, const Vec3& p_world,
+                  double sigma_p_m, double sigma_yaw_rad);
   bool initialized() const { return initialized_; }
   /// Moves the navigation frame so that the vehicle is at `p_world` with heading `yaw_rad`
   /// (velocity turned with it), with new 1-sigma uncertainties of position and heading: how a

@@ -28,11 +28,17 @@ inline Mat3 so3_exp(const Vec3& phi) {
 }
 
 /// Heading (yaw about world z, ZYX convention) of `R_world_body`.
-inline double yaw_of(const Mat3& R_world_body) { return std::atan2(R_world_body(1, 0), R_world_body(0, 0)); }
+inline double yaw_of(const Mat3& R_world_body) {
+  return std::atan2(R_world_body(1, 0), R_world_body(0, 0));
+}
 
-inline Mat3 rot_z(double yaw_rad) { return Eigen::AngleAxisd(yaw_rad, Vec3::UnitZ()).toRotationMatrix(); }
+inline Mat3 rot_z(double yaw_rad) {
+  return Eigen::AngleAxisd(yaw_rad, Vec3::UnitZ()).toRotationMatrix();
+}
 
 /// `R_world_body` without its heading: roll and pitch only (R = Rz(yaw) * tilt).
-inline Mat3 tilt_of(const Mat3& R_world_body) { return rot_z(-yaw_of(R_world_body)) * R_world_body; }
+inline Mat3 tilt_of(const Mat3& R_world_body) {
+  return rot_z(-yaw_of(R_world_body)) * R_world_body;
+}
 
 }  // namespace dronument

@@ -64,7 +64,8 @@ class OccupancyMap {
   RayHits cast_rays_octomap(const PointsRef& origins_m, const PointsRef& directions,
                             double max_range_m) const;
   /// Fast ray casting (RayCaster): range to the entry point of the hit voxel.
-  RayHits cast_rays(const PointsRef& origins_m, const PointsRef& directions, double max_range_m) const;
+  RayHits cast_rays(const PointsRef& origins_m, const PointsRef& directions,
+                    double max_range_m) const;
 
   const octomap::OcTree& tree() const { return *tree_; }
   const VoxelGrid& grid() const;

@@ -33,7 +33,8 @@ class RayCaster {
   double cast(const Vec3& origin_m, const Vec3& direction, double max_range_m, Vec3& hit_m) const;
 
   /// Batch version: origins 1 x 3 (shared) or N x 3; directions N x 3 (normalized here).
-  RayHits cast_rays(const PointsRef& origins_m, const PointsRef& directions, double max_range_m) const;
+  RayHits cast_rays(const PointsRef& origins_m, const PointsRef& directions,
+                    double max_range_m) const;
 
   double resolution_m() const { return resolution_m_; }
   /// Number of bricks holding at least one occupied voxel.
@@ -49,8 +50,8 @@ class RayCaster {
 
   double resolution_m_;
   Vec3 origin_m_;
-  Vec3i dims_;    // voxels, padded to whole bricks
-  Vec3i bricks_;  // bricks per axis
+  Vec3i dims_;                   // voxels, padded to whole bricks
+  Vec3i bricks_;                 // bricks per axis
   std::vector<uint64_t> masks_;  // per brick: bit 16 z + 4 y + x of its voxels, 0 when empty
   std::vector<EmptyBox> boxes_;  // per brick: the empty box it may leap across
 };

@@ -13,6 +13,7 @@ namespace dronument {
 /// Points with station -1 mark occupancy only. Beams longer than `max_range_m` carve nothing.
 /// Occlusion shadows (behind pillars, under pews) stay unknown, as in a real survey.
 OccupancyMap integrate_survey(const PointsRef& p_map, const Eigen::Ref<const IndexVector>& station,
-                              const PointsRef& station_origins_m, double resolution_m, double max_range_m);
+                              const PointsRef& station_origins_m, double resolution_m,
+                              double max_range_m);
 
 }  // namespace dronument

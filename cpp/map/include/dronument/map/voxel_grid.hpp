@@ -43,11 +43,14 @@ class VoxelGrid {
     return origin_m_ + (c.cast<double>().array() + 0.5).matrix() * resolution_m_;
   }
   CellState state(const Vec3i& c) const {
-    return contains(c) ? static_cast<CellState>(states_[index(c.x(), c.y(), c.z())]) : CellState::kUnknown;
+    return contains(c) ? static_cast<CellState>(states_[index(c.x(), c.y(), c.z())])
+                       : CellState::kUnknown;
   }
   const std::vector<uint8_t>& states() const { return states_; }
   std::vector<uint8_t>& states() { return states_; }
-  void set(const Vec3i& c, CellState s) { states_[index(c.x(), c.y(), c.z())] = static_cast<uint8_t>(s); }
+  void set(const Vec3i& c, CellState s) {
+    states_[index(c.x(), c.y(), c.z())] = static_cast<uint8_t>(s);
+  }
   /// Octree key (per axis) of cell (0, 0, 0).
   const Vec3i& first_key() const { return first_key_; }
 

@@ -10,8 +10,8 @@
 
 #include <Eigen/Core>
 
-#include "dronument/core/random.hpp"
 #include "dronument/core/pose.hpp"
+#include "dronument/core/random.hpp"
 #include "dronument/mcl/beams.hpp"
 #include "dronument/mcl/likelihood_field.hpp"
 

@@ -117,8 +117,8 @@ class Localizer {
   void update_target(const Pose4& guess);
   void rebuild_target(const Vec3& origin_map, const Vec3& normal_map);
   IcpResult align_bundle(const Pose4& odo_end, const Pose4& guess, LocalEstimate& le);
-  LocalStatus gate_icp(const IcpResult& res, const Pose4& guess, double t_end_s,
-                       double disagree_m, double disagree_yaw);
+  LocalStatus gate_icp(const IcpResult& res, const Pose4& guess, double t_end_s, double disagree_m,
+                       double disagree_yaw);
   void conclude_icp(LocalEstimate& le);
 
   // Vertical estimate.

@@ -15,11 +15,12 @@ struct LabelledPoints {
   Points points;
   IndexVector labels;
 };
-LabelledPoints voxel_average(const PointsRef& p, const Eigen::Ref<const IndexVector>& labels, double voxel_m);
+LabelledPoints voxel_average(const PointsRef& p, const Eigen::Ref<const IndexVector>& labels,
+                             double voxel_m);
 
 /// The k nearest neighbours of every point (the point itself first), from a k-d tree.
 struct Neighbours {
-  Eigen::Matrix<uint32_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> index;  ///< N x k
+  Eigen::Matrix<uint32_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> index;    ///< N x k
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> distance_m;  ///< N x k
 };
 Neighbours nearest_neighbours(const PointsRef& p, int k);

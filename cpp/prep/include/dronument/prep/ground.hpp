@@ -15,14 +15,16 @@ struct Plane {
   double offset = 0.0;
   double signed_distance(const Vec3& p) const { return normal.dot(p) - offset; }
   /// z of the plane above (x, y).
-  double z_at(double x, double y) const { return (offset - normal.x() * x - normal.y() * y) / normal.z(); }
+  double z_at(double x, double y) const {
+    return (offset - normal.x() * x - normal.y() * y) / normal.z();
+  }
 };
 
 struct GroundFitParams {
-  double band_m = 0.5;           ///< candidates: points within this of the lowest level
+  double band_m = 0.5;             ///< candidates: points within this of the lowest level
   double lowest_quantile = 0.002;  ///< the lowest level is this quantile of z (robust to outliers)
-  double inlier_m = 0.05;        ///< RANSAC inlier distance
-  double max_tilt_deg = 10.0;    ///< the floor's normal may tilt this far from +z
+  double inlier_m = 0.05;          ///< RANSAC inlier distance
+  double max_tilt_deg = 10.0;      ///< the floor's normal may tilt this far from +z
   int iterations = 500;
   double min_inlier_fraction = 0.3;  ///< of the candidates, else there is no floor
 };
@@ -42,6 +44,7 @@ GroundFit fit_ground_plane(const PointsRef& p_map, const GroundFitParams& params
 /// surveyed point within `tolerance_m` of the plane. The footprint is every column of cells
 /// enclosed by the survey's points seen from above (not reachable from outside the survey's
 /// bounds through empty columns).
-Points ground_fill(const PointsRef& p_map, const Plane& plane, double spacing_m, double tolerance_m);
+Points ground_fill(const PointsRef& p_map, const Plane& plane, double spacing_m,
+                   double tolerance_m);
 
 }  // namespace dronument

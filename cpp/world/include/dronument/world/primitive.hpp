@@ -21,7 +21,9 @@ struct HalfSpace {
 enum class Material : uint8_t { kSolid = 0, kGlass = 1, kThin = 2 };
 
 /// Bit of a material in a mask of materials a ray passes through.
-constexpr uint8_t material_bit(Material m) { return uint8_t(1u << uint8_t(m)); }
+constexpr uint8_t material_bit(Material m) {
+  return uint8_t(1u << uint8_t(m));
+}
 
 /// One solid of a world, in the world frame (metres).
 /// - kBox: the axis-aligned box `box`.
@@ -47,8 +49,9 @@ struct Primitive {
   static Primitive make_box(const Vec3& min, const Vec3& max, std::string label = "");
   static Primitive make_cylinder(const Vec3& center, int axis, double radius, double lo, double hi,
                                  std::string label = "");
-  static Primitive make_cylinder_shell(const Vec3& center, int axis, double radius, double thickness,
-                                       double lo, double hi, std::string label = "");
+  static Primitive make_cylinder_shell(const Vec3& center, int axis, double radius,
+                                       double thickness, double lo, double hi,
+                                       std::string label = "");
   static Primitive make_sphere_shell(const Vec3& center, double radius, double thickness,
                                      std::string label = "");
   Primitive& clipped(const HalfSpace& h);

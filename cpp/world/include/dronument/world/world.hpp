@@ -8,8 +8,8 @@
 
 #include "dronument/core/types.hpp"
 #include "dronument/map/occupancy_map.hpp"
-#include "dronument/world/primitive_grid.hpp"
 #include "dronument/world/primitive.hpp"
+#include "dronument/world/primitive_grid.hpp"
 
 namespace dronument {
 
@@ -27,7 +27,8 @@ class World {
 
   /// Exact range along the unit ray to the first solid, +inf if none within `max_range_m`;
   /// solids whose material bit is in `pass_materials` are passed through (default: glass).
-  double cast(const Vec3& origin_m, const Vec3& direction, double max_range_m, int* hit_index = nullptr,
+  double cast(const Vec3& origin_m, const Vec3& direction, double max_range_m,
+              int* hit_index = nullptr,
               uint8_t pass_materials = material_bit(Material::kGlass)) const;
   /// Batch version: origins 1 x 3 (shared) or N x 3; directions N x 3 (normalized here).
   RayHits cast_rays(const PointsRef& origins_m, const PointsRef& directions, double max_range_m,
