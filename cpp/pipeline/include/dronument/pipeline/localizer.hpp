@@ -138,7 +138,7 @@ class Localizer {
   std::vector<Vec2> reference_;
   std::vector<double> weights_;
   PoseFilter filter_;
-  Supervisor supervisor_;
+  Supervisor supervisor_;  // after the stages: its settings are checked after theirs
   std::deque<Scan> pending_;
   size_t global_seen_ = 0;
   double last_imu_t_ = -1e300;
