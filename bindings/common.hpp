@@ -29,5 +29,6 @@ void define_prep(py::module_& m);
 void define_sensors(py::module_& m);
 void define_localization(py::module_& m);
 void define_pipeline(py::module_& m);
+void define_dynamics(py::module_& m);
 
 }  // namespace dronument::bindings

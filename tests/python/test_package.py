@@ -26,7 +26,7 @@ from dronument.localization import (
     TargetSettings,
     VerticalStatus,
 )
-from dronument.sim import ChurchParams, SensorConfig
+from dronument.sim import ChurchParams, MultirotorSettings, SensorConfig
 
 PACKAGE = Path(dronument.__file__).parent
 
@@ -108,6 +108,7 @@ SECTIONS = [
     (LocalizerSettings, _core.GlobalLocalizerParams, set()),
     (TargetSettings, _core.TargetParams, set()),
     (PipelineSettings, _core.PipelineParams, {"global_localizer", "target"}),
+    (MultirotorSettings, _core.MultirotorParams, set()),
 ]
 
 

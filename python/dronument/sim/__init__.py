@@ -1,8 +1,17 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Simulation: analytic worlds and the procedural church (:func:`church`), simulated laser
-surveys, flight trajectories (the paper's trials, waypoints, replayed TUM flights) and every
-sensor stream of a flight (:func:`simulate_flight`)."""
+surveys, flight trajectories (the paper's trials, waypoints, replayed TUM flights), every
+sensor stream of a flight (:func:`simulate_flight`) and the multirotor's dynamics with wind and
+contact (:class:`Multirotor`)."""
 
+from dronument.sim.dynamics import (
+    ContactMonitor,
+    Multirotor,
+    MultirotorRun,
+    MultirotorSettings,
+    MultirotorState,
+    WindField,
+)
 from dronument.sim.flight import (
     DepthCameraSettings,
     ImuSettings,
@@ -26,14 +35,20 @@ from dronument.sim.world import ChurchParams, Primitive, World, church
 __all__ = [
     "PAPER_TRIALS",
     "ChurchParams",
+    "ContactMonitor",
     "Primitive",
     "DepthCameraSettings",
     "FlightTrajectory",
     "ImuSettings",
     "LidarSettings",
+    "Multirotor",
+    "MultirotorRun",
+    "MultirotorSettings",
+    "MultirotorState",
     "RangefinderSettings",
     "SensorConfig",
     "TlsScanner",
+    "WindField",
     "World",
     "WorldEffects",
     "church",
