@@ -265,6 +265,74 @@ def bench_sensors() -> dict[str, dict]:
     }
 
 
+@benchmark("dynamics")
+def bench_dynamics() -> dict[str, dict]:
+    from dronument.sim import Multirotor
+
+    dt_s, flight_s = 0.002, 2.0
+    steps = int(round(flight_s / dt_s))
+    vehicle = Multirotor()
+    # Hover with a small differential wobble so every term of the model is exercised.
+    t = np.arange(steps) * dt_s
+    wobble = 20.0 * np.sin(2.0 * np.pi * t)[:, None] * np.array([1.0, -1.0, 1.0, -1.0])
+    commands = vehicle.hover_command()[None, :] + wobble
+
+    def fly_ours() -> None:
+        vehicle.set_state(p_world=(0.0, 0.0, 5.0))
+        vehicle.run(commands, dt_s, wind_world_mps=(0.5, 0.2, 0.0), floor_height_m=0.0)
+
+    ours = timed(fly_ours, 21)
+    cpu = []
+    for _ in range(21):
+        c0 = time.process_time()
+        fly_ours()
+        cpu.append(time.process_time() - c0)
+    entry = {
+        **ours,
+        "steps": steps,
+        "us_per_step": ours["median_s"] / steps * 1e6,
+        # Wall time on a shared machine includes waiting for a core; CPU time does not.
+        "cpu_us_per_step": float(np.median(cpu)) / steps * 1e6,
+        "what": f"one vehicle, {flight_s:g} s of flight at {1 / dt_s:g} Hz: RK4 per step, 4 rotors "
+        "with motor lag, rotor and body drag, ground effect, floor contact, wind "
+        "(Multirotor.run, one call for all steps)",
+    }
+    results = {"sim.dynamics_step": entry}
+    try:
+        from rotorpy.vehicles.hummingbird_params import quad_params
+        from rotorpy.vehicles.multirotor import Multirotor as RotorPyMultirotor
+    except ImportError:
+        entry["baseline"] = "skipped: rotorpy is not installed (pip install rotorpy)"
+        return results
+    hover = float(np.sqrt(quad_params["mass"] * 9.81 / (4 * quad_params["k_eta"])))
+    initial = {
+        "x": np.array([0.0, 0.0, 5.0]),
+        "v": np.zeros(3),
+        "q": np.array([0.0, 0.0, 0.0, 1.0]),
+        "w": np.zeros(3),
+        "wind": np.array([0.5, 0.2, 0.0]),
+        "rotor_speeds": np.full(4, hover),
+    }
+    baseline = RotorPyMultirotor(quad_params, initial_state=initial, aero=True)
+    rotorpy_commands = hover + wobble
+
+    def fly_rotorpy() -> None:
+        state = {k: np.array(v, dtype=float) for k, v in initial.items()}
+        for k in range(steps):
+            state = baseline.step(state, {"cmd_motor_speeds": rotorpy_commands[k]}, dt_s)
+
+    theirs = timed(fly_rotorpy, 3)
+    results["sim.dynamics_step.rotorpy"] = {
+        **theirs,
+        "steps": steps,
+        "us_per_step": theirs["median_s"] / steps * 1e6,
+        "what": "the same flight in RotorPy's Multirotor.step (hummingbird parameters, aero on, "
+        "SciPy solve_ivp RK45 per step), one Python call per step",
+    }
+    entry["rotorpy_over_ours"] = theirs["median_s"] / ours["median_s"]
+    return results
+
+
 PREPARE_CHILD = """
 import json, resource, sys, time
 import numpy as np
