@@ -71,7 +71,10 @@ lint: $(STAMPS)/venv
 
 test: setup lint test-cpp test-python
 
+BENCH_BASELINES := rotorpy==3.0.0 osqp==1.1.3
+
 bench: setup
+	$(PY) -m pip install -q $(BENCH_BASELINES)
 	$(PY) bench/run.py --output bench/results.json
 
 format: $(STAMPS)/venv
