@@ -333,6 +333,129 @@ def bench_dynamics() -> dict[str, dict]:
     return results
 
 
+def _circle(t_s: float, radius_m: float = 2.0, speed_mps: float = 2.5, height_m: float = 2.0):
+    """Position, velocity, acceleration and jerk on a circle flown counter-clockwise."""
+    w = speed_mps / radius_m
+    c, s = np.cos(w * t_s), np.sin(w * t_s)
+    p = np.array([radius_m * c, radius_m * s, height_m])
+    v = radius_m * w * np.array([-s, c, 0.0])
+    a = -radius_m * w * w * np.array([c, s, 0.0])
+    j = radius_m * w**3 * np.array([s, -c, 0.0])
+    return p, v, a, j
+
+
+@benchmark("loop")
+def bench_loop() -> dict[str, dict]:
+    from dronument import _core
+
+    flight_s, settle_s = 20.0, 5.0
+    dt_s, every = 0.002, 5  # dynamics, rate loop and mixer at 500 Hz; SO(3) controller at 100 Hz
+    steps = int(round(flight_s / dt_s))
+    references = [_circle(k * dt_s) for k in range(steps + 1)]
+    rmse: dict[str, float] = {}
+
+    def fly_ours() -> None:
+        vehicle = _core.Multirotor(_core.MultirotorParams())
+        so3, rate, mixer = _core.So3Controller(), _core.RateController(), _core.Mixer()
+        start = _core.MultirotorState()
+        start.p_world, start.v_world = references[0][0], references[0][1]
+        start.rotor_speed_rad_s = vehicle.hover_command()
+        vehicle.set_state(start)
+        estimate, reference = _core.StateEstimate(), _core.TrackingReference()
+        errors, saturated = [], False
+        for k in range(steps):
+            s = vehicle.state
+            if k % every == 0:
+                estimate.p_world, estimate.v_world = s.p_world, s.v_world  # perfect state
+                estimate.q_world_body, estimate.omega_body = s.q_world_body, s.omega_body
+                p, v, a, j = references[k]
+                reference.p_world, reference.v_world, reference.a_world, reference.j_world = (
+                    p,
+                    v,
+                    a,
+                    j,
+                )
+                command = so3.update(estimate, reference)
+            torque = rate.update(command.omega_body_rad_s, s.omega_body, dt_s, saturated)
+            rotors = mixer.mix(command.thrust_n, torque.torque_body_nm)
+            saturated = rotors.saturated
+            vehicle.step(dt_s, rotors.rotor_speed_cmd_rad_s)
+            if (k + 1) * dt_s >= settle_s:
+                errors.append(vehicle.state.p_world - references[k + 1][0])
+        rmse["ours"] = float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
+
+    ours = timed(fly_ours, 3)
+    entry = {
+        **ours,
+        "steps": steps,
+        "us_per_step": ours["median_s"] / steps * 1e6,
+        "realtime_factor": flight_s / ours["median_s"],
+        "tracking_rmse_m": rmse["ours"],
+        "what": f"circle of 2 m radius at 2.5 m/s for {flight_s:g} s with perfect state: dynamics, "
+        "rate loop and mixer at 500 Hz, SO(3) controller at 100 Hz, one Python call per block per "
+        f"step (Python-driven; no batch loop in C++ yet); RMSE after {settle_s:g} s",
+    }
+    results = {"loop.ours": entry}
+    try:
+        from rotorpy.controllers.quadrotor_control import SE3Control
+        from rotorpy.vehicles.crazyflie_params import quad_params
+        from rotorpy.vehicles.multirotor import Multirotor as RotorPyMultirotor
+    except ImportError:
+        entry["baseline"] = "skipped: rotorpy is not installed (pip install rotorpy)"
+        return results
+    rp_dt_s = 0.01
+    rp_steps = int(round(flight_s / rp_dt_s))
+
+    def flat(t_s: float) -> dict:
+        p, v, a, j = _circle(t_s, height_m=0.0)
+        zero = np.zeros(3)
+        return {
+            "x": p,
+            "x_dot": v,
+            "x_ddot": a,
+            "x_dddot": j,
+            "x_ddddot": zero,
+            "yaw": 0.0,
+            "yaw_dot": 0.0,
+            "yaw_ddot": 0.0,
+        }
+
+    def fly_rotorpy() -> None:
+        hover = float(np.sqrt(quad_params["mass"] * 9.81 / (4 * quad_params["k_eta"])))
+        first = flat(0.0)
+        state = {
+            "x": first["x"],
+            "v": first["x_dot"],
+            "q": np.array([0.0, 0.0, 0.0, 1.0]),
+            "w": np.zeros(3),
+            "wind": np.zeros(3),
+            "rotor_speeds": np.full(4, hover),
+        }
+        vehicle = RotorPyMultirotor(quad_params, initial_state=state, aero=False)
+        controller = SE3Control(quad_params)
+        errors = []
+        for k in range(rp_steps):
+            control = controller.update(k * rp_dt_s, state, flat(k * rp_dt_s))
+            state = vehicle.step(state, control, rp_dt_s)
+            if (k + 1) * rp_dt_s >= settle_s:
+                errors.append(state["x"] - flat((k + 1) * rp_dt_s)["x"])
+        rmse["rotorpy"] = float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
+
+    theirs = timed(fly_rotorpy, 3)
+    results["loop.rotorpy"] = {
+        **theirs,
+        "steps": rp_steps,
+        "us_per_step": theirs["median_s"] / rp_steps * 1e6,
+        "realtime_factor": flight_s / theirs["median_s"],
+        "tracking_rmse_m": rmse["rotorpy"],
+        "what": "the same circle in RotorPy: SE3Control in its own Multirotor (Crazyflie "
+        "parameters, aero off, SciPy RK45 per step) at 100 Hz; RMSE after 5 s",
+    }
+    # Per simulated second: ours steps five times as often.
+    entry["rotorpy_over_ours"] = theirs["median_s"] / ours["median_s"]
+    return results
+
+
 PREPARE_CHILD = """
 import json, resource, sys, time
 import numpy as np
