@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include "common.hpp"
+#include "dronument/control/flight_control.hpp"
 #include "dronument/control/mixer.hpp"
 #include "dronument/control/rate_controller.hpp"
 #include "dronument/control/so3_controller.hpp"
@@ -107,6 +108,31 @@ void define_control(py::module_& m) {
                              [](const Mixer& x) { return Eigen::MatrixXd(x.allocation()); })
       .def_property_readonly("min_rotor_thrust_n", &Mixer::min_rotor_thrust_n)
       .def_property_readonly("max_rotor_thrust_n", &Mixer::max_rotor_thrust_n);
+  py::class_<FlightControlOutput>(m, "FlightControlOutput")
+      .def_readonly("rotor_speed_cmd_rad_s", &FlightControlOutput::rotor_speed_cmd_rad_s)
+      .def_readonly("status", &FlightControlOutput::status)
+      .def_readonly("tilt_limited", &FlightControlOutput::tilt_limited)
+      .def_readonly("thrust_limited", &FlightControlOutput::thrust_limited)
+      .def_readonly("mixer_saturated", &FlightControlOutput::mixer_saturated);
+  py::class_<FlightControl>(m, "FlightControl")
+      .def(py::init<const So3ControllerParams&, const RateControllerParams&,
+                    const MultirotorParams&, int>(),
+           py::arg("so3") = So3ControllerParams{}, py::arg("rate") = RateControllerParams{},
+           py::arg("vehicle") = MultirotorParams{}, py::arg("control_every") = 5)
+      .def("step", &FlightControl::step, py::arg("estimate"), py::arg("reference"), py::arg("dt_s"))
+      .def_property_readonly("last_command", &FlightControl::last_command)
+      .def("reset", &FlightControl::reset);
+  m.def(
+      "fly_with_perfect_state",
+      [](const MultirotorParams& vehicle, FlightControl& control, const MultirotorState& start,
+         const std::vector<TrackingReference>& references, double dt_s, const Vec3& wind) {
+        py::gil_scoped_release unlocked;
+        return fly_with_perfect_state(vehicle, control, start, references, dt_s, wind);
+      },
+      py::arg("vehicle"), py::arg("control"), py::arg("start"), py::arg("references"),
+      py::arg("dt_s"), py::arg("wind_world_mps") = Vec3::Zero(),
+      "Positions (N x 3) of the vehicle flown along one reference per step with its true state "
+      "fed back");
 }
 
 }  // namespace dronument::bindings

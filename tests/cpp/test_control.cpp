@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "dronument/control/flight_control.hpp"
 #include "dronument/control/mixer.hpp"
 #include "dronument/control/rate_controller.hpp"
 #include "dronument/control/so3_controller.hpp"
@@ -27,32 +28,26 @@ StateEstimate perfect_estimate(const Multirotor& v) {
 struct Loop {
   MultirotorParams params;
   Multirotor vehicle;
-  So3Controller so3;
-  RateController rate;
-  Mixer mixer;
-  So3Command command;
-  bool saturated = false;
-  long steps = 0;
+  FlightControl control;
 
   explicit Loop(const So3ControllerParams& so3_params = {})
-      : vehicle(params), so3(so3_params, params), rate({}, params), mixer(params) {}
+      : vehicle(params), control(so3_params, {}, params, kSo3Every) {}
 
   void start(const Vec3& p_world, const Vec3& v_world = Vec3::Zero()) {
+    vehicle.set_state(start_state(p_world, v_world));
+  }
+  MultirotorState start_state(const Vec3& p_world, const Vec3& v_world) const {
     MultirotorState s;
     s.p_world = p_world;
     s.v_world = v_world;
     s.rotor_speed_rad_s = vehicle.hover_command();
-    vehicle.set_state(s);
+    return s;
   }
-
   void step(const TrackingReference& reference) {
-    if (steps++ % kSo3Every == 0) command = so3.update(perfect_estimate(vehicle), reference);
-    const RateCommand torque =
-        rate.update(command.omega_body_rad_s, vehicle.state().omega_body, kDt, saturated);
-    const MixerOutput rotors = mixer.mix(command.thrust_n, torque.torque_body_nm);
-    saturated = rotors.saturated();
-    vehicle.step(kDt, rotors.rotor_speed_cmd_rad_s);
+    const FlightControlOutput out = control.step(perfect_estimate(vehicle), reference, kDt);
+    vehicle.step(kDt, out.rotor_speed_cmd_rad_s);
   }
+  const So3Command& command() const { return control.last_command(); }
   const Vec3& p() const { return vehicle.state().p_world; }
 };
 
@@ -113,8 +108,8 @@ TEST(Control, HoverHoldsWithinOneCentimetre) {
     worst = std::max(worst, (loop.p() - p0).norm());
   }
   EXPECT_LT(worst, 0.01);
-  EXPECT_EQ(loop.command.status, ControlStatus::kOk);
-  EXPECT_FALSE(loop.command.tilt_limited || loop.command.thrust_limited);
+  EXPECT_EQ(loop.command().status, ControlStatus::kOk);
+  EXPECT_FALSE(loop.command().tilt_limited || loop.command().thrust_limited);
 }
 
 TEST(Control, HoldsAHeading) {
@@ -308,4 +303,25 @@ TEST(Control, BadParamsAreRefused) {
   RateControllerParams r;
   r.kp_per_s.z() = -1.0;
   EXPECT_THROW(RateController{r}, std::invalid_argument);
+}
+
+TEST(Control, BatchPerfectStateLoopMatchesTheStepwiseOne) {
+  Loop loop;
+  const Vec3 centre(0.0, 0.0, 2.0);
+  const TrackingReference r0 = on_circle(centre, 2.0, 2.5, 0.0);
+  const MultirotorState start = loop.start_state(r0.p_world, r0.v_world);
+  loop.vehicle.set_state(start);
+  std::vector<TrackingReference> refs;
+  for (long k = 0; k < 2000; ++k) refs.push_back(on_circle(centre, 2.0, 2.5, k * kDt));
+  Points stepwise(Eigen::Index(refs.size()), 3);
+  for (size_t k = 0; k < refs.size(); ++k) {
+    loop.step(refs[k]);
+    stepwise.row(Eigen::Index(k)) = loop.p().transpose();
+  }
+  FlightControl batch_control({}, {}, loop.params, kSo3Every);
+  const Points batch = fly_with_perfect_state(loop.params, batch_control, start, refs, kDt);
+  EXPECT_EQ(batch, stepwise);  // the same arithmetic in the same order
+  EXPECT_THROW(FlightControl({}, {}, loop.params, 0), std::invalid_argument);
+  EXPECT_THROW(fly_with_perfect_state(loop.params, batch_control, start, refs, 0.0),
+               std::invalid_argument);
 }
