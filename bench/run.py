@@ -288,7 +288,11 @@ def bench_dynamics() -> dict[str, dict]:
         fly_ours()
         cpu.append(time.process_time() - c0)
     entry = {
-        **ours,
+        # median_s and min_s are per vehicle step; the flight's own times are kept beside them.
+        "median_s": ours["median_s"] / steps,
+        "min_s": ours["min_s"] / steps,
+        "n": ours["n"],
+        "flight_median_s": ours["median_s"],
         "steps": steps,
         "us_per_step": ours["median_s"] / steps * 1e6,
         # Wall time on a shared machine includes waiting for a core; CPU time does not.
