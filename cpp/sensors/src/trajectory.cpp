@@ -81,6 +81,7 @@ BodyState Trajectory::at(double t_s) const {
   const Eigen::AngleAxisd delta(R0.transpose() * R1);
   const double span = std::min(t_s + h, t_end()) - std::max(t_s - h, t_begin());
   s.omega_body = span > 0 ? Vec3(delta.axis() * delta.angle() / span) : Vec3::Zero();
+  s.specific_force_body = s.R_world_body.transpose() * (s.a_world + Vec3(0, 0, kGravity));
   return s;
 }
 

@@ -19,6 +19,9 @@ struct BodyState {
   Vec3 a_world = Vec3::Zero();
   Mat3 R_world_body = Mat3::Identity();
   Vec3 omega_body = Vec3::Zero();  ///< angular velocity in the body frame, rad/s
+  /// What an ideal accelerometer at the body origin reads (R_world_body^T (a_world - g_world)),
+  /// m/s^2; filled by `at`, not by `pose_at`.
+  Vec3 specific_force_body = Vec3::Zero();
 };
 
 /// Samples (t, p, v, a, yaw) interpolated linearly; attitude from thrust direction and yaw.
