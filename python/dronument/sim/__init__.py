@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Simulation: analytic worlds and the procedural church (:func:`church`), simulated laser
 surveys, flight trajectories (the paper's trials, waypoints, replayed TUM flights), every
-sensor stream of a flight (:func:`simulate_flight`) and the multirotor's dynamics with wind and
+sensor stream of a flight (:func:`simulate_flight`, or polled step by step with
+:class:`LiveSensors`) and the multirotor's dynamics with wind and
 contact (:class:`Multirotor`)."""
 
 from dronument.sim.dynamics import (
@@ -21,6 +22,7 @@ from dronument.sim.flight import (
     WorldEffects,
     simulate_flight,
 )
+from dronument.sim.live import LiveSensors, SensorMessages, StateHistory
 from dronument.sim.survey import TlsScanner, church_stations, free_space_stations, simulate_survey
 from dronument.sim.trajectory import (
     PAPER_TRIALS,
@@ -41,12 +43,15 @@ __all__ = [
     "FlightTrajectory",
     "ImuSettings",
     "LidarSettings",
+    "LiveSensors",
     "Multirotor",
     "MultirotorRun",
     "MultirotorSettings",
     "MultirotorState",
     "RangefinderSettings",
     "SensorConfig",
+    "SensorMessages",
+    "StateHistory",
     "TlsScanner",
     "WindField",
     "World",

@@ -162,7 +162,7 @@ class WorldEffects:
         return rows
 
 
-def _ns(t: FloatArray) -> FloatArray:
+def round_to_ns(t: FloatArray) -> FloatArray:
     """Times rounded to whole nanoseconds, as a log stores them (so logs round-trip exactly)."""
     return np.round(np.asarray(t, np.float64) * 1e9).astype(np.int64) / 1e9
 
@@ -207,26 +207,26 @@ def simulate_flight(
     truth_t = np.arange(t0, t1, 1.0 / sensors.ground_truth_rate_hz)
     p, v, R, omega = native.states(truth_t)
     imus = [
-        {k: (_ns(val) if k == "stamp_s" else np.asarray(val)) for k, val in d.items()}
+        {k: (round_to_ns(val) if k == "stamp_s" else np.asarray(val)) for k, val in d.items()}
         for d in out["imu"]
     ]
     return Flight(
-        scan_stamp_s=_ns(out["scan_stamp_s"]),
+        scan_stamp_s=round_to_ns(out["scan_stamp_s"]),
         scan_range_m=np.asarray(out["scan_range_m"]),
         scan_angle_min_rad=float(out["scan_angle_min_rad"]),
         scan_angle_increment_rad=float(out["scan_angle_increment_rad"]),
         scan_time_increment_s=float(out["scan_time_increment_s"]),
-        range_down_stamp_s=_ns(out["range_down_stamp_s"]),
+        range_down_stamp_s=round_to_ns(out["range_down_stamp_s"]),
         range_down_m=np.asarray(
             out["range_down_m"], np.float32
         ),  # as a sensor_msgs/Range carries it
-        range_up_stamp_s=_ns(out["range_up_stamp_s"]),
+        range_up_stamp_s=round_to_ns(out["range_up_stamp_s"]),
         range_up_m=np.asarray(out["range_up_m"], np.float32),
         imu=imus,
-        depth_stamp_s=_ns(out["depth_stamp_s"]),
+        depth_stamp_s=round_to_ns(out["depth_stamp_s"]),
         depth_m=np.asarray(out["depth_m"]),
         depth_shape=(sensors.depth.height, sensors.depth.width),
-        truth_stamp_s=_ns(truth_t),
+        truth_stamp_s=round_to_ns(truth_t),
         truth_p_world=np.asarray(p),
         truth_v_world=np.asarray(v),
         truth_q_world_body=_quaternions(np.asarray(R)),
