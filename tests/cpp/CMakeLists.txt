@@ -22,3 +22,4 @@ dronument_test(test_local_refinement dronument::refinement dronument::estimation
 dronument_test(test_supervisor dronument::pipeline)
 dronument_test(test_dynamics dronument::dynamics)
 dronument_test(test_control dronument::control dronument::dynamics)
+dronument_test(test_sensor_suite dronument::sensors dronument::dynamics)
