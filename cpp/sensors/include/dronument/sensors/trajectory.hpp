@@ -44,9 +44,11 @@ class Trajectory {
   BodyState pose_at(double t_s) const;
   /// Attitude for acceleration `a_world` and heading `yaw_rad`.
   static Mat3 attitude(const Vec3& a_world, double yaw_rad);
+  /// The samples interpolated at `t_s` (clamped to the span): position, velocity,
+  /// acceleration and the unwrapped yaw.
+  void interpolate(double t_s, Vec3& p, Vec3& v, Vec3& a, double& yaw) const;
 
  private:
-  void interpolate(double t_s, Vec3& p, Vec3& v, Vec3& a, double& yaw) const;
   Mat3 body_attitude(const Vec3& a_world, double yaw_rad) const;
 
   VecX t_;

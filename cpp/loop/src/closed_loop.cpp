@@ -1,0 +1,213 @@
+// SPDX-License-Identifier: BSD-3-Clause
+#include "dronument/loop/closed_loop.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "dronument/core/check.hpp"
+#include "dronument/estimation/so3.hpp"
+
+namespace dronument {
+namespace {
+
+bool finite(const StateEstimate& e) {
+  return e.p_world.allFinite() && e.v_world.allFinite() && e.omega_body.allFinite() &&
+         e.q_world_body.coeffs().allFinite();
+}
+
+// The estimate the controllers read, made of the localizer's outputs alone (map frame):
+// position and heading from the latest fused state (its position carried to `t_s` with the
+// navigator's velocity, at most one IMU period), velocity and attitude from the inertial
+// navigator (the attitude turned to the fused heading), body rates from the latest mean gyro
+// reading minus the navigator's gyro bias. Nothing of the true state is in scope here.
+StateEstimate estimate_from(const Localizer& localizer, const Vec3& gyro_mean, double t_s,
+                            const StateEstimate& before) {
+  const InertialNavigator& nav = localizer.global().navigator();
+  if (!nav.initialized()) return before;
+  StateEstimate e;
+  Vec3 p = nav.p_world();
+  double yaw = nav.yaw_rad();
+  if (!localizer.fused().empty()) {
+    const FusedEstimate& f = localizer.fused().back();
+    p = f.pose.p + nav.v_world() * std::max(0.0, t_s - f.t_s);
+    yaw = f.pose.yaw;
+  }
+  e.p_world = p;
+  e.v_world = nav.v_world();
+  const Mat3 R = rot_z(yaw - nav.yaw_rad()) * nav.R_world_body();
+  e.q_world_body = Eigen::Quaterniond(R).normalized();
+  e.omega_body = gyro_mean - nav.gyro_bias();
+  return e;
+}
+
+MultirotorState start_state(const Trajectory& desired, const ClosedLoopParams& params) {
+  Vec3 p_map, v, a;
+  double yaw = 0.0;
+  desired.interpolate(desired.t_begin(), p_map, v, a, yaw);
+  MultirotorState s;
+  s.p_world = p_map + params.map_origin_world_m;
+  s.q_world_body = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Vec3::UnitZ()));
+  const double rest_z = params.floor_height_world_m + params.vehicle.rest_height_m;
+  const bool on_floor = s.p_world.z() <= rest_z + 0.05;
+  if (on_floor) s.p_world.z() = rest_z;
+  const double spin =
+      on_floor ? params.vehicle.min_rotor_speed_rad_s : hover_rotor_speed_rad_s(params.vehicle);
+  s.rotor_speed_rad_s = RotorVector::Constant(params.vehicle.rotor_count, spin);
+  return s;
+}
+
+}  // namespace
+
+void validate(const ClosedLoopParams& p) {
+  require(p.dt_s > 0.0 && std::isfinite(p.dt_s), "ClosedLoopParams.dt_s must be positive");
+  require(p.control_every >= 1, "ClosedLoopParams.control_every must be at least 1");
+  require(p.map_origin_world_m.allFinite(), "ClosedLoopParams.map_origin_world_m must be finite");
+  require(!std::isnan(p.floor_height_world_m) && p.floor_height_world_m < 1e300,
+          "ClosedLoopParams.floor_height_world_m must be finite or -inf");
+  require(p.takeoff_sigma.allFinite() && (p.takeoff_sigma.array() > 0.0).all(),
+          "ClosedLoopParams.takeoff_sigma must be four positive values");
+  require(p.takeoff_particles >= 1, "ClosedLoopParams.takeoff_particles must be at least 1");
+  require(p.history_horizon_s > 0.0, "ClosedLoopParams.history_horizon_s must be positive");
+  validate(p.vehicle);
+  validate(p.so3);
+  validate(p.rate);
+}
+
+ClosedLoop::ClosedLoop(const World& world, std::vector<Walker> walkers, Dust dust,
+                       const OccupancyMap& map, const PointsRef& points_map,
+                       const Trajectory& desired_map, const ClosedLoopParams& params, uint64_t seed,
+                       std::unique_ptr<ReferenceTracker> tracker)
+    : params_((validate(params), params)),
+      desired_(desired_map),
+      scene_(world, std::move(walkers), dust),
+      vehicle_(params.vehicle),
+      contact_(world, params.vehicle),
+      wind_(params.wind),
+      history_(params.history_horizon_s),
+      sensors_(scene_, params.sensors, seed, desired_map.t_begin()),
+      localizer_(map, points_map, params.pipeline, seed),
+      control_(params.so3, params.rate, params.vehicle, params.control_every),
+      tracker_(tracker ? std::move(tracker) : std::make_unique<DirectReference>(desired_map)),
+      t0_s_(desired_map.t_begin()),
+      t_s_(desired_map.t_begin()) {
+  const MultirotorState start = start_state(desired_, params_);
+  vehicle_.set_state(start);
+  const Vec3 p_map = start.p_world - params_.map_origin_world_m;
+  const double yaw = yaw_of(start.q_world_body.toRotationMatrix());
+  localizer_.set_initial_pose(Pose4{p_map, yaw}, params_.takeoff_sigma, params_.takeoff_particles);
+  estimate_map_.p_world = p_map;  // the known takeoff pose, until the first IMU reading
+  estimate_map_.q_world_body = start.q_world_body;
+  // At rest by construction (the floor's reaction shows only once the dynamics have stepped).
+  const Vec3 g_up(0.0, 0.0, params_.vehicle.gravity_mps2);
+  history_.append(t_s_, start.p_world, Vec3::Zero(), Vec3::Zero(), start.q_world_body, Vec3::Zero(),
+                  start.q_world_body.conjugate() * g_up);
+}
+
+void ClosedLoop::append_state() {
+  const MultirotorState& s = vehicle_.state();
+  const MultirotorOutputs out = vehicle_.outputs();
+  history_.append(t_s_, s.p_world, s.v_world, out.a_world_mps2, s.q_world_body, s.omega_body,
+                  out.specific_force_body_mps2);
+}
+
+bool ClosedLoop::step() {
+  if (collision_) return false;
+  const bool control_tick = steps_ % params_.control_every == 0;
+  // (1) The controllers see the estimate (and the reference made from it) only.
+  if (control_tick) reference_ = tracker_->track(t_s_, estimate_map_);
+  StateEstimate estimate = estimate_map_;
+  if (fault_) fault_(t_s_, estimate);
+  const FlightControlOutput out = control_.step(estimate, reference_, params_.dt_s);
+  if (control_tick) record(estimate, out);
+  // (2) The vehicle flies in the world frame.
+  const Vec3 air = wind_.at(vehicle_.state().p_world);
+  vehicle_.step(params_.dt_s, out.rotor_speed_cmd_rad_s, air, params_.floor_height_world_m);
+  wind_.advance(params_.dt_s);
+  ++steps_;
+  t_s_ = t0_s_ + double(steps_) * params_.dt_s;
+  if ((collision_ = contact_.check(vehicle_, params_.floor_height_world_m))) {
+    collision_->t_s = t_s_;
+    return false;
+  }
+  // (3)-(5) Sensors on the flown states, the localizer on their messages, the next estimate.
+  append_state();
+  feed(sensors_.poll(history_, t_s_));
+  estimate_map_ = estimate_from(localizer_, gyro_mean_, t_s_, estimate_map_);
+  return true;
+}
+
+void ClosedLoop::run_until(double t_s) {
+  require(std::isfinite(t_s), "run_until: t_s must be finite");
+  while (t_s_ < t_s - 0.5 * params_.dt_s && step()) {
+  }
+}
+
+// The messages in time order; at equal times IMUs, then the down and up rangefinders, then
+// scans (as the localizer's stream feeders order them). The IMUs share one clock and their
+// readings are averaged, as the navigator expects.
+void ClosedLoop::feed(const SensorMessages& m) {
+  const double inf = std::numeric_limits<double>::infinity();
+  const Eigen::Index ni = m.imu.empty() ? 0 : m.imu[0].stamp_s.size();
+  const Eigen::Index nd = m.range_down.stamp_s.size(), nu = m.range_up.stamp_s.size();
+  const Eigen::Index ns = m.lidar.stamp_s.size();
+  Eigen::Index i = 0, d = 0, u = 0, s = 0;
+  std::vector<float> row(size_t(m.lidar.range_m.cols()));
+  while (i < ni || d < nd || u < nu || s < ns) {
+    const double ti = i < ni ? m.imu[0].stamp_s[i] : inf;
+    const double td = d < nd ? m.range_down.stamp_s[d] : inf;
+    const double tu = u < nu ? m.range_up.stamp_s[u] : inf;
+    const double ts = s < ns ? m.lidar.stamp_s[s] : inf;
+    const double t = std::min({ti, td, tu, ts});
+    if (ti == t) {
+      Vec3 gyro = Vec3::Zero(), accel = Vec3::Zero();
+      for (const ImuReadings& imu : m.imu) {
+        gyro += imu.gyro_rps.row(i).transpose();
+        accel += imu.accel_mps2.row(i).transpose();
+      }
+      gyro_mean_ = gyro / double(m.imu.size());
+      localizer_.add_imu(ti, gyro_mean_, accel / double(m.imu.size()));
+      ++i;
+    } else if (td == t) {
+      localizer_.add_range(td, false, m.range_down.range_m[d++]);
+    } else if (tu == t) {
+      localizer_.add_range(tu, true, m.range_up.range_m[u++]);
+    } else {
+      for (Eigen::Index k = 0; k < m.lidar.range_m.cols(); ++k)
+        row[size_t(k)] = m.lidar.range_m(s, k);
+      localizer_.add_scan(ts, row, m.lidar.angle_min_rad, m.lidar.angle_increment_rad,
+                          m.lidar.time_increment_s);
+      ++s;
+    }
+  }
+}
+
+void ClosedLoop::record(const StateEstimate& estimate, const FlightControlOutput& out) {
+  ClosedLoopRecord r;
+  r.t_s = t_s_;
+  const MultirotorState& truth = vehicle_.state();  // evaluation only
+  r.p_true_map = truth.p_world - params_.map_origin_world_m;
+  r.v_true = truth.v_world;
+  r.yaw_true_rad = yaw_of(truth.q_world_body.toRotationMatrix());
+  r.p_est_map = estimate.p_world;
+  r.v_est = estimate.v_world;
+  r.yaw_est_rad = yaw_of(estimate.q_world_body.toRotationMatrix());
+  r.estimate_valid = finite(estimate);
+  Vec3 v, a;
+  desired_.interpolate(t_s_, r.p_des_map, v, a, r.yaw_des_rad);
+  r.yaw_des_rad = wrap_angle(r.yaw_des_rad);
+  r.p_ref_map = reference_.p_world;
+  r.yaw_ref_rad = wrap_angle(reference_.heading_rad);
+  r.rotor_speed_cmd_rad_s.setConstant(std::numeric_limits<double>::quiet_NaN());
+  r.rotor_speed_cmd_rad_s.head(out.rotor_speed_cmd_rad_s.size()) = out.rotor_speed_cmd_rad_s;
+  r.control_status = out.status;
+  r.tilt_limited = out.tilt_limited;
+  r.thrust_limited = out.thrust_limited;
+  r.mixer_saturated = out.mixer_saturated;
+  r.fused_status =
+      localizer_.fused().empty() ? FusedStatus::kUninitialized : localizer_.fused().back().status;
+  records_.push_back(r);
+}
+
+}  // namespace dronument
