@@ -31,5 +31,6 @@ void define_localization(py::module_& m);
 void define_pipeline(py::module_& m);
 void define_dynamics(py::module_& m);
 void define_control(py::module_& m);
+void define_loop(py::module_& m);
 
 }  // namespace dronument::bindings

@@ -13,4 +13,5 @@ PYBIND11_MODULE(_core, m) {
   dronument::bindings::define_pipeline(m);
   dronument::bindings::define_dynamics(m);
   dronument::bindings::define_control(m);
+  dronument::bindings::define_loop(m);
 }

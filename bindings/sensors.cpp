@@ -6,20 +6,11 @@
 #include "dronument/core/check.hpp"
 #include "dronument/sensors/sensor_suite.hpp"
 #include "dronument/sensors/sensors.hpp"
+#include "walkers.hpp"
 
 namespace dronument::bindings {
 
 namespace {
-
-std::vector<Walker> walkers_from(
-    const Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>>& w) {
-  std::vector<Walker> out;
-  for (Eigen::Index i = 0; i < w.rows(); ++i) {
-    out.push_back(Walker{Vec3(w(i, 0), w(i, 1), w(i, 2)), Vec3(w(i, 3), w(i, 4), w(i, 5)), w(i, 6),
-                         w(i, 7), w(i, 8)});
-  }
-  return out;
-}
 
 using Rows4 = Eigen::Ref<const Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>>;
 

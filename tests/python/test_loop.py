@@ -1,0 +1,94 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""The closed loop in the church: the full localization in the feedback loop."""
+
+import numpy as np
+import pytest
+from dronument.sim.trajectory import FlightTrajectory
+
+
+def in_map(trajectory: FlightTrajectory, shift) -> FlightTrajectory:
+    t = trajectory
+    return FlightTrajectory(t.t_s, t.p_world - shift, t.v_world, t.a_world, t.yaw_rad)
+
+
+def church_flight(lmap, hover_s: float = 2.0) -> FlightTrajectory:
+    """Takeoff at (8, 0) (world) to 1.7 m, hover, 3 m along the nave, hover, landing."""
+    from dronument.control.references import concatenate, landing, takeoff
+    from dronument.sim.dynamics import MultirotorSettings
+    from dronument.sim.trajectory import plan
+
+    shift = np.asarray(lmap.origin_shift_m)
+    floor_map = lmap.ground_z(8.0 - shift[0], 0.0 - shift[1])
+    rest = MultirotorSettings().rest_height_m
+    start = np.array([8.0, 0.0, 0.0]) - shift
+    start[2] = floor_map + rest
+    up = takeoff(start, 1.5, hover_s=hover_s)
+    top = up.p_world[-1]
+    leg = plan([top, top + [3.0, 0.0, 0.0]], 0.8, hover_s=[0.0, 1.0])
+    down = landing(leg.p_world[-1], floor_map)
+    return concatenate(up, leg, down)
+
+
+def test_loop_defaults_match_the_experiments_takeoff_sigma():
+    from dronument import _core
+    from dronument.eval.experiments import TAKEOFF_SIGMA
+
+    assert tuple(_core.ClosedLoopParams().takeoff_sigma) == TAKEOFF_SIGMA
+
+
+def test_a_reference_through_a_wall_is_refused_before_flight(church_world, church_lmap):
+    from dronument.control.loop import ClosedLoop
+    from dronument.control.references import hover
+    from dronument.sim.trajectory import plan
+
+    reference = church_flight(church_lmap)
+    top = reference.p_world[np.argmax(reference.p_world[:, 2])]
+    # From the nave sideways through its wall and out of the map.
+    lo, hi = church_lmap.octree.bounds()
+    through = plan([top, [top[0], hi[1] + 2.0, top[2]]], 0.8, hover_s=0.0)
+    with pytest.raises(ValueError, match="refused before flight"):
+        ClosedLoop(church_world, church_lmap, through)
+    with pytest.raises(ValueError, match="refused before flight"):
+        ClosedLoop(church_world, church_lmap, hover([top[0], hi[1] + 2.0, top[2]], 2.0))
+
+
+def test_same_seed_gives_identical_records(church_world, church_lmap):
+    from dronument.control.loop import ClosedLoop
+
+    reference = church_flight(church_lmap)
+    runs = [ClosedLoop(church_world, church_lmap, reference, seed=s).run(2.0) for s in (5, 5, 6)]
+    a, b, c = runs
+    for name in ("p_true_map", "p_est_map", "rotor_speed_cmd_rad_s", "fused_status"):
+        assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+    assert a.p_est_map.tobytes() != c.p_est_map.tobytes()
+
+
+def test_step_and_callbacks(church_world, church_lmap):
+    from dronument.control.loop import ClosedLoop
+
+    loop = ClosedLoop(church_world, church_lmap, church_flight(church_lmap), seed=1)
+    assert loop.step()
+    times = []
+    result = loop.run(0.5, callback=lambda lp: times.append(lp.t_s), callback_rate_hz=10)
+    assert len(times) == 5 and times[-1] == pytest.approx(0.5)
+    assert len(result) == 50 and result.collision is None
+    assert result.rotor_speed_cmd_rad_s.shape == (50, 4)
+    assert np.isfinite(result.rotor_speed_cmd_rad_s).all()
+
+
+@pytest.mark.slow
+def test_takeoff_hover_leg_landing_with_the_localization_in_the_loop(church_world, church_lmap):
+    from dronument.control.loop import ClosedLoop
+
+    reference = church_flight(church_lmap)
+    result = ClosedLoop(church_world, church_lmap, reference, seed=0).run()
+    assert result.collision is None
+    assert result.invalid_input_count() == 0
+    assert result.fused_status_names()[-1] == "local"
+    # Measured (seed 0): tracking RMSE 0.015 m, max 0.042 m, heading 0.05 deg; fused RMSE
+    # 0.015 m (seeds 1 and 2: tracking 0.023 and 0.028 m, max 0.08 and 0.11 m).
+    assert result.tracking_rmse_m < 0.025
+    assert result.tracking_max_m < 0.06
+    assert result.heading_rmse_deg < 0.5
+    assert result.fused_rmse_m < 0.025
+    assert result.p_true_map[-1, 2] == pytest.approx(result.rest_z_map, abs=0.01)  # landed
