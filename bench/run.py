@@ -666,6 +666,65 @@ def bench_pipeline() -> dict[str, dict]:
     return {"pipeline.realtime_factor": entry}
 
 
+def _church_loop_flight(lmap) -> "dronument.sim.trajectory.FlightTrajectory":
+    """About 30 s in the church (map frame): takeoff at (8, 0) (world) to 1.5 m, a 4 x 1.5 m loop of
+    level legs along and across the nave with stops, landing."""
+    from dronument.control.references import concatenate, landing, takeoff
+    from dronument.sim.dynamics import MultirotorSettings
+    from dronument.sim.trajectory import plan
+
+    shift = np.asarray(lmap.origin_shift_m)
+    floor_map = lmap.ground_z(8.0 - shift[0], 0.0 - shift[1])
+    start = np.array([8.0, 0.0, 0.0]) - shift
+    start[2] = floor_map + MultirotorSettings().rest_height_m
+    up = takeoff(start, 1.5, hover_s=1.0)
+    top = up.p_world[-1]
+    legs = [top, top + [4.0, 0.0, 0.0], top + [4.0, -1.5, 0.0], top + [0.0, -1.5, 0.0], top]
+    laps = plan(legs, 1.2, hover_s=[0.0, 0.3, 0.3, 0.3, 0.3])
+    return concatenate(up, laps, landing(laps.p_world[-1], floor_map))
+
+
+@benchmark("closed_loop")
+def bench_closed_loop() -> dict[str, dict]:
+    from dronument.control.loop import ClosedLoop
+    from dronument.eval.experiments import church_survey_map
+
+    world = dronument.church()
+    lmap = church_survey_map(world)
+    reference = _church_loop_flight(lmap)
+    flight_s = 30.0  # of the reference's 38 s: into the landing's descent
+    setup, run, results = [], [], []
+    for repeat in range(4):  # the first is a warm-up
+        t0 = time.perf_counter()
+        loop = ClosedLoop(world, lmap, reference, seed=0)
+        t1 = time.perf_counter()
+        result = loop.run(float(reference.t_s[0]) + flight_s)
+        t2 = time.perf_counter()
+        if repeat:
+            setup.append(t1 - t0)
+            run.append(t2 - t1)
+            results.append(result)
+    entry = {
+        "median_s": float(np.median(run)),
+        "min_s": float(np.min(run)),
+        "n": len(run),
+        "setup_median_s": float(np.median(setup)),
+        "flight_s": flight_s,
+        "realtime_factor": flight_s / float(np.median(run)),
+        "tracking_rmse_m": results[0].tracking_rmse_m,
+        "tracking_max_m": results[0].tracking_max_m,
+        "fused_rmse_m": results[0].fused_rmse_m,
+        "collision": results[0].collision is not None,
+        "what": f"the first {flight_s:.0f} s of a church flight (takeoff, a loop of level legs, "
+        "landing) in "
+        "closed loop: dynamics at 500 Hz, every sensor (lidar, both rangefinders, 3 IMUs, depth "
+        "camera) generated from the flown states, the full localization, the SO(3) controller at "
+        "100 Hz on the estimate; one thread; the loop's set-up (localizer per-map set-up "
+        "included) timed apart (setup_median_s)",
+    }
+    return {"loop.realtime_factor": entry}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--output", type=Path, default=Path("bench/results.json"))
