@@ -92,3 +92,16 @@ def test_takeoff_hover_leg_landing_with_the_localization_in_the_loop(church_worl
     assert result.heading_rmse_deg < 0.5
     assert result.fused_rmse_m < 0.025
     assert result.p_true_map[-1, 2] == pytest.approx(result.rest_z_map, abs=0.01)  # landed
+
+
+def test_stack_effect_wind_with_gusts_is_flown_through(church_world, church_lmap):
+    from dronument.control.loop import ClosedLoop
+    from dronument.sim.dynamics import WindField
+
+    wind = WindField.church_stack_effect(gust_sigma_mps=1.0, seed=2)
+    still = ClosedLoop(church_world, church_lmap, church_flight(church_lmap), seed=0).run(10.0)
+    gusty = ClosedLoop(church_world, church_lmap, church_flight(church_lmap), wind=wind, seed=0)
+    result = gusty.run(10.0)
+    assert result.collision is None
+    assert result.p_true_map.tobytes() != still.p_true_map.tobytes()  # the wind is felt
+    assert result.tracking_rmse_m < 0.06  # measured 0.044 m (max 0.13 m), 1 m/s gusts
