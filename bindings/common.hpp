@@ -30,5 +30,6 @@ void define_sensors(py::module_& m);
 void define_localization(py::module_& m);
 void define_pipeline(py::module_& m);
 void define_dynamics(py::module_& m);
+void define_tracker(py::module_& m);
 
 }  // namespace dronument::bindings

@@ -12,4 +12,5 @@ PYBIND11_MODULE(_core, m) {
   dronument::bindings::define_localization(m);
   dronument::bindings::define_pipeline(m);
   dronument::bindings::define_dynamics(m);
+  dronument::bindings::define_tracker(m);
 }

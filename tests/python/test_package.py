@@ -15,6 +15,7 @@ import dronument
 import numpy as np
 import pytest
 from dronument import _core
+from dronument.control import QpStatus, TrackerSettings
 from dronument.core.settings import native_fields, plain, to_native
 from dronument.localization import (
     FusedStatus,
@@ -109,6 +110,7 @@ SECTIONS = [
     (TargetSettings, _core.TargetParams, set()),
     (PipelineSettings, _core.PipelineParams, {"global_localizer", "target"}),
     (MultirotorSettings, _core.MultirotorParams, set()),
+    (TrackerSettings, _core.TrackerParams, set()),
 ]
 
 
@@ -152,6 +154,7 @@ def test_settings_reach_the_structs_and_bad_values_are_refused():
         (LocalStatus, _core.LocalStatus),
         (VerticalStatus, _core.VerticalStatus),
         (FusedStatus, _core.FusedStatus),
+        (QpStatus, _core.QpStatus),
     ],
 )
 def test_status_enums_mirror_the_cpp_ones(ours, theirs):
