@@ -143,7 +143,7 @@ QpStatus MpcTracker::solve_soft(int axis, int& iterations) {
   if (!(params_.warm_start && data.soft_before)) soft.set_active_set(slack_rows_, slack_sides_);
   const QpStatus status =
       soft.solve(model_.soft_mode(data.braking), data.soft_f, data.soft_d, data.soft_lower,
-                 data.soft_upper, true, params_.max_iterations + 4 * model_.soft_rows());
+                 data.soft_upper, true, params_.max_iterations + 10 * model_.soft_rows());
   iterations += soft.iterations();
   data.soft_before = status == QpStatus::solved;
   return status == QpStatus::solved ? QpStatus::softened : QpStatus::max_iterations;

@@ -42,7 +42,8 @@ struct TrackerParams {
   double slack_weight_quadratic = 0.5;
   /// The applied snap may exceed its bound by this fraction (solver tolerance), no more.
   double snap_tolerance = 0.01;
-  /// Iteration cap of the hard QP; the soft QP (10 N rows) may take 40 N more.
+  /// Iteration cap of the hard QP; the soft QP (10 N rows) may take 100 N more (its slowest solve
+  /// in a 60 s waypoint flight took ~2,300).
   int max_iterations = 400;
   /// Start each QP from the axis' previous active set: the grid moves by one control period, the
   /// length of the first step, so step k of the new horizon lies within step k of the last one.
