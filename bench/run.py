@@ -10,9 +10,12 @@ same inputs, so ratios are meaningful on a noisy shared machine. Single-threaded
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import platform
 import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Callable
@@ -330,6 +333,137 @@ def bench_dynamics() -> dict[str, dict]:
         "SciPy solve_ivp RK45 per step), one Python call per step",
     }
     entry["rotorpy_over_ours"] = theirs["median_s"] / ours["median_s"]
+    return results
+
+
+# OSQP at the tolerances that reproduce our optimum takes tens of ms per QP here, so it solves
+# every 20th update's QPs (1,200 of 24,000) rather than all.
+OSQP_STRIDE = 20
+
+
+@contextlib.contextmanager
+def c_stdout_silenced():
+    """Sends file descriptor 1 (C printf) to /dev/null for the block."""
+    sys.stdout.flush()
+    saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(null)
+        os.close(saved)
+
+
+def waypoint_flight(flight_s: float, period_s: float) -> list[np.ndarray]:
+    """A waypoint per 6 s inside a 6 x 4 x 3 m box, heading turning up to 1.5 rad; seeded."""
+    rng = np.random.default_rng(16)
+    goals = [
+        np.array(
+            [rng.uniform(-3, 3), rng.uniform(-2, 2), rng.uniform(1, 4), rng.uniform(-1.5, 1.5)]
+        )
+        for _ in range(int(np.ceil(flight_s / 6.0)))
+    ]
+    return [goals[int(i * period_s // 6.0)] for i in range(int(round(flight_s / period_s)))]
+
+
+@benchmark("control")
+def bench_control() -> dict[str, dict]:
+    from dronument.control import MpcTracker, QpStatus
+
+    tracker = MpcTracker()
+    period_s, flight_s = tracker.settings.control_period_s, 60.0
+    goals = waypoint_flight(flight_s, period_s)
+    per_update, qps, softened, iterations = [], [], 0, []
+    for i, goal in enumerate(goals):
+        out = tracker.update(i * period_s, goal)
+        per_update.append(sum(out.solve_time_s))
+        softened += sum(s == QpStatus.SOFTENED for s in out.status)
+        iterations.append(sum(out.iterations))
+        assert all(s in (QpStatus.SOLVED, QpStatus.SOFTENED) for s in out.status), out.status
+        qps.append([(tracker.axis_qp(a), out.braking[a]) for a in range(4)])
+    ours = np.asarray(per_update)
+    entry = {
+        "median_s": float(np.median(ours)),
+        "min_s": float(np.min(ours)),
+        "p99_s": float(np.percentile(ours, 99)),
+        "n": len(ours),
+        "softened_qps": int(softened),
+        "median_iterations_per_update": float(np.median(iterations)),
+        "what": f"one MpcTracker update's four warm-started QP solves (x, y, z, heading; 40 "
+        f"steps, dual active set), timed in C++; median and p99 over a {flight_s:g} s waypoint "
+        f"flight at {1 / period_s:g} Hz (a new waypoint every 6 s)",
+    }
+    results = {"control.mpc_solve": entry}
+    try:
+        import osqp
+        import scipy.sparse as sparse
+    except ImportError:
+        entry["baseline"] = "skipped: osqp is not installed (pip install osqp)"
+        return results
+    settings = {
+        "verbose": False,
+        "eps_abs": 1e-10,
+        "eps_rel": 1e-10,
+        "max_iter": 200000,
+        "polishing": True,
+        "polish_refine_iter": 10,
+        "warm_starting": True,
+    }
+    solvers: dict[tuple, osqp.OSQP] = {}
+    theirs, worst_objective, worst_solution, failures = [], 0.0, 0.0, 0
+    sampled = qps[::OSQP_STRIDE]
+    for update in sampled:
+        seconds = 0.0
+        for axis, (qp, braking) in enumerate(update):
+            key = (axis, qp.softened, braking)  # one solver per Hessian, warm along the flight
+            if key not in solvers:
+                solver = osqp.OSQP()
+                solver.setup(
+                    sparse.triu(qp.H, format="csc"),
+                    qp.f,
+                    sparse.csc_matrix(qp.A),
+                    qp.lower,
+                    qp.upper,
+                    **settings,
+                )
+                solvers[key] = solver
+            else:
+                solvers[key].update(q=qp.f, l=qp.lower, u=qp.upper)
+            with c_stdout_silenced():  # OSQP's C code prints polishing notes even when quiet
+                result = solvers[key].solve()
+            seconds += result.info.update_time + result.info.solve_time + result.info.polish_time
+            if result.info.status_val != 1:  # 1: solved
+                failures += 1
+                continue
+            worst_objective = max(
+                worst_objective,
+                abs(result.info.obj_val - qp.objective) / (1.0 + abs(qp.objective)),
+            )
+            worst_solution = max(
+                worst_solution,
+                float(np.linalg.norm(result.x - qp.solution) / (1.0 + np.linalg.norm(qp.solution))),
+            )
+        theirs.append(seconds)
+    baseline = np.asarray(theirs)
+    ours_sampled = ours[::OSQP_STRIDE]
+    results["control.mpc_solve.osqp"] = {
+        "median_s": float(np.median(baseline)),
+        "min_s": float(np.min(baseline)),
+        "p99_s": float(np.percentile(baseline, 99)),
+        "n": len(baseline),
+        "osqp_version": osqp.__version__,
+        "settings": {k: v for k, v in settings.items() if k != "verbose"},
+        "not_solved": failures,
+        "max_relative_objective_difference": worst_objective,
+        "max_relative_solution_difference": worst_solution,
+        "ours_median_s_same_updates": float(np.median(ours_sampled)),
+        "what": f"OSQP on the same exported QPs (H, f, A, bounds of each axis) of every "
+        f"{OSQP_STRIDE}th update of the flight, one solver per axis and Hessian, warm-started "
+        "from the previous sampled update; per update the sum of OSQP's own update, solve and "
+        "polish times over the four axes",
+    }
+    entry["osqp_over_ours"] = float(np.median(baseline) / np.median(ours_sampled))
     return results
 
 
