@@ -15,7 +15,13 @@ import dronument
 import numpy as np
 import pytest
 from dronument import _core
-from dronument.control import ControlStatus, RateControllerSettings, So3ControllerSettings
+from dronument.control import (
+    ControlStatus,
+    QpStatus,
+    RateControllerSettings,
+    So3ControllerSettings,
+    TrackerSettings,
+)
 from dronument.core.settings import native_fields, plain, to_native
 from dronument.localization import (
     FusedStatus,
@@ -112,6 +118,7 @@ SECTIONS = [
     (MultirotorSettings, _core.MultirotorParams, set()),
     (So3ControllerSettings, _core.So3ControllerParams, set()),
     (RateControllerSettings, _core.RateControllerParams, set()),
+    (TrackerSettings, _core.TrackerParams, set()),
 ]
 
 
@@ -156,6 +163,7 @@ def test_settings_reach_the_structs_and_bad_values_are_refused():
         (VerticalStatus, _core.VerticalStatus),
         (FusedStatus, _core.FusedStatus),
         (ControlStatus, _core.ControlStatus),
+        (QpStatus, _core.QpStatus),
     ],
 )
 def test_status_enums_mirror_the_cpp_ones(ours, theirs):

@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Control: the SO(3) acceleration-tracking controller, the autopilot's body-rate loop and the
-mixer to rotor speeds."""
+"""Control: the MPC tracker (:class:`MpcTracker`, a virtual vehicle per axis driven by a horizon
+QP towards the desired trajectory, whose smooth state the controller tracks), the SO(3)
+acceleration-tracking controller, the autopilot's body-rate loop and the mixer to rotor speeds,
+and the closed loop (:mod:`dronument.control.loop`)."""
 
 from dronument.control.attitude import (
     AttitudeCommand,
@@ -15,17 +17,31 @@ from dronument.control.attitude import (
     StateEstimate,
     TrackingReference,
 )
+from dronument.control.tracker import (
+    AxisLimits,
+    AxisQp,
+    MpcTracker,
+    QpStatus,
+    TrackerOutput,
+    TrackerSettings,
+)
 
 __all__ = [
     "AttitudeCommand",
+    "AxisLimits",
+    "AxisQp",
     "ControlStatus",
     "Mixer",
     "MixerOutput",
+    "MpcTracker",
+    "QpStatus",
     "RateCommand",
     "RateController",
     "RateControllerSettings",
     "So3Controller",
     "So3ControllerSettings",
     "StateEstimate",
+    "TrackerOutput",
+    "TrackerSettings",
     "TrackingReference",
 ]
