@@ -201,3 +201,29 @@ def test_survey_prepare_simulate_localize(tmp_path):
         ],
     )
     assert bad.exit_code == 2 and "error" in bad.output
+
+
+def test_fly_writes_the_flight_and_refuses_a_reference_through_a_wall(tmp_path):
+    runner = CliRunner()
+    good = tmp_path / "nave.txt"
+    good.write_text("# x y z yaw\n10 0 1.5 0\n12 0 1.5 0.3\n")
+    result = runner.invoke(app, ["fly", "-o", str(tmp_path / "fly"), "--waypoints", str(good)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((tmp_path / "fly" / "flight.json").read_text())
+    assert set(summary) >= {
+        "tracking_rmse_m",
+        "tracking_max_m",
+        "heading_rmse_deg",
+        "fused_rmse_m",
+        "collisions",
+        "realtime_factor",
+    }
+    assert summary["collisions"] == 0 and summary["tracking_rmse_m"] < 0.1
+    assert summary["fused_rmse_m"] < 0.1
+    assert (tmp_path / "fly" / "flight.png").stat().st_size > 10_000
+    assert len((tmp_path / "fly" / "records.csv").read_text().splitlines()) > 100
+    wall = tmp_path / "wall.txt"
+    wall.write_text("15 0 2\n15 -12 2\n")
+    refused = runner.invoke(app, ["fly", "-o", str(tmp_path / "no"), "--waypoints", str(wall)])
+    assert refused.exit_code != 0 and "refused" in refused.output
+    assert not (tmp_path / "no").exists()  # nothing flew, nothing was written
