@@ -123,19 +123,11 @@ def bench_raycast() -> dict[str, dict]:
 def bench_mcl() -> dict[str, dict]:
     from dronument import _core
     from dronument.core.settings import to_native
+    from dronument.eval.experiments import church_survey_map
     from dronument.localization import MclSettings
-    from dronument.map import prepare_map
-    from dronument.sim import TlsScanner, church_stations, simulate_survey
 
     world = dronument.church()
-    survey = simulate_survey(
-        world,
-        church_stations(count=4, loft=True),
-        TlsScanner(azimuth_step_deg=0.4, elevation_step_deg=0.4),
-        seed=1,
-        progress=False,
-    )
-    octree = prepare_map([survey], progress=False).octree
+    octree = church_survey_map(world).octree
     rng = np.random.default_rng(0)
     # One observation: 60 lidar beams and both rangefinders from a pose in the nave, cast into
     # the world (heading frame = world frame at yaw 0).

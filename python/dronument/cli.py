@@ -230,11 +230,8 @@ def simulate(
     try:
         world = church(seed=seed)
         trajectory = replay_tum(tum, world) if tum else paper_trial(trial, world)
-        walkers = tuple(
-            (6.0 + 4 * i, -0.3, 0.0, 24.0 - 3 * i, 0.3, 0.0, 1.1, 0.25, 1.75) for i in range(people)
-        )
         effects = WorldEffects(
-            walkers=walkers,
+            walkers=_nave_walkers(people),
             dust_probability=dust,
             moved_labels=("pew",) if moved else (),
             moved_offset_m=(0.3, 0.0, 0.0),
@@ -808,6 +805,13 @@ def fly(
     )
 
 
+def _nave_walkers(people: int) -> tuple:
+    """`people` walking back and forth along the nave (rows as WorldEffects takes them)."""
+    return tuple(
+        (6.0 + 4 * i, -0.3, 0.0, 24.0 - 3 * i, 0.3, 0.0, 1.1, 0.25, 1.75) for i in range(people)
+    )
+
+
 def _fly_inputs(trial, waypoints, tum, seed, people, dust, gust):
     """The world, its map from a simulated survey, the reference in the map frame, the effects
     and the wind of a `fly` command."""
@@ -835,10 +839,7 @@ def _fly_inputs(trial, waypoints, tum, seed, people, dust, gust):
     reference = FlightTrajectory(
         desired.t_s, desired.p_world - shift, desired.v_world, desired.a_world, desired.yaw_rad
     )
-    walkers = tuple(
-        (6.0 + 4 * i, -0.3, 0.0, 24.0 - 3 * i, 0.3, 0.0, 1.1, 0.25, 1.75) for i in range(people)
-    )
-    effects = WorldEffects(walkers=walkers, dust_probability=dust)
+    effects = WorldEffects(walkers=_nave_walkers(people), dust_probability=dust)
     wind = WindField.church_stack_effect(gust_sigma_mps=gust, seed=seed) if gust > 0 else None
     return world, lmap, reference, effects, wind
 

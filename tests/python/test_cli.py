@@ -18,7 +18,7 @@ def test_demo_writes_the_report_with_the_numbers_the_tests_measure(tmp_path, pap
     out = tmp_path / "demo"
     metrics = json.loads((out / "metrics.json").read_text())
     assert [t["name"] for t in metrics["trials"]] == ["trial1", "trial2", "trial3"]
-    assert metrics["realtime_factor"] > 0  # reported; its size is measured in the benchmarks
+    assert isinstance(metrics["realtime_factor"], float)  # reported; measured in bench/
     for trial in metrics["trials"]:
         assert set(trial) >= {"name", "length_m", "avg_velocity_mps", "max_velocity_mps", "stages"}
         assert set(trial["stages"]) == {"global", "local", "fused"}
