@@ -17,11 +17,15 @@ import platform
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import dronument
 import numpy as np
+
+if TYPE_CHECKING:
+    from dronument.control.tracker import AxisQp
 
 BENCHMARKS: dict[str, Callable[[], dict[str, dict]]] = {}
 
@@ -443,9 +447,30 @@ def bench_loop() -> dict[str, dict]:
     entry["rotorpy_over_ours"] = theirs["median_s"] / ours["median_s"]
 
 
-# OSQP at the tolerances that reproduce our optimum takes tens of ms per QP here, so it solves
-# every 20th update's QPs (1,200 of 24,000) rather than all.
+# OSQP solves every 20th update's QPs (1,200 of 24,000) rather than all: at the tolerances below
+# a QP it does not solve runs to max_iter, about a second.
 OSQP_STRIDE = 20
+
+# OSQP's settings of the timed baseline: eps_abs and eps_rel at 1e-10 with polishing. OSQP's dual
+# residual test is relative to |f| (up to 3e8 here), and the Hessian's flattest direction
+# (eigenvalue 0.15, condition 5.7e8) is the first step's snap u_0, so what the test lets through
+# moves u_0 by up to 0.2 m/s^4: a relative 2-norm error of ~1e-2 at an objective error of ~1e-10.
+# Polishing cannot help where no row is active (most of these QPs). eps_rel 1e-13 and 1e-14 cut
+# that error to 1.2e-5 and 1.2e-6 but leave about a fifth of the QPs at max_iter. eps_prim_inf and
+# eps_dual_inf at 1e-15: the first step is one control period (10 ms), so its velocity and
+# acceleration rows have norms 1.7e-7 and 5e-5, below OSQP's default 1e-4 certificate tolerance,
+# and the default reports feasible QPs (their exact optimum is certified) primal infeasible.
+OSQP_SETTINGS: dict[str, object] = {
+    "verbose": False,
+    "eps_abs": 1e-10,
+    "eps_rel": 1e-10,
+    "eps_prim_inf": 1e-15,
+    "eps_dual_inf": 1e-15,
+    "max_iter": 200000,
+    "polishing": True,
+    "polish_refine_iter": 10,
+    "warm_starting": True,
+}
 
 
 @contextlib.contextmanager
@@ -472,6 +497,135 @@ def waypoint_flight(flight_s: float, period_s: float) -> list[np.ndarray]:
         for _ in range(int(np.ceil(flight_s / 6.0)))
     ]
     return [goals[int(i * period_s // 6.0)] for i in range(int(round(flight_s / period_s)))]
+
+
+# Tolerances of the verification against the exact optimum (not part of any timed path).
+# A row of our solution counts as active within ACTIVE_TOLERANCE (1 + |bound|): the solver tracks
+# the row values C U + d itself, and A U evaluated from the exported U reproduces them to ~3e-9
+# of (1 + |bound|) on this flight, looser than the solver's own 1e-10 feasibility test.
+ACTIVE_TOLERANCE = 1e-7
+# The equality-constrained optimum on an active set is the QP's optimum when every row holds
+# within CERTIFY_TOLERANCE (1 + |bound|) and no multiplier has the wrong sign beyond
+# CERTIFY_TOLERANCE times the largest (KKT conditions of a convex QP).
+CERTIFY_TOLERANCE = 1e-9
+
+
+def _bound_scale(bound: np.ndarray) -> np.ndarray:
+    return 1.0 + np.abs(np.where(np.isfinite(bound), bound, 0.0))
+
+
+def active_sides(qp: AxisQp, x: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Masks of the rows of A x at their upper and at their lower bound within `tolerance`."""
+    r = qp.A @ x
+    upper = np.isfinite(qp.upper) & (np.abs(r - qp.upper) <= tolerance * _bound_scale(qp.upper))
+    lower = np.isfinite(qp.lower) & (np.abs(r - qp.lower) <= tolerance * _bound_scale(qp.lower))
+    return upper, lower & ~upper
+
+
+def equality_optimum(
+    qp: AxisQp, upper: np.ndarray, lower: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """min 1/2 x' H x + f' x with the masked rows held at their bounds, and the multipliers y of
+    every row in OSQP's sign (H x + f + A' y = 0, y > 0 at an upper bound). The KKT matrix
+    [H A_a'; A_a 0] has unit-norm constraint rows (the rows' norms span eight decades here); LU in
+    double precision, then iterative refinement with residuals in long double, so the result is
+    exact to about cond * 1e-19 rather than cond * 1e-16."""
+    import scipy.linalg
+
+    active = np.flatnonzero(upper | lower)
+    n, k = len(qp.f), len(active)
+    scale = 1.0 / np.linalg.norm(qp.A[active], axis=1)
+    A_a = qp.A[active] * scale[:, None]
+    kkt = np.zeros((n + k, n + k))
+    kkt[:n, :n], kkt[:n, n:], kkt[n:, :n] = qp.H, A_a.T, A_a
+    rhs = np.concatenate(
+        [-qp.f, np.where(upper[active], qp.upper[active], qp.lower[active]) * scale]
+    )
+    lu = scipy.linalg.lu_factor(kkt)
+    z = scipy.linalg.lu_solve(lu, rhs).astype(np.longdouble)
+    kkt_long, rhs_long = kkt.astype(np.longdouble), rhs.astype(np.longdouble)
+    for _ in range(4):
+        residual = (rhs_long - kkt_long @ z).astype(float)
+        z += scipy.linalg.lu_solve(lu, residual).astype(np.longdouble)
+    y = np.zeros(len(qp.lower))
+    y[active] = z[n:].astype(float) * scale
+    return z[:n].astype(float), y
+
+
+def exact_optimum(qp: AxisQp, x_guess: np.ndarray, max_changes: int = 50):
+    """The QP's optimum from the active set of `x_guess`, certified by the KKT conditions; a row
+    violated is added, a multiplier of the wrong sign dropped, one at a time. Returns x, y and the
+    number of such changes, or None when no certified set is found within `max_changes`."""
+    upper, lower = active_sides(qp, x_guess, ACTIVE_TOLERANCE)
+    for changes in range(max_changes + 1):
+        x, y = equality_optimum(qp, upper, lower)
+        r = qp.A @ x
+        above = np.where(upper, -np.inf, (r - qp.upper) / _bound_scale(qp.upper))
+        below = np.where(lower, -np.inf, (qp.lower - r) / _bound_scale(qp.lower))
+        largest = max(float(np.abs(y).max()), 1.0)
+        wrong = np.where(upper, -y, np.where(lower, y, -np.inf)) / largest
+        violation, sign = max(above.max(), below.max()), wrong.max()
+        if violation <= CERTIFY_TOLERANCE and sign <= CERTIFY_TOLERANCE:
+            return x, y, changes
+        if violation >= sign:
+            i = int(np.argmax(np.maximum(above, below)))
+            upper[i], lower[i] = above[i] >= below[i], below[i] > above[i]
+        else:
+            i = int(np.argmax(wrong))
+            upper[i] = lower[i] = False
+    return None
+
+
+def multipliers_on_active_set(qp: AxisQp, x: np.ndarray) -> np.ndarray:
+    """Least-squares multipliers of a solution on its own active rows: A_a' y_a = -(H x + f)."""
+    upper, lower = active_sides(qp, x, ACTIVE_TOLERANCE)
+    active = np.flatnonzero(upper | lower)
+    y = np.zeros(len(qp.lower))
+    if len(active):
+        scale = 1.0 / np.linalg.norm(qp.A[active], axis=1)
+        y_scaled = np.linalg.lstsq((qp.A[active] * scale[:, None]).T, -(qp.H @ x + qp.f))[0]
+        y[active] = y_scaled * scale
+    return y
+
+
+def kkt_residuals(qp: AxisQp, x: np.ndarray, y: np.ndarray) -> dict[str, float]:
+    """KKT residuals of (x, y): stationarity |H x + f + A' y| relative to the largest of |H x|,
+    |f|, |A' y| (OSQP's normalization), primal violation relative to 1 + |bound|, complementarity
+    |y_i| times the distance to the bound on y_i's side relative to 1 + |objective|, and wrong-sign
+    multipliers (y_i > 0 where the row has no upper bound, y_i < 0 without a lower one) relative to
+    the largest |y_i|; all infinity norms."""
+    r, gradient = qp.A @ x, qp.H @ x + qp.f
+    stationarity = np.abs(gradient + qp.A.T @ y).max() / max(
+        np.abs(qp.H @ x).max(), np.abs(qp.f).max(), np.abs(qp.A.T @ y).max(), 1e-300
+    )
+    primal = np.maximum(
+        (r - qp.upper) / _bound_scale(qp.upper), (qp.lower - r) / _bound_scale(qp.lower)
+    )
+    distance = np.where(y > 0, np.abs(qp.upper - r), np.where(y < 0, np.abs(r - qp.lower), 0.0))
+    objective = 0.5 * x @ qp.H @ x + qp.f @ x
+    complementarity = np.abs(y) * np.where(np.isfinite(distance), distance, 0.0)
+    wrong = np.where(np.isfinite(qp.upper), 0.0, np.maximum(y, 0.0)) + np.where(
+        np.isfinite(qp.lower), 0.0, np.maximum(-y, 0.0)
+    )
+    return {
+        "stationarity": float(stationarity),
+        "primal": float(max(primal.max(), 0.0)),
+        "complementarity": float(complementarity.max() / (1.0 + abs(objective))),
+        "dual_sign": float(wrong.max() / max(np.abs(y).max(), 1e-300)),
+    }
+
+
+def horizon_response(C: np.ndarray, step_s: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """Position, velocity, acceleration and jerk of x_1..x_N (N x 4) driven by snap U from a zero
+    state: velocity to jerk are the state rows of the hard QP's A, the position integrates them
+    (the chain's exact discretization, snap held over each step)."""
+    n = len(step_s)
+    states = np.zeros((n + 1, 4))
+    states[1:, 1:] = (C[: 3 * n] @ U).reshape(n, 3)
+    for k, dt in enumerate(step_s):
+        v, a, j = states[k, 1:]
+        states[k + 1, 0] = states[k, 0] + dt * v + dt**2 / 2 * a + dt**3 / 6 * j + dt**4 / 24 * U[k]
+    return states[1:]
 
 
 @benchmark("control")
@@ -504,74 +658,148 @@ def bench_control() -> dict[str, dict]:
     results = {"control.mpc_solve": entry}
     try:
         import osqp
-        import scipy.sparse as sparse
+        import scipy  # noqa: F401  (the exact optimum's LU)
     except ImportError:
-        entry["baseline"] = "skipped: osqp is not installed (pip install osqp)"
+        entry["baseline"] = "skipped: osqp or scipy is not installed (pip install osqp scipy)"
         return results
-    settings = {
-        "verbose": False,
-        "eps_abs": 1e-10,
-        "eps_rel": 1e-10,
-        "max_iter": 200000,
-        "polishing": True,
-        "polish_refine_iter": 10,
-        "warm_starting": True,
-    }
-    solvers: dict[tuple, osqp.OSQP] = {}
-    theirs, worst_objective, worst_solution, failures = [], 0.0, 0.0, 0
     sampled = qps[::OSQP_STRIDE]
-    for update in sampled:
-        seconds = 0.0
-        for axis, (qp, braking) in enumerate(update):
-            key = (axis, qp.softened, braking)  # one solver per Hessian, warm along the flight
-            if key not in solvers:
-                solver = osqp.OSQP()
-                solver.setup(
-                    sparse.triu(qp.H, format="csc"),
-                    qp.f,
-                    sparse.csc_matrix(qp.A),
-                    qp.lower,
-                    qp.upper,
-                    **settings,
-                )
-                solvers[key] = solver
-            else:
-                solvers[key].update(q=qp.f, l=qp.lower, u=qp.upper)
-            with c_stdout_silenced():  # OSQP's C code prints polishing notes even when quiet
-                result = solvers[key].solve()
-            seconds += result.info.update_time + result.info.solve_time + result.info.polish_time
-            if result.info.status_val != 1:  # 1: solved
-                failures += 1
-                continue
-            worst_objective = max(
-                worst_objective,
-                abs(result.info.obj_val - qp.objective) / (1.0 + abs(qp.objective)),
-            )
-            worst_solution = max(
-                worst_solution,
-                float(np.linalg.norm(result.x - qp.solution) / (1.0 + np.linalg.norm(qp.solution))),
-            )
-        theirs.append(seconds)
+    theirs, solutions = solve_with_osqp(sampled)
     baseline = np.asarray(theirs)
     ours_sampled = ours[::OSQP_STRIDE]
+    statuses = Counter(status for status, _, _ in solutions)
+    step_s = np.diff(tracker.horizon_times_s, prepend=0.0)
     results["control.mpc_solve.osqp"] = {
         "median_s": float(np.median(baseline)),
         "min_s": float(np.min(baseline)),
         "p99_s": float(np.percentile(baseline, 99)),
         "n": len(baseline),
         "osqp_version": osqp.__version__,
-        "settings": {k: v for k, v in settings.items() if k != "verbose"},
-        "not_solved": failures,
-        "max_relative_objective_difference": worst_objective,
-        "max_relative_solution_difference": worst_solution,
+        "settings": {k: v for k, v in OSQP_SETTINGS.items() if k != "verbose"},
+        "qps": len(solutions),
+        "statuses": dict(statuses),
+        "not_solved": len(solutions) - statuses["solved"],
+        **agreement([qp for update in sampled for qp, _ in update], solutions, step_s),
         "ours_median_s_same_updates": float(np.median(ours_sampled)),
         "what": f"OSQP on the same exported QPs (H, f, A, bounds of each axis) of every "
         f"{OSQP_STRIDE}th update of the flight, one solver per axis and Hessian, warm-started "
         "from the previous sampled update; per update the sum of OSQP's own update, solve and "
-        "polish times over the four axes",
+        "polish times over the four axes, QPs it did not solve included. Agreement: ours and "
+        "OSQP's solutions against each QP's exact optimum (exact_optimum), relative to "
+        "max(1, |optimum|) in the 2-norm, in the H norm sqrt(e' H e) and in the objective; "
+        "the predicted horizon's position and velocity differences; KKT residuals (kkt_residuals) "
+        "of ours with multipliers fitted on its active rows and of OSQP's (x, y)",
     }
     entry["osqp_over_ours"] = float(np.median(baseline) / np.median(ours_sampled))
     return results
+
+
+def solve_with_osqp(sampled: list[list[tuple[AxisQp, bool]]]) -> tuple[list[float], list[tuple]]:
+    """OSQP on the sampled updates' QPs: per update the seconds OSQP reports, per QP its status,
+    x and y."""
+    import osqp
+    import scipy.sparse as sparse
+
+    solvers: dict[tuple, osqp.OSQP] = {}
+    seconds_per_update, solutions = [], []
+    for update in sampled:
+        seconds = 0.0
+        for axis, (qp, braking) in enumerate(update):
+            key = (axis, qp.softened, braking)  # one solver per Hessian, warm along the flight
+            if key not in solvers:
+                solver = osqp.OSQP()
+                H, A = sparse.triu(qp.H, format="csc"), sparse.csc_matrix(qp.A)
+                solver.setup(H, qp.f, A, qp.lower, qp.upper, **OSQP_SETTINGS)
+                solvers[key] = solver
+            else:
+                solvers[key].update(q=qp.f, l=qp.lower, u=qp.upper)
+            with c_stdout_silenced():  # OSQP's C code prints polishing notes even when quiet
+                result = solvers[key].solve()
+            seconds += result.info.update_time + result.info.solve_time + result.info.polish_time
+            solutions.append((result.info.status, result.x.copy(), result.y.copy()))
+        seconds_per_update.append(seconds)
+    return seconds_per_update, solutions
+
+
+def agreement(qps: list[AxisQp], osqp_solutions: list[tuple], step_s: np.ndarray) -> dict:
+    """Ours and OSQP's solutions against each QP's certified exact optimum (not timed)."""
+    n = len(step_s)
+    C = next(qp.A for qp in qps if not qp.softened)
+    rows: dict[str, list[dict]] = {"ours": [], "osqp": [], "osqp_not_solved": []}
+    kkt: dict[str, list[dict]] = {"ours": [], "osqp": []}
+    changes, uncertified = [], 0
+    for qp, (status, x_osqp, y_osqp) in zip(qps, osqp_solutions):
+        kkt["ours"].append(
+            kkt_residuals(qp, qp.solution, multipliers_on_active_set(qp, qp.solution))
+        )
+        if status == "solved":
+            kkt["osqp"].append(kkt_residuals(qp, x_osqp, y_osqp))
+        exact = exact_optimum(qp, qp.solution)
+        if exact is None:
+            uncertified += 1
+            continue
+        x_exact, _, changed = exact
+        changes.append(changed)
+        rows["ours"].append(difference(qp, qp.solution, x_exact, C, step_s))
+        key = "osqp" if status == "solved" else "osqp_not_solved"
+        rows[key].append(difference(qp, x_osqp, x_exact, C, step_s))
+    hessians = {"hard": next(qp.H for qp in qps if not qp.softened)}
+    hessians.update({"soft": qp.H for qp in qps if qp.softened})
+    out: dict[str, object] = {
+        "certified_qps": len(changes),
+        "uncertified_qps": uncertified,
+        "max_active_set_changes": int(max(changes, default=0)),
+        "hessian_condition": {k: float(np.linalg.cond(H)) for k, H in hessians.items()},
+        "horizon_steps": n,
+    }
+    for name, values in rows.items():
+        if values:
+            out[f"{name}_vs_exact"] = summarize(values)
+    if rows["osqp_not_solved"]:  # x of a QP OSQP did not solve: only how far it stopped
+        out["osqp_not_solved_vs_exact"] = {
+            k: v
+            for k, v in out["osqp_not_solved_vs_exact"].items()
+            if k.endswith("solution_difference") or k == "qps"
+        }
+    for name, values in kkt.items():
+        out[f"kkt_{name}"] = {k: max(v[k] for v in values) for k in values[0]} if values else {}
+    return out
+
+
+def difference(
+    qp: AxisQp, x: np.ndarray, x_exact: np.ndarray, C: np.ndarray, step_s: np.ndarray
+) -> dict[str, float]:
+    """One solution against the exact optimum: relative 2-norm, H norm and objective, and the
+    largest difference of the predicted position (m), velocity (m/s) and first snap input."""
+    e, n = x - x_exact, len(step_s)
+
+    def objective(z: np.ndarray) -> float:
+        return float(0.5 * z @ qp.H @ z + qp.f @ z)
+
+    optimum = objective(x_exact)
+    response = horizon_response(C, step_s, e[:n])
+    return {
+        "solution": float(np.linalg.norm(e) / max(np.linalg.norm(x_exact), 1.0)),
+        "h_norm": float(np.sqrt(max(e @ qp.H @ e, 0.0) / max(x_exact @ qp.H @ x_exact, 1.0))),
+        "objective": float(abs(objective(x) - optimum) / max(abs(optimum), 1.0)),
+        "position_m": float(np.abs(response[:, 0]).max()),
+        "velocity_mps": float(np.abs(response[:, 1]).max()),
+        "first_snap": float(abs(e[0])),
+    }
+
+
+def summarize(values: list[dict[str, float]]) -> dict[str, float]:
+    solution = np.array([v["solution"] for v in values])
+    return {
+        "qps": len(values),
+        "max_relative_solution_difference": float(solution.max()),
+        "median_relative_solution_difference": float(np.median(solution)),
+        "solutions_beyond_1e-6": int(np.sum(solution > 1e-6)),
+        "max_relative_h_norm_difference": max(v["h_norm"] for v in values),
+        "max_relative_objective_difference": max(v["objective"] for v in values),
+        "max_position_difference_m": max(v["position_m"] for v in values),
+        "max_velocity_difference_mps": max(v["velocity_mps"] for v in values),
+        "max_first_snap_difference_mps4": max(v["first_snap"] for v in values),
+    }
 
 
 PREPARE_CHILD = """
