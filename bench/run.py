@@ -357,35 +357,47 @@ def bench_loop() -> dict[str, dict]:
     references = [_circle(k * dt_s) for k in range(steps + 1)]
     rmse: dict[str, float] = {}
 
-    def reference(k: int) -> "_core.TrackingReference":
-        r = _core.TrackingReference()
-        r.p_world, r.v_world, r.a_world, r.j_world = references[k]
-        return r
-
     vehicle = _core.MultirotorParams()
     start = _core.MultirotorState()
     start.p_world, start.v_world = references[0][0], references[0][1]
     start.rotor_speed_rad_s = _core.Multirotor(vehicle).hover_command()
-    per_step = [reference(k) for k in range(steps)]
     targets = np.array([references[k + 1][0] for k in range(steps)])
     settled = (np.arange(steps) + 1) * dt_s >= settle_s
 
-    def fly_ours() -> None:
-        control = _core.FlightControl(vehicle=vehicle, control_every=every)
-        p = np.asarray(_core.fly_with_perfect_state(vehicle, control, start, per_step, dt_s))
-        errors = (p - targets)[settled]
-        rmse["ours"] = float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
+    # The MPC tracker's horizontal limits raised for the circle (2.5 m/s, 3.1 m/s^2 centripetal).
+    from dataclasses import replace
 
-    ours = timed(fly_ours, 5)
+    from dronument.control import AxisLimits, TrackerSettings
+
+    tracker = replace(TrackerSettings(), horizontal=AxisLimits(3.0, 4.0)).native()
+    t = np.arange(steps + 1) * dt_s
+    p_d = np.stack([r[0] for r in references])
+    v_d = np.stack([r[1] for r in references])
+    a_d = np.stack([r[2] for r in references])
+    desired = _core.Trajectory(t, p_d, v_d, a_d, np.zeros(steps + 1), False)
+
+    def fly_ours(stage: "_core.ReferenceStage", key: str) -> None:
+        control = _core.FlightControl(vehicle=vehicle, control_every=every)
+        p, _ = _core.fly_tracked_with_perfect_state(
+            vehicle, control, desired, stage, tracker, start, steps, dt_s, every
+        )
+        errors = (np.asarray(p) - targets)[settled]
+        rmse[key] = float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
+
+    ours = timed(lambda: fly_ours(_core.ReferenceStage.mpc, "ours"), 5)
+    fly_ours(_core.ReferenceStage.direct, "direct")
     entry = {
         **ours,
         "steps": steps,
         "us_per_step": ours["median_s"] / steps * 1e6,
         "realtime_factor": flight_s / ours["median_s"],
         "tracking_rmse_m": rmse["ours"],
+        "tracking_rmse_m_direct": rmse["direct"],
         "what": f"circle of 2 m radius at 2.5 m/s for {flight_s:g} s with perfect state: dynamics, "
-        "rate loop and mixer at 500 Hz, SO(3) controller at 100 Hz, one call into C++ for the "
-        f"whole flight; RMSE after {settle_s:g} s",
+        "rate loop and mixer at 500 Hz, the MPC tracker (horizontal limits 3 m/s, 4 m/s^2; its "
+        "virtual vehicle starts at rest) and the SO(3) controller at 100 Hz, one call into C++ "
+        f"for the whole flight; RMSE of the true position against the circle after {settle_s:g} "
+        "s (tracking_rmse_m_direct: the circle handed straight to the controller)",
     }
     results = {"loop.ours": entry}
     try:
@@ -1071,8 +1083,9 @@ def bench_closed_loop() -> dict[str, dict]:
         "what": f"the first {flight_s:.0f} s of a church flight (takeoff, a loop of level legs, "
         "landing) in "
         "closed loop: dynamics at 500 Hz, every sensor (lidar, both rangefinders, 3 IMUs, depth "
-        "camera) generated from the flown states, the full localization, the SO(3) controller at "
-        "100 Hz on the estimate; one thread; the loop's set-up (localizer per-map set-up "
+        "camera) generated from the flown states, the full localization, the MPC tracker and the "
+        "SO(3) controller at 100 Hz on the estimate; one thread; the loop's set-up (localizer "
+        "per-map set-up "
         "included) timed apart (setup_median_s)",
     }
     return {"loop.realtime_factor": entry}

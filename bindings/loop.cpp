@@ -22,19 +22,64 @@ py::dict record_columns(const ClosedLoop& loop, size_t from) {
       .add("p_des_map", [](const R& r) { return r.p_des_map; })
       .add("yaw_des_rad", [](const R& r) { return r.yaw_des_rad; })
       .add("p_ref_map", [](const R& r) { return r.p_ref_map; })
+      .add("v_ref", [](const R& r) { return r.v_ref; })
+      .add("a_ref", [](const R& r) { return r.a_ref; })
+      .add("j_ref", [](const R& r) { return r.j_ref; })
       .add("yaw_ref_rad", [](const R& r) { return r.yaw_ref_rad; })
+      .add("thrust_cmd_n", [](const R& r) { return r.thrust_cmd_n; })
+      .add("tilt_des_rad", [](const R& r) { return r.tilt_des_rad; })
+      .add("tilt_true_rad", [](const R& r) { return r.tilt_true_rad; })
+      .add("omega_cmd_body_rad_s", [](const R& r) { return r.omega_cmd_body_rad_s; })
       .add("rotor_speed_cmd_rad_s", [](const R& r) { return r.rotor_speed_cmd_rad_s; })
+      .add("rotor_speed_rad_s", [](const R& r) { return r.rotor_speed_rad_s; })
+      .add("tracker_status",
+           [](const R& r) {
+             Eigen::Vector4d s;
+             for (int a = 0; a < kTrackerAxes; ++a) s[a] = double(r.tracker_status[size_t(a)]);
+             return s;
+           })
+      .add("tracker_iterations", [](const R& r) { return r.tracker_iterations; })
+      .add("tracker_solve_s", [](const R& r) { return r.tracker_solve_s; })
       .add("control_status", [](const R& r) { return r.control_status; })
       .add("tilt_limited", [](const R& r) { return r.tilt_limited; })
       .add("thrust_limited", [](const R& r) { return r.thrust_limited; })
       .add("mixer_saturated", [](const R& r) { return r.mixer_saturated; })
       .add("fused_status", [](const R& r) { return r.fused_status; })
+      .add("phase", [](const R& r) { return r.phase; })
       .dict();
+}
+
+// records[start:]'s MPC horizons as N x steps x 4 (x, y, z, heading; map frame); N x 0 x 4
+// for the direct stage.
+py::array horizon_array(const ClosedLoop& loop, size_t start) {
+  const std::vector<HorizonSamples>& h = loop.horizons();
+  start = std::min(start, h.size());
+  const py::ssize_t n = py::ssize_t(h.size() - start);
+  const py::ssize_t steps = n > 0 ? py::ssize_t(h[start].rows()) : 0;
+  py::array_t<double> out({n, steps, py::ssize_t(kTrackerAxes)});
+  double* data = out.mutable_data();
+  for (size_t k = start; k < h.size(); ++k) {
+    for (py::ssize_t i = 0; i < steps; ++i)
+      for (int a = 0; a < kTrackerAxes; ++a)
+        *data++ = i < py::ssize_t(h[k].rows()) ? h[k](i, a) : std::nan("");
+  }
+  return std::move(out);
 }
 
 }  // namespace
 
 void define_loop(py::module_& m) {
+  py::enum_<ReferenceStage>(m, "ReferenceStage")
+      .value("mpc", ReferenceStage::kMpc)
+      .value("direct", ReferenceStage::kDirect);
+  py::enum_<FlightPhase>(m, "FlightPhase")
+      .value("grounded", FlightPhase::kGrounded)
+      .value("flying", FlightPhase::kFlying)
+      .value("landed", FlightPhase::kLanded);
+  py::enum_<FlightEnd>(m, "FlightEnd")
+      .value("flying", FlightEnd::kFlying)
+      .value("collision", FlightEnd::kCollision)
+      .value("touchdown", FlightEnd::kTouchdown);
   using P = ClosedLoopParams;
   py::class_<P>(m, "ClosedLoopParams")
       .def(py::init<>())
@@ -50,7 +95,35 @@ void define_loop(py::module_& m) {
       .def_readwrite("pipeline", &P::pipeline)
       .def_readwrite("so3", &P::so3)
       .def_readwrite("rate", &P::rate)
-      .def_readwrite("wind", &P::wind);
+      .def_readwrite("wind", &P::wind)
+      .def_readwrite("reference_stage", &P::reference_stage)
+      .def_readwrite("tracker", &P::tracker)
+      .def_readwrite("touchdown_thrust_fraction", &P::touchdown_thrust_fraction)
+      .def_readwrite("touchdown_time_s", &P::touchdown_time_s);
+
+  m.def(
+      "fly_tracked_with_perfect_state",
+      [](const MultirotorParams& vehicle, FlightControl& control, const Trajectory& desired,
+         ReferenceStage stage, const TrackerParams& tracker, const MultirotorState& start,
+         long steps, double dt_s, int control_every) {
+        py::gil_scoped_release unlocked;
+        std::unique_ptr<ReferenceTracker> s;
+        if (stage == ReferenceStage::kMpc) {
+          if (std::abs(tracker.control_period_s - dt_s * control_every) > 1e-9)
+            throw std::invalid_argument("tracker.control_period_s must equal dt_s * control_every");
+          s = std::make_unique<MpcReference>(desired, tracker);
+        } else
+          s = std::make_unique<DirectReference>(desired);
+        Points refs;
+        Points p = fly_tracked_with_perfect_state(vehicle, control, *s, start, desired.t_begin(),
+                                                  steps, dt_s, control_every, &refs);
+        return std::make_pair(p, refs);
+      },
+      py::arg("vehicle"), py::arg("control"), py::arg("desired"), py::arg("stage"),
+      py::arg("tracker"), py::arg("start"), py::arg("steps"), py::arg("dt_s"),
+      py::arg("control_every"),
+      "True positions and the stage's reference positions (N x 3 each) of a vehicle flying "
+      "`desired` through the reference stage with its true state fed back");
 
   const auto release = py::call_guard<py::gil_scoped_release>();
   py::class_<ClosedLoop>(m, "ClosedLoop")
@@ -72,7 +145,17 @@ void define_loop(py::module_& m) {
       .def_property_readonly("steps", &ClosedLoop::steps)
       .def_property_readonly("record_count", [](const ClosedLoop& l) { return l.records().size(); })
       .def("records", &record_columns, py::arg("start") = 0)
+      .def("horizons", &horizon_array, py::arg("start") = 0)
+      .def_property_readonly("horizon_times_s",
+                             [](const ClosedLoop& l) -> Eigen::VectorXd {
+                               if (auto* mpc = dynamic_cast<const MpcReference*>(&l.tracker()))
+                                 return mpc->tracker().horizon_times_s();
+                               return Eigen::VectorXd();
+                             })
       .def_property_readonly("collision", &ClosedLoop::collision)
+      .def_property_readonly("end", &ClosedLoop::end)
+      .def_property_readonly("phase", &ClosedLoop::phase)
+      .def_property_readonly("touchdown_t_s", &ClosedLoop::touchdown_t_s)
       .def_property_readonly("p_est_map",
                              [](const ClosedLoop& l) { return Vec3(l.estimate_map().p_world); })
       .def_property_readonly("p_true_world",

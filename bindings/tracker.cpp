@@ -33,6 +33,7 @@ void define_tracker_params(py::module_& m) {
       .def_readwrite("snap_tolerance", &TrackerParams::snap_tolerance)
       .def_readwrite("max_iterations", &TrackerParams::max_iterations)
       .def_readwrite("warm_start", &TrackerParams::warm_start)
+      .def_readwrite("snap_feedforward", &TrackerParams::snap_feedforward)
       .def_readwrite("horizontal", &TrackerParams::horizontal)
       .def_readwrite("ascending", &TrackerParams::ascending)
       .def_readwrite("descending", &TrackerParams::descending)

@@ -222,6 +222,7 @@ def simulate(
     ),
 ) -> None:
     """Fly a trajectory through the default church and record every sensor stream."""
+    from dronument.eval.closed_loop import nave_walkers
     from dronument.io.flightlog import write_flight
     from dronument.sim.flight import WorldEffects, simulate_flight
     from dronument.sim.trajectory import paper_trial, replay_tum
@@ -231,7 +232,9 @@ def simulate(
         world = church(seed=seed)
         trajectory = replay_tum(tum, world) if tum else paper_trial(trial, world)
         effects = WorldEffects(
-            walkers=_nave_walkers(people),
+            walkers=nave_walkers(
+                people, seed, [trajectory.p_world[0, :2], trajectory.p_world[-1, :2]]
+            ),
             dust_probability=dust,
             moved_labels=("pew",) if moved else (),
             moved_offset_m=(0.3, 0.0, 0.0),
@@ -755,10 +758,6 @@ def real_data(
     typer.echo(f"written to {output.resolve()}")
 
 
-if __name__ == "__main__":
-    app()
-
-
 @app.command()
 def fly(
     output: Path = typer.Option(..., "-o", "--output", help="Folder to write the flight into."),
@@ -771,123 +770,76 @@ def fly(
     people: int = typer.Option(0, help="People walking in the nave under the flight."),
     dust: float = typer.Option(0.0, help="Probability per beam of an early return from dust."),
     gust: float = typer.Option(0.0, help="Gusts of the stack-effect wind, 1-sigma m/s (0: none)."),
+    land: bool = typer.Option(True, help="Land at the end (touchdown detected), else end aloft."),
 ) -> None:
     """Fly a reference in the default church in closed loop: the multirotor's dynamics, every
-    sensor, the full localization and the controllers, with ground truth kept from control.
-    Writes DIR/flight.json (tracking and localization errors, collisions, real-time factor),
-    DIR/records.csv (per control period) and DIR/flight.png."""
-    import json
-    import time
-
+    sensor, the full localization, the MPC tracker and the SO(3) controller, with ground truth
+    kept from control; a landing with touchdown detection ends it. Writes DIR/flight.json
+    (tracking and localization errors, collisions, how it ended, real-time factor), DIR/log.npz
+    (every column with the references, commands, motor speeds and MPC horizons),
+    DIR/records.csv and DIR/flight.png (the report)."""
     try:
-        world, lmap, reference, effects, wind = _fly_inputs(
-            trial, waypoints, tum, seed, people, dust, gust
-        )
-        from dronument.control.loop import ClosedLoop
+        from dronument.eval.closed_loop import FlightSpec, write_flight
+        from dronument.eval.closed_loop import fly as fly_spec
+        from dronument.eval.experiments import church_survey_map
+        from dronument.sim.world import church
 
-        loop = ClosedLoop(world, lmap, reference, effects=effects, wind=wind, seed=seed)
-        t0 = time.perf_counter()
-        result = loop.run()
-        seconds = time.perf_counter() - t0
-        output.mkdir(parents=True, exist_ok=True)
+        spec = FlightSpec(trial, waypoints, tum, seed, people, dust, gust, land)
+        world = church()
+        if waypoints is None and tum is None and trial not in (1, 2, 3):
+            raise ValueError(f"trial must be 1, 2 or 3, got {trial}")
+        lmap = church_survey_map(world)
+        flown = fly_spec(world, lmap, spec)
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
-    summary = _fly_summary(result, reference.duration_s, seconds)
-    (output / "flight.json").write_text(json.dumps(summary, indent=2) + "\n")
-    _write_fly_records(output / "records.csv", result)
-    _fly_figure(lmap, result).savefig(output / "flight.png", dpi=100)
+    summary = write_flight(output, flown, lmap)
     typer.echo(
-        f"flew {summary['flight_s']:.1f} s: tracking RMSE {summary['tracking_rmse_m']:.3f} m "
-        f"(max {summary['tracking_max_m']:.3f} m), heading RMSE "
+        f"flew {summary['flight_s']:.1f} s ({summary['end']}): tracking RMSE "
+        f"{summary['tracking_rmse_m']:.3f} m (max {summary['tracking_max_m']:.3f} m), heading RMSE "
         f"{summary['heading_rmse_deg']:.2f} deg, fused RMSE {summary['fused_rmse_m']:.3f} m, "
         f"{summary['collisions']} collision(s), {summary['realtime_factor']:.0f}x real time; "
         f"written to {output.resolve()}"
     )
 
 
-def _nave_walkers(people: int) -> tuple:
-    """`people` walking back and forth along the nave (rows as WorldEffects takes them)."""
-    return tuple(
-        (6.0 + 4 * i, -0.3, 0.0, 24.0 - 3 * i, 0.3, 0.0, 1.1, 0.25, 1.75) for i in range(people)
-    )
+@app.command("fly-campaign")
+def fly_campaign(
+    output: Path = typer.Option(..., "-o", "--output", help="Folder to write the campaign into."),
+    flights: int = typer.Option(100, help="Seeded flights of the paper's trials (cycled)."),
+    people: int = typer.Option(3, help="People walking in the nave in every flight."),
+    dust: float = typer.Option(0.01, help="Probability per beam of an early return from dust."),
+    gust_flights: int = typer.Option(30, help="More flights with stack-effect gusts."),
+    gust: float = typer.Option(2.0, help="Their gusts, 1-sigma m/s."),
+    first_seed: int = typer.Option(0, help="Seed of the first flight; the others count up."),
+) -> None:
+    """Fly the closed-loop campaign in the default church (every flight from takeoff to
+    touchdown, people, dust and gusts seeded) and write DIR/closed_loop.json: the summary
+    (worst flight's tracking RMSE, largest error, collisions, ...) and one row per flight."""
+    import json
 
-
-def _fly_inputs(trial, waypoints, tum, seed, people, dust, gust):
-    """The world, its map from a simulated survey, the reference in the map frame, the effects
-    and the wind of a `fly` command."""
-    import numpy as np
-
+    from dronument.eval.closed_loop import CampaignSpec, run_campaign
     from dronument.eval.experiments import church_survey_map
-    from dronument.sim.dynamics import WindField
-    from dronument.sim.flight import WorldEffects
-    from dronument.sim.trajectory import FlightTrajectory, paper_trial, plan, replay_tum
     from dronument.sim.world import church
 
+    if flights < 1 or gust_flights < 0:
+        _fail(ValueError("flights must be >= 1 and gust_flights >= 0"))
+    spec = CampaignSpec(flights, people, dust, gust_flights, gust, first_seed)
     world = church()
-    if waypoints is not None:
-        if not waypoints.is_file():
-            raise FileNotFoundError(f"no waypoint file at '{waypoints}'")
-        rows = np.loadtxt(waypoints, ndmin=2, comments="#")
-        if rows.shape[1] not in (3, 4) or len(rows) < 2 or not np.isfinite(rows).all():
-            raise ValueError(f"'{waypoints}' must hold two or more 'x y z [yaw]' lines")
-        yaw = rows[:, 3] if rows.shape[1] == 4 else 0.0
-        desired = plan(rows[:, :3], 0.8, hover_s=1.0, yaw_rad=yaw)
-    else:
-        desired = replay_tum(tum, world) if tum else paper_trial(trial, world)
-    lmap = church_survey_map(world)
-    shift = np.asarray(lmap.origin_shift_m, np.float64)
-    reference = FlightTrajectory(
-        desired.t_s, desired.p_world - shift, desired.v_world, desired.a_world, desired.yaw_rad
+    out = run_campaign(world, church_survey_map(world), spec)
+    out["command"] = (
+        f"dronument fly-campaign -o {output} --flights {flights} --people {people} "
+        f"--dust {dust} --gust-flights {gust_flights} --gust {gust} --first-seed {first_seed}"
     )
-    effects = WorldEffects(walkers=_nave_walkers(people), dust_probability=dust)
-    wind = WindField.church_stack_effect(gust_sigma_mps=gust, seed=seed) if gust > 0 else None
-    return world, lmap, reference, effects, wind
-
-
-def _fly_summary(result, flight_s: float, seconds: float) -> dict:
-    return {
-        "tracking_rmse_m": result.tracking_rmse_m,
-        "tracking_max_m": result.tracking_max_m,
-        "heading_rmse_deg": result.heading_rmse_deg,
-        "fused_rmse_m": result.fused_rmse_m,
-        "collisions": 0 if result.collision is None else 1,
-        "realtime_factor": flight_s / seconds,
-        "flight_s": flight_s,
-        "invalid_estimates": result.invalid_input_count(),
-    }
-
-
-def _write_fly_records(path: Path, result) -> None:
-    import numpy as np
-
-    table = np.column_stack(
-        [result.t_s, result.p_true_map, result.p_est_map, result.p_des_map, result.fused_status]
+    output.mkdir(parents=True, exist_ok=True)
+    (output / "closed_loop.json").write_text(json.dumps(out, indent=2) + "\n")
+    s = out
+    typer.echo(
+        f"{s['flights']} flights + {s['gust_flights']} with gusts: worst tracking RMSE "
+        f"{s['tracking_rmse_m']:.3f} m, max {s['tracking_max_m']:.3f} m, heading "
+        f"{s['heading_rmse_deg']:.2f} deg, gusts {s['gust_tracking_rmse_m'] or 0:.3f} m, "
+        f"{s['collisions']} collision(s); written to {output.resolve()}"
     )
-    header = "t_s,x_true_m,y_true_m,z_true_m,x_est_m,y_est_m,z_est_m,x_des_m,y_des_m,z_des_m,fused"
-    np.savetxt(path, table, delimiter=",", fmt="%.6f", header=header, comments="")
 
 
-def _fly_figure(lmap, result):
-    """Desired, true and estimated paths over the map's top view; the tracking error in time."""
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from dronument.eval.plotting import top_view
-
-    fig, (ax, ax_e) = plt.subplots(
-        2, 1, figsize=(11, 9), constrained_layout=True, gridspec_kw={"height_ratios": [2, 1]}
-    )
-    top_view(ax, lmap.octree, float(np.median(result.p_des_map[:, 2])))
-    ax.plot(*result.p_des_map[:, :2].T, c="tab:blue", lw=1.5, label="desired")
-    ax.plot(*result.p_true_map[:, :2].T, c="k", lw=1, ls="--", label="true (flown)")
-    ax.plot(*result.p_est_map[:, :2].T, c="tab:orange", lw=1, alpha=0.8, label="estimate")
-    ax.set_title("Closed-loop flight over the map (top view)")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    ax_e.plot(
-        result.t_s[result.tracked], result.tracking_error_m, c="tab:purple", label="true - desired"
-    )
-    ax_e.plot(result.t_s, result.fused_error_m, c="tab:orange", lw=0.8, label="estimate - true")
-    ax_e.set(xlabel="time [s]", ylabel="position error [m]", title="Errors over time")
-    ax_e.grid(True, alpha=0.3)
-    ax_e.legend()
-    return fig
+if __name__ == "__main__":
+    app()

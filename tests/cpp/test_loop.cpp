@@ -158,6 +158,8 @@ std::vector<unsigned char> bytes_of(const std::vector<ClosedLoopRecord>& records
                        double(r.control_status), double(r.fused_status),
                        double(r.tilt_limited + 2 * r.thrust_limited + 4 * r.mixer_saturated)});
     v.insert(v.end(), r.rotor_speed_cmd_rad_s.data(), r.rotor_speed_cmd_rad_s.data() + kMaxRotors);
+    v.insert(v.end(), r.rotor_speed_rad_s.data(), r.rotor_speed_rad_s.data() + kMaxRotors);
+    v.insert(v.end(), {r.thrust_cmd_n, r.tilt_des_rad, double(r.tracker_iterations)});
   }
   std::vector<unsigned char> b(v.size() * sizeof(double));
   std::memcpy(b.data(), v.data(), b.size());
@@ -168,10 +170,16 @@ TEST(ClosedLoop, FliesTakeoffHoverLegAndLandingOnTheLocalization) {
   const Room room;
   const Trajectory desired = room.flight();
   ClosedLoop loop = room.loop(desired);
-  loop.run_until(desired.t_end() + 1.0);  // the reference holds its end, below the floor
+  loop.run_until(desired.t_end() + 5.0);  // the reference holds its end, below the floor
   ASSERT_FALSE(loop.collision()) << loop.collision()->label;
+  // Touchdown detected after the reference has reached the floor: the flight ends there.
+  ASSERT_EQ(loop.end(), FlightEnd::kTouchdown);
+  EXPECT_GT(loop.touchdown_t_s(), desired.t_end() - 1.5);
+  EXPECT_LT(loop.touchdown_t_s(), desired.t_end() + 4.0);
+  EXPECT_FALSE(loop.step());
   const auto& r = loop.records();
-  ASSERT_EQ(r.size(), size_t(std::lround((desired.t_end() + 1.0 - desired.t_begin()) / 0.01)));
+  EXPECT_NEAR(r.back().t_s, loop.touchdown_t_s(), 1e-9);
+  EXPECT_EQ(r.back().phase, FlightPhase::kLanded);
   EXPECT_EQ(r.back().fused_status, FusedStatus::kLocal);
   for (const ClosedLoopRecord& x : r) {
     EXPECT_TRUE(x.estimate_valid);
@@ -181,13 +189,138 @@ TEST(ClosedLoop, FliesTakeoffHoverLegAndLandingOnTheLocalization) {
   const double tracking = rmse(r, false, rest_z_map), fused = rmse(r, true, rest_z_map);
   RecordProperty("tracking_rmse_m", std::to_string(tracking));
   RecordProperty("fused_rmse_m", std::to_string(fused));
-  std::printf("tracking RMSE %.4f m, fused RMSE %.4f m\n", tracking, fused);
-  // Measured (seed 7): tracking 0.026 m, fused 0.017 m.
+  std::printf(
+      "tracking RMSE %.4f m, fused RMSE %.4f m, touchdown at %.2f s (reference at the "
+      "floor %.2f s)\n",
+      tracking, fused, loop.touchdown_t_s(), desired.t_end());
   EXPECT_LT(tracking, 0.05);
   EXPECT_LT(fused, 0.035);
-  // Landed: at rest on the floor near the leg's end.
+  // Landed: at rest on the floor near the leg's end, motors stopped.
   EXPECT_TRUE(loop.vehicle().on_floor());
   EXPECT_NEAR(loop.vehicle().state().p_world.x(), 5.0, 0.15);
+}
+
+// The MPC's horizon, statuses and smooth reference are recorded at every control period.
+TEST(ClosedLoop, RecordsTheMpcHorizonAndItsStatus) {
+  const Room room;
+  const Trajectory desired = room.flight(6.0);
+  ClosedLoop loop = room.loop(desired);
+  loop.run_until(8.0);
+  const auto& r = loop.records();
+  ASSERT_EQ(loop.horizons().size(), r.size());
+  for (size_t k = 0; k < r.size(); ++k) {
+    const HorizonSamples& h = loop.horizons()[k];
+    ASSERT_EQ(h.rows(), room.params.tracker.horizon_steps);
+    for (QpStatus s : r[k].tracker_status)
+      EXPECT_TRUE(s == QpStatus::solved || s == QpStatus::softened);
+    // The first predicted sample is one control period ahead: where the reference is.
+    EXPECT_LT((h.row(0).head<3>().transpose() - r[k].p_ref_map).norm(), 1e-9);
+    // The MPC's reference respects its limits (1 % solver tolerance on snap).
+    EXPECT_LE(r[k].v_ref.cwiseAbs().maxCoeff(), 1.0 + 1e-6);
+  }
+  // Over a 6 s hover (3-9 s) the MPC's reference settles on the desired pose: the virtual
+  // vehicle overshoots the takeoff by ~2 cm and returns slowly (measured 1.8 cm at 4.5 s, 1.0 cm
+  // at 7 s: the first 10 ms input is the plan's flattest direction).
+  double early = 0.0, late = 0.0;
+  for (const ClosedLoopRecord& x : r) {
+    if (std::abs(x.t_s - 4.5) < 0.005) early = (x.p_ref_map - x.p_des_map).norm();
+    if (std::abs(x.t_s - 7.0) < 0.005) late = (x.p_ref_map - x.p_des_map).norm();
+  }
+  EXPECT_LT(early, 0.03);
+  EXPECT_LT(late, 0.7 * early);
+}
+
+TEST(ClosedLoop, TheDirectStageHandsTheDesiredTrajectoryThrough) {
+  Room room;
+  room.params.reference_stage = ReferenceStage::kDirect;
+  const Trajectory desired = room.flight();
+  ClosedLoop loop = room.loop(desired);
+  loop.run_until(6.0);
+  ASSERT_FALSE(loop.collision());
+  for (const ClosedLoopRecord& x : loop.records()) {
+    EXPECT_LT((x.p_ref_map - x.p_des_map).norm(), 1e-12);
+    EXPECT_EQ(x.tracker_iterations, 0);
+  }
+  EXPECT_EQ(loop.horizons().front().rows(), 0);
+}
+
+// On the floor before takeoff the motors idle: the floor carries the weight and friction holds
+// the vehicle in a 3 m/s wind; the controllers start when the desired trajectory rises.
+TEST(ClosedLoop, WaitsOnTheFloorWithIdleMotorsUntilTheTakeoff) {
+  Room room;
+  room.params.wind.mean_world_mps = Vec3(3.0, 0.0, 0.0);
+  const double rest = room.params.vehicle.rest_height_m;
+  const Vec3 o = -kMapOrigin;
+  const Vec3 a = o + Vec3(3.0, 2.0, rest - 0.05), b = o + Vec3(3.0, 2.0, 1.5);
+  const Trajectory desired = min_jerk({a, a, b}, {2.0, 3.0});
+  ClosedLoop loop = room.loop(desired);
+  loop.run_until(1.9);
+  EXPECT_EQ(loop.phase(), FlightPhase::kGrounded);
+  for (const ClosedLoopRecord& r : loop.records()) {
+    EXPECT_EQ(r.phase, FlightPhase::kGrounded);
+    EXPECT_DOUBLE_EQ(r.rotor_speed_cmd_rad_s[0], room.params.vehicle.min_rotor_speed_rad_s);
+    EXPECT_LT((r.p_true_map - a).head<2>().norm(), 1e-3);
+  }
+  loop.run_until(5.0);
+  EXPECT_EQ(loop.phase(), FlightPhase::kFlying);
+  EXPECT_FALSE(loop.collision());
+  EXPECT_GT(loop.records().back().p_true_map.z(), 1.2);
+}
+
+// A 2 m circle at 2.5 m/s with perfect state: the MPC (limits raised for it) and the SO(3)
+// controller track it within centimetres; the MPC's virtual vehicle, started at rest without the
+// circle's centripetal acceleration, settles on the circle within millimetres after 12 s.
+TEST(MpcReference, TracksAFastCircleWithPerfectState) {
+  const double r = 2.0, w = 2.5 / r, dt = 0.002;
+  std::vector<double> t;
+  std::vector<Vec3> p, v, a;
+  for (int k = 0; k <= 3000; ++k) {
+    const double s = k * 0.01;
+    t.push_back(s);
+    p.emplace_back(r * std::cos(w * s), r * std::sin(w * s), 2.0);
+    v.emplace_back(-r * w * std::sin(w * s), r * w * std::cos(w * s), 0.0);
+    a.emplace_back(-r * w * w * std::cos(w * s), -r * w * w * std::sin(w * s), 0.0);
+  }
+  const Eigen::Index n = Eigen::Index(t.size());
+  VecX ts(n), yaw = VecX::Zero(n);
+  Points P(n, 3), V(n, 3), A(n, 3);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    ts[i] = t[size_t(i)];
+    P.row(i) = p[size_t(i)].transpose();
+    V.row(i) = v[size_t(i)].transpose();
+    A.row(i) = a[size_t(i)].transpose();
+  }
+  const Trajectory circle(ts, P, V, A, yaw);
+  TrackerParams tracker;
+  tracker.horizontal = AxisLimits{3.0, 4.0, 20.0, 20.0};
+  MpcReference stage(circle, tracker);
+  MultirotorParams vehicle;
+  FlightControl control(So3ControllerParams{}, RateControllerParams{}, vehicle, 5);
+  MultirotorState start;
+  start.p_world = p[0];
+  start.v_world = v[0];
+  start.rotor_speed_rad_s =
+      RotorVector::Constant(vehicle.rotor_count, hover_rotor_speed_rad_s(vehicle));
+  Points refs;
+  const long steps = 10000;  // 20 s
+  const Points flown =
+      fly_tracked_with_perfect_state(vehicle, control, stage, start, 0.0, steps, dt, 5, &refs);
+  double sum = 0.0, ref_sum = 0.0;
+  int count = 0;
+  for (long k = 2500; k < steps; ++k) {  // after 5 s
+    Vec3 pd, vd, ad;
+    double y;
+    circle.interpolate((k + 1) * dt, pd, vd, ad, y);
+    sum += (flown.row(k).transpose() - pd).squaredNorm();
+    ++count;
+    if (k < 6000) continue;
+    circle.interpolate((k / 5) * 5 * dt + 0.01, pd, vd, ad, y);  // the reference's time
+    ref_sum += (refs.row(k).transpose() - pd).squaredNorm();
+  }
+  const double rmse = std::sqrt(sum / count), ref_rmse = std::sqrt(ref_sum / (steps - 6000));
+  std::printf("circle: tracking RMSE %.4f m, MPC reference RMSE %.4f m\n", rmse, ref_rmse);
+  EXPECT_LT(rmse, 0.06);
+  EXPECT_LT(ref_rmse, 0.006);
 }
 
 TEST(ClosedLoop, SameSeedGivesIdenticalRecords) {
@@ -262,6 +395,10 @@ TEST(ClosedLoop, RefusesBadSettings) {
                std::invalid_argument);
   p = room.params;
   p.takeoff_sigma[3] = -1.0;
+  EXPECT_THROW(ClosedLoop(room.world, {}, Dust{}, room.map, room.points, room.flight(), p, 0),
+               std::invalid_argument);
+  p = room.params;
+  p.control_every = 10;  // 50 Hz control, the tracker still set for 100 Hz
   EXPECT_THROW(ClosedLoop(room.world, {}, Dust{}, room.map, room.points, room.flight(), p, 0),
                std::invalid_argument);
 }

@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from dronument.cli import app
 from typer.testing import CliRunner
@@ -220,10 +221,33 @@ def test_fly_writes_the_flight_and_refuses_a_reference_through_a_wall(tmp_path):
     }
     assert summary["collisions"] == 0 and summary["tracking_rmse_m"] < 0.1
     assert summary["fused_rmse_m"] < 0.1
+    assert summary["end"] == "touchdown"  # a landing is appended where the waypoints end
     assert (tmp_path / "fly" / "flight.png").stat().st_size > 10_000
+    log = np.load(tmp_path / "fly" / "log.npz")
+    assert log["horizons"].shape[1:] == (40, 4) and len(log["t_s"]) == len(log["horizons"])
     assert len((tmp_path / "fly" / "records.csv").read_text().splitlines()) > 100
     wall = tmp_path / "wall.txt"
     wall.write_text("15 0 2\n15 -12 2\n")
     refused = runner.invoke(app, ["fly", "-o", str(tmp_path / "no"), "--waypoints", str(wall)])
     assert refused.exit_code != 0 and "refused" in refused.output
     assert not (tmp_path / "no").exists()  # nothing flew, nothing was written
+
+
+@pytest.mark.slow
+def test_fly_campaign_writes_its_summary(tmp_path):
+    out = tmp_path / "campaign"
+    result = CliRunner().invoke(
+        app, ["fly-campaign", "-o", str(out), "--flights", "1", "--gust-flights", "1"]
+    )
+    assert result.exit_code == 0, result.output
+    data = json.loads((out / "closed_loop.json").read_text())
+    assert set(data) >= {
+        "flights",
+        "collisions",
+        "tracking_rmse_m",
+        "tracking_max_m",
+        "heading_rmse_deg",
+        "gust_tracking_rmse_m",
+    }
+    assert data["flights"] == 1 and data["gust_flights"] == 1 and len(data["runs"]) == 2
+    assert data["command"].startswith("dronument")

@@ -3,6 +3,7 @@
 
 import numpy as np
 import pytest
+from dronument.sim.dynamics import MultirotorSettings
 from dronument.sim.trajectory import FlightTrajectory
 
 
@@ -105,3 +106,71 @@ def test_stack_effect_wind_with_gusts_is_flown_through(church_world, church_lmap
     assert result.collision is None
     assert result.p_true_map.tobytes() != still.p_true_map.tobytes()  # the wind is felt
     assert result.tracking_rmse_m < 0.06  # measured 0.044 m (max 0.13 m), 1 m/s gusts
+
+
+def test_mpc_horizons_statuses_phases_and_touchdown_are_recorded(church_world, church_lmap):
+    from dronument.control import FlightEnd, FlightPhase, QpStatus
+    from dronument.control.loop import ClosedLoop
+
+    reference = church_flight(church_lmap)
+    loop = ClosedLoop(church_world, church_lmap, reference, seed=2)
+    result = loop.run()  # the reference's end, then up to 4 s for the touchdown
+    assert result.end == FlightEnd.TOUCHDOWN and loop.ended and not loop.step()
+    assert reference.t_s[-1] - 2.0 < result.touchdown_t_s < reference.t_s[-1] + 4.0
+    assert result.phase[0] == FlightPhase.GROUNDED and result.phase[-1] == FlightPhase.LANDED
+    assert (result.phase == FlightPhase.FLYING).sum() > 0.8 * len(result)
+    steps = loop.tracker.horizon_steps
+    assert result.horizons.shape == (len(result), steps, 4)
+    assert result.horizon_times_s.shape == (steps,)
+    flying = result.phase == FlightPhase.FLYING
+    # The first predicted sample is the reference one control period on.
+    np.testing.assert_allclose(result.horizons[flying, 0, :3], result.p_ref_map[flying], atol=1e-9)
+    assert np.isin(result.tracker_status, [QpStatus.SOLVED, QpStatus.SOFTENED]).all()
+    assert (result.tracker_iterations[flying] >= 0).all() and result.tracker_solve_s.max() < 0.05
+    # On the floor before takeoff the motors idle; the reference is smooth and within its limits.
+    idle = MultirotorSettings().min_rotor_speed_rad_s
+    assert np.all(result.rotor_speed_cmd_rad_s[result.phase == FlightPhase.GROUNDED] == idle)
+    horizontal = loop.tracker.horizontal.speed
+    assert np.abs(result.v_ref[:, :2]).max() <= horizontal + 1e-6
+    assert result.summary()["end"] == "touchdown"
+
+
+def test_the_log_round_trips_and_a_failed_write_leaves_nothing(church_world, church_lmap, tmp_path):
+    from dronument.control.loop import ClosedLoop
+
+    result = ClosedLoop(church_world, church_lmap, church_flight(church_lmap), seed=1).run(3.0)
+    path = result.save(tmp_path / "log.npz")
+    log = np.load(path)
+    for name in ("p_true_map", "p_ref_map", "thrust_cmd_n", "rotor_speed_rad_s", "horizons"):
+        np.testing.assert_array_equal(log[name], getattr(result, name))
+    assert int(log["end"]) == result.end
+    with pytest.raises(OSError):
+        result.save(tmp_path / "missing" / "log.npz")
+    assert not list((tmp_path / "missing").parent.glob("missing*"))
+
+
+def test_the_direct_stage_hands_the_desired_trajectory_through(church_world, church_lmap):
+    from dronument.control.loop import ClosedLoop, ReferenceStage
+
+    loop = ClosedLoop(
+        church_world, church_lmap, church_flight(church_lmap), seed=1, stage=ReferenceStage.DIRECT
+    )
+    result = loop.run(8.0)
+    assert result.horizons.shape[1] == 0
+    np.testing.assert_allclose(result.p_ref_map, result.p_des_map, atol=1e-12)
+    assert result.tracking_rmse_m < 0.06
+
+
+def test_a_tracker_for_another_control_rate_is_refused(church_world, church_lmap):
+    from dataclasses import replace
+
+    from dronument.control import TrackerSettings
+    from dronument.control.loop import ClosedLoop
+
+    with pytest.raises(ValueError, match="control_period_s"):
+        ClosedLoop(
+            church_world,
+            church_lmap,
+            church_flight(church_lmap),
+            tracker=replace(TrackerSettings(), control_period_s=0.02),
+        )

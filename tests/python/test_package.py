@@ -17,8 +17,11 @@ import pytest
 from dronument import _core
 from dronument.control import (
     ControlStatus,
+    FlightEnd,
+    FlightPhase,
     QpStatus,
     RateControllerSettings,
+    ReferenceStage,
     So3ControllerSettings,
     TrackerSettings,
 )
@@ -164,6 +167,9 @@ def test_settings_reach_the_structs_and_bad_values_are_refused():
         (FusedStatus, _core.FusedStatus),
         (ControlStatus, _core.ControlStatus),
         (QpStatus, _core.QpStatus),
+        (ReferenceStage, _core.ReferenceStage),
+        (FlightEnd, _core.FlightEnd),
+        (FlightPhase, _core.FlightPhase),
     ],
 )
 def test_status_enums_mirror_the_cpp_ones(ours, theirs):

@@ -162,6 +162,7 @@ void Multirotor::step(double dt_s, const RotorVector& cmd, const Vec3& wind_worl
   command_ = cmd.cwiseMax(params_.min_rotor_speed_rad_s).cwiseMin(params_.max_rotor_speed_rad_s);
   wind_world_ = wind_world_mps;
   floor_height_m_ = floor_height_m;
+  v_z_step_start_mps_ = state_.v_world.z();
   const Model m{params_, r_body_, spin_, inertia_inv_, command_, wind_world_, floor_height_m_};
   const X x = pack(state_);
   const X k1 = derivative(m, x);
@@ -175,11 +176,13 @@ void Multirotor::step(double dt_s, const RotorVector& cmd, const Vec3& wind_worl
 
 void Multirotor::apply_floor(double dt_s) {
   touchdown_speed_mps_ = 0.0;
+  floor_dv_world_mps_.setZero();
   const double rest_z = floor_height_m_ + params_.rest_height_m;
   if (!std::isfinite(floor_height_m_) || state_.p_world.z() > rest_z) {
     on_floor_ = false;
     return;
   }
+  const Vec3 v_before = state_.v_world;
   if (!on_floor_) touchdown_speed_mps_ = std::max(0.0, -state_.v_world.z());
   on_floor_ = true;
   state_.p_world.z() = rest_z;
@@ -202,6 +205,10 @@ void Multirotor::apply_floor(double dt_s) {
   const double keep = speed > brake ? (speed - brake) / speed : 0.0;
   v.x() *= keep;
   v.y() *= keep;
+  // Friction acts sideways; vertically the support while resting is in outputs() already, so
+  // the impulse is the descent speed the vehicle came in with.
+  floor_dv_world_mps_ = Vec3(v.x() - v_before.x(), v.y() - v_before.y(),
+                             std::max(0.0, -v_z_step_start_mps_));
 }
 
 MultirotorOutputs Multirotor::outputs() const {

@@ -73,7 +73,29 @@ void validate(const ClosedLoopParams& p) {
   validate(p.vehicle);
   validate(p.so3);
   validate(p.rate);
+  validate(p.tracker);
+  const double period_s = p.dt_s * p.control_every;
+  require(std::abs(p.tracker.control_period_s - period_s) <= 1e-9 * period_s, [&] {
+    return "ClosedLoopParams.tracker.control_period_s (" +
+           std::to_string(p.tracker.control_period_s) + " s) must equal dt_s * control_every (" +
+           std::to_string(period_s) + " s)";
+  });
+  require(p.touchdown_thrust_fraction > 0.0 && p.touchdown_thrust_fraction < 1.0,
+          "ClosedLoopParams.touchdown_thrust_fraction must be in (0, 1)");
+  require(p.touchdown_time_s > 0.0 && std::isfinite(p.touchdown_time_s),
+          "ClosedLoopParams.touchdown_time_s must be positive");
 }
+
+namespace {
+
+std::unique_ptr<ReferenceTracker> make_stage(const Trajectory& desired,
+                                             const ClosedLoopParams& params) {
+  if (params.reference_stage == ReferenceStage::kDirect)
+    return std::make_unique<DirectReference>(desired);
+  return std::make_unique<MpcReference>(desired, params.tracker);
+}
+
+}  // namespace
 
 ClosedLoop::ClosedLoop(const World& world, std::vector<Walker> walkers, Dust dust,
                        const OccupancyMap& map, const PointsRef& points_map,
@@ -89,11 +111,15 @@ ClosedLoop::ClosedLoop(const World& world, std::vector<Walker> walkers, Dust dus
       sensors_(scene_, params.sensors, seed, desired_map.t_begin()),
       localizer_(map, points_map, params.pipeline, seed),
       control_(params.so3, params.rate, params.vehicle, params.control_every),
-      tracker_(tracker ? std::move(tracker) : std::make_unique<DirectReference>(desired_map)),
+      tracker_(tracker ? std::move(tracker) : make_stage(desired_map, params_)),
       t0_s_(desired_map.t_begin()),
-      t_s_(desired_map.t_begin()) {
+      t_s_(desired_map.t_begin()),
+      rest_z_map_(params.floor_height_world_m + params.vehicle.rest_height_m -
+                  params.map_origin_world_m.z()) {
   const MultirotorState start = start_state(desired_, params_);
   vehicle_.set_state(start);
+  if (start.rotor_speed_rad_s[0] == params_.vehicle.min_rotor_speed_rad_s)
+    phase_ = FlightPhase::kGrounded;
   const Vec3 p_map = start.p_world - params_.map_origin_world_m;
   const double yaw = yaw_of(start.q_world_body.toRotationMatrix());
   localizer_.set_initial_pose(Pose4{p_map, yaw}, params_.takeoff_sigma, params_.takeoff_particles);
@@ -109,18 +135,31 @@ void ClosedLoop::append_state() {
   const MultirotorState& s = vehicle_.state();
   const MultirotorOutputs out = vehicle_.outputs();
   history_.append(t_s_, s.p_world, s.v_world, out.a_world_mps2, s.q_world_body, s.omega_body,
-                  out.specific_force_body_mps2);
+                  out.specific_force_body_mps2, vehicle_.floor_dv_world_mps());
 }
 
 bool ClosedLoop::step() {
-  if (collision_) return false;
+  if (end_ != FlightEnd::kFlying) return false;
   const bool control_tick = steps_ % params_.control_every == 0;
+  if (control_tick && phase_ == FlightPhase::kGrounded) watch_takeoff();
   // (1) The controllers see the estimate (and the reference made from it) only.
   if (control_tick) reference_ = tracker_->track(t_s_, estimate_map_);
   StateEstimate estimate = estimate_map_;
   if (fault_) fault_(t_s_, estimate);
-  const FlightControlOutput out = control_.step(estimate, reference_, params_.dt_s);
-  if (control_tick) record(estimate, out);
+  FlightControlOutput out;
+  if (phase_ == FlightPhase::kGrounded) {
+    out.rotor_speed_cmd_rad_s =
+        RotorVector::Constant(params_.vehicle.rotor_count, params_.vehicle.min_rotor_speed_rad_s);
+    out.status = finite(estimate) ? ControlStatus::kOk : ControlStatus::kInvalidInput;
+  } else {
+    out = control_.step(estimate, reference_, params_.dt_s);
+  }
+  if (control_tick) {
+    record(estimate, out);
+    if (phase_ == FlightPhase::kFlying) watch_touchdown();
+    records_.back().phase = phase_;  // the touchdown's record shows the landed vehicle
+  }
+  if (end_ == FlightEnd::kTouchdown) out.rotor_speed_cmd_rad_s.setZero();
   // (2) The vehicle flies in the world frame.
   const Vec3 air = wind_.at(vehicle_.state().p_world);
   vehicle_.step(params_.dt_s, out.rotor_speed_cmd_rad_s, air, params_.floor_height_world_m);
@@ -129,8 +168,10 @@ bool ClosedLoop::step() {
   t_s_ = t0_s_ + double(steps_) * params_.dt_s;
   if ((collision_ = contact_.check(vehicle_, params_.floor_height_world_m))) {
     collision_->t_s = t_s_;
+    end_ = FlightEnd::kCollision;
     return false;
   }
+  if (end_ == FlightEnd::kTouchdown) return false;
   // (3)-(5) Sensors on the flown states, the localizer on their messages, the next estimate.
   append_state();
   feed(sensors_.poll(history_, t_s_));
@@ -198,16 +239,78 @@ void ClosedLoop::record(const StateEstimate& estimate, const FlightControlOutput
   desired_.interpolate(t_s_, r.p_des_map, v, a, r.yaw_des_rad);
   r.yaw_des_rad = wrap_angle(r.yaw_des_rad);
   r.p_ref_map = reference_.p_world;
+  r.v_ref = reference_.v_world;
+  r.a_ref = reference_.a_world;
+  r.j_ref = reference_.j_world;
   r.yaw_ref_rad = wrap_angle(reference_.heading_rad);
-  r.rotor_speed_cmd_rad_s.setConstant(std::numeric_limits<double>::quiet_NaN());
+  const So3Command& command = control_.last_command();
+  r.thrust_cmd_n = command.thrust_n;
+  r.tilt_des_rad = command.tilt_des_rad;
+  r.omega_cmd_body_rad_s = command.omega_body_rad_s;
+  const Vec3 z_body = truth.q_world_body * Vec3::UnitZ();
+  r.tilt_true_rad = std::acos(std::clamp(z_body.z(), -1.0, 1.0));
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  r.rotor_speed_cmd_rad_s.setConstant(nan);
   r.rotor_speed_cmd_rad_s.head(out.rotor_speed_cmd_rad_s.size()) = out.rotor_speed_cmd_rad_s;
+  r.rotor_speed_rad_s.setConstant(nan);
+  r.rotor_speed_rad_s.head(truth.rotor_speed_rad_s.size()) = truth.rotor_speed_rad_s;
+  if (const TrackerOutput* mpc = tracker_->last_output()) {
+    r.tracker_status = mpc->status;
+    for (int a = 0; a < kTrackerAxes; ++a) {
+      r.tracker_iterations += mpc->iterations[size_t(a)];
+      r.tracker_solve_s += mpc->solve_time_s[size_t(a)];
+    }
+    HorizonSamples h(mpc->horizon.rows(), kTrackerAxes);
+    for (int a = 0; a < kTrackerAxes; ++a) h.col(a) = mpc->horizon.col(kChainOrder * a);
+    horizons_.push_back(std::move(h));
+  } else {
+    horizons_.emplace_back();
+  }
   r.control_status = out.status;
   r.tilt_limited = out.tilt_limited;
   r.thrust_limited = out.thrust_limited;
   r.mixer_saturated = out.mixer_saturated;
   r.fused_status =
       localizer_.fused().empty() ? FusedStatus::kUninitialized : localizer_.fused().back().status;
+  r.phase = phase_;
   records_.push_back(r);
+}
+
+// Waiting on the floor until the desired trajectory rises above resting height; then the
+// controllers start from a clean state and the reference stage from the estimate.
+void ClosedLoop::watch_takeoff() {
+  Vec3 p, v, a;
+  double yaw = 0.0;
+  desired_.interpolate(t_s_, p, v, a, yaw);
+  if (p.z() <= rest_z_map_ + 1e-3) {
+    tracker_->restart();  // the virtual vehicle waits where the estimate is
+    return;
+  }
+  phase_ = FlightPhase::kFlying;
+  control_.reset();
+  tracker_->restart();
+}
+
+// The control manager's rule: on a landing reference, the floor carries part of the weight, so
+// the controller commands less thrust than hovering needs; a long enough run of that is the
+// touchdown. Reads the desired trajectory and the command only, never the true state.
+void ClosedLoop::watch_touchdown() {
+  const ClosedLoopRecord& r = records_.back();
+  if (r.p_des_map.z() > rest_z_map_ + 0.2) airborne_ = true;
+  const bool landing = airborne_ && r.p_des_map.z() <= rest_z_map_;
+  const double weight_n = params_.vehicle.mass_kg * params_.vehicle.gravity_mps2;
+  const bool light = landing && r.control_status == ControlStatus::kOk &&
+                     r.thrust_cmd_n < params_.touchdown_thrust_fraction * weight_n;
+  if (!light) {
+    light_since_s_ = std::nan("");
+    return;
+  }
+  if (std::isnan(light_since_s_)) light_since_s_ = r.t_s;
+  if (r.t_s - light_since_s_ >= params_.touchdown_time_s - 1e-9) {
+    end_ = FlightEnd::kTouchdown;
+    phase_ = FlightPhase::kLanded;
+    touchdown_t_s_ = r.t_s;
+  }
 }
 
 }  // namespace dronument

@@ -64,7 +64,7 @@ std::vector<ImuReadings> simulate_imus(const Trajectory& trajectory, const ImuPa
     r.accel_bias_mps2.resize(n, 3);
   }
   for (Eigen::Index k = 0; k < n; ++k) {
-    const BodyState state = trajectory.at(clock.stamp(k));  // once for every IMU
+    const BodyState state = imu_state_at(trajectory, clock.stamp(k), 1.0 / params.rate_hz);
     for (size_t i = 0; i < seeds.size(); ++i) {
       const ImuSample s = streams[i].measure(state);
       ImuReadings& r = out[i];

@@ -163,6 +163,16 @@ void MpcTracker::solve_axis(int axis, const DesiredHorizon& desired, TrackerOutp
     e.segment<kChainOrder>(kChainOrder * k).array() *= mode.weights.array();
   }
   data.f.noalias() = 2.0 * model_.Gamma().transpose() * e;
+  if (params_.snap_feedforward && n > 1) {
+    // Desired snap over step k from the jerk samples at the step's ends (the first step takes
+    // the second's); the snap cost's weight per step is weight_snap * dt_k / dt_N.
+    const Eigen::VectorXd& dt = model_.step_lengths_s();
+    for (int k = 0; k < n; ++k) {
+      const int j = std::max(k, 1);
+      const double u_desired = (r(j, 3) - r(j - 1, 3)) / dt[j];
+      data.f[k] -= 2.0 * params_.weight_snap * dt[k] / dt[n - 1] * u_desired;
+    }
+  }
   data.d = model_.row_offsets(x0);
   build_bounds(axis, data);
 

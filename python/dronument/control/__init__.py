@@ -2,7 +2,8 @@
 """Control: the MPC tracker (:class:`MpcTracker`, a virtual vehicle per axis driven by a horizon
 QP towards the desired trajectory, whose smooth state the controller tracks), the SO(3)
 acceleration-tracking controller, the autopilot's body-rate loop and the mixer to rotor speeds,
-and the closed loop (:mod:`dronument.control.loop`)."""
+and the closed loop (:class:`ClosedLoop`: dynamics, sensors, the localization, the MPC and the
+controllers, lockstep)."""
 
 from dronument.control.attitude import (
     AttitudeCommand,
@@ -17,6 +18,14 @@ from dronument.control.attitude import (
     StateEstimate,
     TrackingReference,
 )
+from dronument.control.loop import (
+    ClosedLoop,
+    ClosedLoopResult,
+    FlightEnd,
+    FlightPhase,
+    ReferenceStage,
+    tracker_for,
+)
 from dronument.control.tracker import (
     AxisLimits,
     AxisQp,
@@ -30,12 +39,17 @@ __all__ = [
     "AttitudeCommand",
     "AxisLimits",
     "AxisQp",
+    "ClosedLoop",
+    "ClosedLoopResult",
     "ControlStatus",
+    "FlightEnd",
+    "FlightPhase",
     "Mixer",
     "MixerOutput",
     "MpcTracker",
     "QpStatus",
     "RateCommand",
+    "ReferenceStage",
     "RateController",
     "RateControllerSettings",
     "So3Controller",
@@ -44,4 +58,5 @@ __all__ = [
     "TrackerOutput",
     "TrackerSettings",
     "TrackingReference",
+    "tracker_for",
 ]

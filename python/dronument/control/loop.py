@@ -7,8 +7,10 @@ never reaches the controllers. The same seed gives identical records."""
 
 from __future__ import annotations
 
+import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any, Callable, Optional, Union
 
 import numpy as np
@@ -21,6 +23,7 @@ from dronument.control.attitude import (
     So3ControllerSettings,
 )
 from dronument.control.references import ReferenceLimits, check_reference
+from dronument.control.tracker import AxisLimits, QpStatus, TrackerSettings
 from dronument.localization.settings import LocalizerSettings, PipelineSettings, TargetSettings
 from dronument.localization.status import FusedStatus
 from dronument.map.localization_map import LocalizationMap, octree_of
@@ -32,11 +35,68 @@ from dronument.sim.world import World
 FloatArray = NDArray[np.float64]
 
 
+class ReferenceStage(enum.IntEnum):
+    """Mirrors the C++ ``ReferenceStage``: what turns the desired trajectory into the
+    controller's reference."""
+
+    MPC = 0  # the MPC tracker (the paper's architecture)
+    DIRECT = 1  # the desired trajectory itself
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+
+class FlightPhase(enum.IntEnum):
+    """Mirrors the C++ ``FlightPhase``: on the floor before takeoff (motors idling, controller
+    off), flying, or landed (touchdown detected, motors stopped)."""
+
+    GROUNDED = 0
+    FLYING = 1
+    LANDED = 2
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+
+class FlightEnd(enum.IntEnum):
+    """Mirrors the C++ ``FlightEnd``: how a closed-loop flight ended."""
+
+    FLYING = 0  # not ended (the reference's end reached, or stopped by the caller)
+    COLLISION = 1  # the guarded airframe touched the world
+    TOUCHDOWN = 2  # touchdown detected on a landing reference; motors stopped
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+
+#: The MPC's limits over the reference limits: a reference `check_reference` accepts stays
+#: within the tracker's boxes, so the tracker follows it rather than clipping it.
+TRACKER_MARGIN = 1.2
+
+
+def tracker_for(limits: ReferenceLimits = ReferenceLimits()) -> TrackerSettings:
+    """The closed loop's MPC settings: the anchor's horizon and weights, velocity and
+    acceleration boxes at ``TRACKER_MARGIN`` times what `limits` lets a reference ask (per axis),
+    the control manager's jerk, snap and heading limits."""
+    base = TrackerSettings()
+    m, a = TRACKER_MARGIN, limits.acceleration_mps2 * TRACKER_MARGIN
+    return replace(
+        base,
+        horizontal=AxisLimits(m * limits.horizontal_speed_mps, a),
+        ascending=AxisLimits(m * limits.ascending_speed_mps, a),
+        descending=AxisLimits(m * limits.descending_speed_mps, a),
+    )
+
+
 @dataclass
 class ClosedLoopResult:
     """Per control period (100 Hz): the true state (evaluation only), the estimate the
-    controllers read, the desired reference and the one tracked, the rotor commands and the
-    statuses; positions in the map frame, velocities in the world (= map) axes."""
+    controllers read, the desired reference and the one tracked (position to jerk), the SO(3)
+    command, the rotor commands and speeds, the MPC's statuses and predicted horizons; positions
+    in the map frame, velocities in the world (= map) axes."""
 
     t_s: FloatArray
     p_true_map: FloatArray  #: N x 3
@@ -49,14 +109,30 @@ class ClosedLoopResult:
     p_des_map: FloatArray  #: the desired trajectory
     yaw_des_rad: FloatArray
     p_ref_map: FloatArray  #: what the controller tracked (the desired one without a tracker)
+    v_ref: FloatArray
+    a_ref: FloatArray
+    j_ref: FloatArray
     yaw_ref_rad: FloatArray
+    thrust_cmd_n: FloatArray  #: the SO(3) controller's collective thrust
+    tilt_des_rad: FloatArray  #: its desired tilt
+    tilt_true_rad: FloatArray  #: the flown tilt (evaluation only)
+    omega_cmd_body_rad_s: FloatArray  #: its body-rate command, N x 3
     rotor_speed_cmd_rad_s: FloatArray  #: N x rotors
+    rotor_speed_rad_s: FloatArray  #: the motors' true speeds, N x rotors
     control_status: NDArray[np.int32]  #: ControlStatus values
     tilt_limited: NDArray[np.bool_]
     thrust_limited: NDArray[np.bool_]
     mixer_saturated: NDArray[np.bool_]
     fused_status: NDArray[np.int32]  #: FusedStatus values
+    phase: NDArray[np.int32]  #: FlightPhase values
+    tracker_status: NDArray[np.int32]  #: N x 4 QpStatus values (x, y, z, heading)
+    tracker_iterations: NDArray[np.int32]  #: the four QPs' iterations per update
+    tracker_solve_s: FloatArray  #: the four QPs' solve time per update
+    horizons: FloatArray  #: N x steps x 4 predicted (x, y, z, heading); steps 0 when direct
+    horizon_times_s: FloatArray  #: the horizon's times after each record's time
     collision: Optional[_core.Collision]
+    end: FlightEnd
+    touchdown_t_s: float  #: NaN unless touchdown ended the flight
     rest_z_map: float  #: height of the vehicle at rest on the floor (map frame)
 
     def __len__(self) -> int:
@@ -77,19 +153,22 @@ class ClosedLoopResult:
 
     @property
     def tracking_rmse_m(self) -> float:
-        """RMS of the true position's distance from the desired one (tracked records)."""
-        return float(np.sqrt(np.mean(self.tracking_error_m**2)))
+        """RMS of the true position's distance from the desired one (tracked records; NaN when
+        none was tracked)."""
+        e = self.tracking_error_m
+        return float(np.sqrt(np.mean(e**2))) if len(e) else float("nan")
 
     @property
     def tracking_max_m(self) -> float:
-        return float(self.tracking_error_m.max())
+        e = self.tracking_error_m
+        return float(e.max()) if len(e) else float("nan")
 
     @property
     def heading_rmse_deg(self) -> float:
         """RMS of the true heading's difference from the desired one (tracked records)."""
         k = self.tracked
         d = np.angle(np.exp(1j * (self.yaw_true_rad[k] - self.yaw_des_rad[k])))
-        return float(np.degrees(np.sqrt(np.mean(d**2))))
+        return float(np.degrees(np.sqrt(np.mean(d**2)))) if len(d) else float("nan")
 
     @property
     def fused_error_m(self) -> FloatArray:
@@ -108,6 +187,66 @@ class ClosedLoopResult:
     def fused_status_names(self) -> list[str]:
         return [FusedStatus(int(s)).name.lower() for s in self.fused_status]
 
+    @property
+    def weight_n(self) -> float:
+        """Hover thrust (N): the median commanded thrust while the reference stands still in
+        the air, the scale of the thrust plots."""
+        still = self.tracked & (np.linalg.norm(self.v_ref, axis=1) < 1e-3)
+        return float(np.median(self.thrust_cmd_n[still] if still.any() else self.thrust_cmd_n))
+
+    def softened_share(self) -> float:
+        """Share of the MPC's QPs solved soft (boxes unmet at some horizon sample)."""
+        if self.tracker_status.size == 0:
+            return 0.0
+        return float(np.mean(self.tracker_status == QpStatus.SOFTENED))
+
+    def saturated_share(self) -> float:
+        """Share of control periods with the mixer, thrust or tilt saturated."""
+        return float(np.mean(self.mixer_saturated | self.thrust_limited | self.tilt_limited))
+
+    def summary(self) -> dict[str, Any]:
+        """The flight's figures: tracking (true vs desired), heading, localization, the end."""
+        return {
+            "tracking_rmse_m": self.tracking_rmse_m,
+            "tracking_max_m": self.tracking_max_m,
+            "heading_rmse_deg": self.heading_rmse_deg,
+            "fused_rmse_m": self.fused_rmse_m,
+            "collisions": 0 if self.collision is None else 1,
+            "end": self.end.label,
+            "touchdown_t_s": None if math.isnan(self.touchdown_t_s) else self.touchdown_t_s,
+            "invalid_estimates": self.invalid_input_count(),
+            "saturated_share": self.saturated_share(),
+            "mpc_softened_share": self.softened_share(),
+            "mpc_solve_median_s": float(np.median(self.tracker_solve_s))
+            if len(self)
+            else float("nan"),
+        }
+
+    def save(self, path: Union[str, Path]) -> Path:
+        """Every column and the MPC horizons in one compressed NumPy file (`numpy.load` reads
+        it); written to a temporary name first, so a failed write leaves nothing behind."""
+        path = Path(path)
+        columns = {
+            k: v
+            for k, v in vars(self).items()
+            if isinstance(v, np.ndarray) and k not in ("horizons", "horizon_times_s")
+        }
+        tmp = path.with_name(path.name + ".tmp.npz")
+        try:
+            np.savez_compressed(
+                tmp,
+                **columns,
+                horizons=self.horizons,
+                horizon_times_s=self.horizon_times_s,
+                end=np.int32(self.end),
+                touchdown_t_s=np.float64(self.touchdown_t_s),
+                rest_z_map=np.float64(self.rest_z_map),
+            )
+            tmp.replace(path)
+        finally:
+            tmp.unlink(missing_ok=True)
+        return path
+
 
 class ClosedLoop:
     """Fly `reference` (the desired trajectory, map frame) in `world` with the full localization
@@ -116,7 +255,10 @@ class ClosedLoop:
     ``dronument.eval.experiments.TAKEOFF_SIGMA`` (the C++ default). A reference
     that `check_reference` refuses (through a wall, beyond the limits) raises ValueError before
     anything flies. `wind`: a WindField (its parameters and seed are copied), else still air.
-    The sensors and the localizer draw from `seed`."""
+    `stage`: the MPC tracker (default; `tracker` its settings, by default ``tracker_for(limits)``)
+    or the desired trajectory handed straight to the controller. A flight ends at the
+    reference's end, in a collision, or at a detected touchdown on a landing reference. The
+    sensors and the localizer draw from `seed`."""
 
     def __init__(
         self,
@@ -133,6 +275,8 @@ class ClosedLoop:
         rate: RateControllerSettings = RateControllerSettings(),
         localization: Union[PipelineSettings, dict[str, Any], None] = None,
         global_localization: Union[LocalizerSettings, dict[str, Any], None] = None,
+        stage: ReferenceStage = ReferenceStage.MPC,
+        tracker: Optional[TrackerSettings] = None,
     ):
         if not isinstance(lmap, LocalizationMap):
             raise ValueError("the closed loop needs a prepared LocalizationMap (prepare_map)")
@@ -156,7 +300,12 @@ class ClosedLoop:
         params.rate = rate.native()
         if wind is not None:
             params.wind = wind._field.params
+        params.reference_stage = _core.ReferenceStage.__members__[ReferenceStage(stage).label]
+        tracker = tracker_for(limits) if tracker is None else tracker
+        params.tracker = tracker.native()
+        self.tracker = tracker
         self.reference, self.seed = reference, int(seed)
+        self._touchdown_time_s = float(params.touchdown_time_s)
         self.rest_z_map = params.floor_height_world_m + vehicle.rest_height_m - float(shift[2])
         self._world = effects.apply(world)
         self._octree = octree_of(lmap)
@@ -186,12 +335,25 @@ class ClosedLoop:
         return self._loop.collision
 
     @property
+    def end(self) -> FlightEnd:
+        return FlightEnd(int(self._loop.end))
+
+    @property
+    def phase(self) -> FlightPhase:
+        return FlightPhase(int(self._loop.phase))
+
+    @property
+    def ended(self) -> bool:
+        """A collision or a touchdown has ended the flight: step() does nothing more."""
+        return self.end != FlightEnd.FLYING
+
+    @property
     def p_est_map(self) -> FloatArray:
         """The estimate the controllers read next (map frame)."""
         return np.asarray(self._loop.p_est_map)
 
     def step(self) -> bool:
-        """One dynamics step (2 ms); False once a collision has ended the flight."""
+        """One dynamics step (2 ms); False once a collision or touchdown has ended the flight."""
         return bool(self._loop.step())
 
     def run(
@@ -200,9 +362,10 @@ class ClosedLoop:
         callback: Optional[Callable[["ClosedLoop"], Any]] = None,
         callback_rate_hz: float = 10.0,
     ) -> ClosedLoopResult:
-        """Fly until `until_s` (default: the reference's end) or a collision; `callback(self)`
-        every 1 / `callback_rate_hz` s of flight (a script's hook: plots, progress, commands)."""
-        t_end = self.t_end_s if until_s is None else float(until_s)
+        """Fly until `until_s` (default: the reference's end, plus `landing_wait_s` when the
+        reference ends on the floor) or until the flight ends; `callback(self)` every
+        1 / `callback_rate_hz` s of flight (a script's hook: plots, progress, commands)."""
+        t_end = self.t_end_s + self.landing_wait_s() if until_s is None else float(until_s)
         if not math.isfinite(t_end):
             raise ValueError(f"until_s must be finite, got {until_s}")
         if callback is None:
@@ -211,13 +374,31 @@ class ClosedLoop:
             if not callback_rate_hz > 0:
                 raise ValueError(f"callback_rate_hz must be positive, got {callback_rate_hz}")
             period = 1.0 / callback_rate_hz
-            while self.t_s < t_end - 1e-9 and self.collision is None:
+            while self.t_s < t_end - 1e-9 and not self.ended:
                 self._loop.run_until(min(self.t_s + period, t_end))
                 callback(self)
         return self.result()
 
+    def landing_wait_s(self) -> float:
+        """Time flown past a reference that ends on (or pressing into) the floor, for the
+        touchdown to be detected: the detection time and 2 s more; 0 for one ending aloft."""
+        if self.reference.p_world[-1, 2] > self.rest_z_map + 1e-6:
+            return 0.0
+        return self._touchdown_time_s + 2.0
+
     def result(self) -> ClosedLoopResult:
         """The records so far."""
         c = self._loop.records()
-        c["rotor_speed_cmd_rad_s"] = c["rotor_speed_cmd_rad_s"][:, : self._loop.rotor_count]
-        return ClosedLoopResult(**c, collision=self._loop.collision, rest_z_map=self.rest_z_map)
+        rotors = self._loop.rotor_count
+        c["rotor_speed_cmd_rad_s"] = c["rotor_speed_cmd_rad_s"][:, :rotors]
+        c["rotor_speed_rad_s"] = c["rotor_speed_rad_s"][:, :rotors]
+        c["tracker_status"] = c["tracker_status"].astype(np.int32)
+        return ClosedLoopResult(
+            **c,
+            horizons=np.asarray(self._loop.horizons()),
+            horizon_times_s=np.asarray(self._loop.horizon_times_s, np.float64),
+            collision=self._loop.collision,
+            end=self.end,
+            touchdown_t_s=float(self._loop.touchdown_t_s),
+            rest_z_map=self.rest_z_map,
+        )

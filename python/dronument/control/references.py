@@ -99,6 +99,20 @@ def concatenate(*parts: FlightTrajectory, tolerance_m: float = 0.01) -> FlightTr
     return FlightTrajectory(cat(t), cat(p), cat(v), cat(a), cat(yaw))
 
 
+def reverse(path: FlightTrajectory) -> FlightTrajectory:
+    """`path` flown backwards from its end to its start, at the same pace (its known free
+    space is the same: a way back home)."""
+    t = path.t_s[-1] - path.t_s[::-1]
+    return FlightTrajectory(
+        t + path.t_s[0],
+        path.p_world[::-1].copy(),
+        -path.v_world[::-1],
+        path.a_world[::-1].copy(),
+        path.yaw_rad[::-1].copy(),
+        path.level,
+    )
+
+
 def loop(path: FlightTrajectory, laps: int, tolerance_m: float = 0.01) -> FlightTrajectory:
     """A closed `path` (ending where it starts) flown `laps` times."""
     if laps < 1:

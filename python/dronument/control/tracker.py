@@ -68,6 +68,7 @@ class TrackerSettings:
     snap_tolerance: float = 0.01
     max_iterations: int = 400
     warm_start: bool = True
+    snap_feedforward: bool = True
     horizontal: AxisLimits = field(default_factory=AxisLimits)
     ascending: AxisLimits = field(default_factory=AxisLimits)
     descending: AxisLimits = field(default_factory=AxisLimits)

@@ -59,6 +59,10 @@ class Multirotor {
   bool on_floor() const { return on_floor_; }
   /// Vertical speed of the last touchdown if it happened in the last step, else 0.
   double touchdown_speed_mps() const { return touchdown_speed_mps_; }
+  /// The velocity change the floor imposed in the last step that the forces of `outputs()` do
+  /// not show (world frame): the descent speed stopped at touchdown, the friction's braking;
+  /// an accelerometer feels it all the same.
+  const Vec3& floor_dv_world_mps() const { return floor_dv_world_mps_; }
 
   int rotor_count() const { return params_.rotor_count; }
   const RotorPositions& rotor_positions_body() const { return r_body_; }
@@ -78,6 +82,8 @@ class Multirotor {
   double time_s_ = 0.0;
   bool on_floor_ = false;
   double touchdown_speed_mps_ = 0.0;
+  Vec3 floor_dv_world_mps_ = Vec3::Zero();
+  double v_z_step_start_mps_ = 0.0;
 
   void apply_floor(double dt_s);
 };

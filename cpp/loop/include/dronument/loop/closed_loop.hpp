@@ -5,6 +5,8 @@
 // Ground truth drives the dynamics, the sensors and the records, never the controllers.
 #pragma once
 
+#include <array>
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <limits>
@@ -15,11 +17,34 @@
 #include "dronument/control/flight_control.hpp"
 #include "dronument/dynamics/contact.hpp"
 #include "dronument/dynamics/wind_field.hpp"
+#include "dronument/loop/mpc_reference.hpp"
 #include "dronument/loop/reference_tracker.hpp"
 #include "dronument/pipeline/localizer.hpp"
 #include "dronument/sensors/sensor_suite.hpp"
 
 namespace dronument {
+
+/// What makes the controller's reference from the desired trajectory.
+enum class ReferenceStage {
+  kMpc,     ///< the MPC tracker (MpcReference): the paper's architecture
+  kDirect,  ///< the desired trajectory itself (DirectReference)
+};
+
+/// What the vehicle is doing. A flight that starts on the floor waits there with its motors
+/// idling (controller off) until the desired trajectory rises above resting height: a vehicle
+/// armed on the floor does not fight the floor, and friction holds it in the wind.
+enum class FlightPhase {
+  kGrounded,  ///< on the floor before takeoff, motors idling
+  kFlying,    ///< the controllers fly the reference
+  kLanded,    ///< touchdown detected, motors stopped
+};
+
+/// How the flight ended, if it has.
+enum class FlightEnd {
+  kFlying,     ///< not ended
+  kCollision,  ///< the guarded airframe touched the world
+  kTouchdown,  ///< touchdown detected on a landing reference; motors stopped
+};
 
 /// Everything the loop flies with. The controllers and the localization work in the map frame
 /// (the prepared map's), the dynamics, the sensors and the wind in the world frame; the two
@@ -40,6 +65,16 @@ struct ClosedLoopParams {
   So3ControllerParams so3;
   RateControllerParams rate;
   WindFieldParams wind;  ///< no openings and no gusts: still air
+  ReferenceStage reference_stage = ReferenceStage::kMpc;
+  /// The MPC's settings; its control period must be dt_s * control_every.
+  TrackerParams tracker;
+  /// Touchdown: once the desired trajectory has been above resting height + 0.2 m and is back
+  /// at or below resting height, a commanded thrust below this fraction of the weight (the
+  /// floor carries the rest) for `touchdown_time_s` ends the flight with the motors stopped. In
+  /// the air the tracker's descending limit (1 m/s^2) keeps the command above ~0.85 of the
+  /// weight; a landing reference 0.3 m below the floor brings it to ~0.55.
+  double touchdown_thrust_fraction = 0.6;
+  double touchdown_time_s = 2.0;
 };
 
 /// Throws std::invalid_argument naming the first field out of range.
@@ -57,11 +92,24 @@ struct ClosedLoopRecord {
   Vec3 p_des_map = Vec3::Zero();  ///< the desired trajectory
   double yaw_des_rad = 0.0;
   Vec3 p_ref_map = Vec3::Zero();  ///< the reference stage's output the controller tracked
+  Vec3 v_ref = Vec3::Zero(), a_ref = Vec3::Zero(), j_ref = Vec3::Zero();
   double yaw_ref_rad = 0.0;
+  /// The SO(3) controller's command: collective thrust, desired tilt and body rates.
+  double thrust_cmd_n = 0.0;
+  double tilt_des_rad = 0.0;
+  double tilt_true_rad = 0.0;  ///< evaluation only
+  Vec3 omega_cmd_body_rad_s = Vec3::Zero();
   Eigen::Matrix<double, kMaxRotors, 1> rotor_speed_cmd_rad_s;
+  Eigen::Matrix<double, kMaxRotors, 1> rotor_speed_rad_s;  ///< the motors' true speeds
+  /// The MPC's four QPs (x, y, z, heading): status, total iterations and solve time; solved
+  /// with zero iterations and time for the direct stage.
+  std::array<QpStatus, kTrackerAxes> tracker_status{};
+  int tracker_iterations = 0;
+  double tracker_solve_s = 0.0;
   ControlStatus control_status = ControlStatus::kOk;
   bool tilt_limited = false, thrust_limited = false, mixer_saturated = false;
   FusedStatus fused_status = FusedStatus::kUninitialized;
+  FlightPhase phase = FlightPhase::kFlying;
 };
 
 /// Alters the estimate after it is formed and before the controllers read it (fault drills and
@@ -79,7 +127,8 @@ class ClosedLoop {
   /// (the localizer's, with its survey points `points_map`) must outlive the loop. The flight
   /// starts at `desired_map`'s first sample, at rest: on the floor when that pose is at most
   /// 5 cm above resting height, else hovering; the localizer starts from that known pose.
-  /// `tracker` (default: the desired trajectory itself) makes the controller's reference.
+  /// `tracker` (default: the one `params.reference_stage` names) makes the controller's
+  /// reference.
   /// The sensors and the localizer draw from `seed`.
   ClosedLoop(const World& world, std::vector<Walker> walkers, Dust dust, const OccupancyMap& map,
              const PointsRef& points_map, const Trajectory& desired_map,
@@ -89,9 +138,9 @@ class ClosedLoop {
   ClosedLoop(const ClosedLoop&) = delete;
   ClosedLoop& operator=(const ClosedLoop&) = delete;
 
-  /// One dynamics step; false (and nothing done) once the flight has ended in a collision.
+  /// One dynamics step; false (and nothing done) once the flight has ended.
   bool step();
-  /// Steps until `t_s` is reached or a collision ends the flight.
+  /// Steps until `t_s` is reached or the flight ends (collision or touchdown).
   void run_until(double t_s);
 
   double t_s() const { return t_s_; }
@@ -99,6 +148,14 @@ class ClosedLoop {
   const ClosedLoopParams& params() const { return params_; }
   const std::vector<ClosedLoopRecord>& records() const { return records_; }
   const std::optional<Collision>& collision() const { return collision_; }
+  FlightEnd end() const { return end_; }
+  FlightPhase phase() const { return phase_; }
+  /// Time of the detected touchdown (NaN before).
+  double touchdown_t_s() const { return touchdown_t_s_; }
+  /// Per record, the MPC's predicted (x, y, z, heading) at its horizon times (rows), map frame;
+  /// empty matrices for the direct stage.
+  const std::vector<HorizonSamples>& horizons() const { return horizons_; }
+  const ReferenceTracker& tracker() const { return *tracker_; }
   /// The estimate (map frame) the next step's controllers read, before any fault.
   const StateEstimate& estimate_map() const { return estimate_map_; }
   const Localizer& localizer() const { return localizer_; }
@@ -109,6 +166,8 @@ class ClosedLoop {
   void append_state();
   void feed(const SensorMessages& messages);
   void record(const StateEstimate& estimate, const FlightControlOutput& out);
+  void watch_touchdown();
+  void watch_takeoff();
 
   ClosedLoopParams params_;
   Trajectory desired_;
@@ -130,7 +189,14 @@ class ClosedLoop {
   Vec3 gyro_mean_ = Vec3::Zero();  // the latest IMU reading, mean of the IMUs
   bool have_gyro_ = false;
   std::vector<ClosedLoopRecord> records_;
+  std::vector<HorizonSamples> horizons_;
   std::optional<Collision> collision_;
+  FlightEnd end_ = FlightEnd::kFlying;
+  double rest_z_map_;
+  FlightPhase phase_ = FlightPhase::kFlying;
+  bool airborne_ = false;                // the desired trajectory has left the floor
+  double light_since_s_ = std::nan("");  // start of the current low-thrust run on landing
+  double touchdown_t_s_ = std::nan("");
 };
 
 }  // namespace dronument

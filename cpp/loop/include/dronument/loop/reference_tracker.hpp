@@ -9,6 +9,8 @@
 
 namespace dronument {
 
+struct TrackerOutput;
+
 /// Produces the controller's reference once per control period from the desired trajectory and
 /// the estimate (never ground truth). Frames: whatever frame the desired trajectory and the
 /// estimate share (the map frame in the closed loop).
@@ -17,6 +19,10 @@ class ReferenceTracker {
   virtual ~ReferenceTracker() = default;
   /// The reference at `t_s`; called at the control rate with increasing times.
   virtual TrackingReference track(double t_s, const StateEstimate& estimate) = 0;
+  /// The last update's solver outcome and predicted horizon, for stages that have one.
+  virtual const TrackerOutput* last_output() const { return nullptr; }
+  /// The next track() starts afresh from its estimate (the vehicle waited on the floor).
+  virtual void restart() {}
 };
 
 /// The desired trajectory itself: position, velocity and acceleration interpolated at t, jerk

@@ -81,6 +81,19 @@ struct ImuSample {
   Vec3 gyro_rps, accel_mps2, gyro_bias_rps, accel_bias_mps2;
 };
 
+/// The body's state at `t_s` as an IMU reads it: the instantaneous specific force plus the
+/// velocity changes of impulses (touchdown, floor friction) within the sample period, spread
+/// over the period, as an integrating (delta-velocity) accelerometer feels them; a source
+/// without impulses (a prescribed trajectory, flight in the air) reads as at(). `Source`:
+/// anything with `at(t)` and `impulse_dv_world(t0, t1)` (Trajectory, StateHistory).
+template <typename Source>
+BodyState imu_state_at(const Source& source, double t_s, double period_s) {
+  BodyState s = source.at(t_s);
+  const Vec3 dv = source.impulse_dv_world(t_s - period_s, t_s);
+  if (!dv.isZero(0.0)) s.specific_force_body += s.R_world_body.transpose() * (dv / period_s);
+  return s;
+}
+
 /// One IMU: its misalignment and turn-on biases are drawn at construction, then noise and bias
 /// walk reading by reading. Several IMUs share the body's state at a stamp.
 class ImuStream {
@@ -89,8 +102,8 @@ class ImuStream {
   const StampClock& clock() const { return clock_; }
   const Mat3& R_body_imu() const { return R_body_imu_; }
   Eigen::Index next() const { return next_; }
-  /// The next reading, where the body's true state (from `at`, with angular velocity and
-  /// specific force) is `state`.
+  /// The next reading, where the body's true state (from `imu_state_at`, with angular velocity
+  /// and the period's mean specific force) is `state`.
   ImuSample measure(const BodyState& state);
 
  private:

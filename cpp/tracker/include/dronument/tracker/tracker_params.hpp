@@ -48,6 +48,10 @@ struct TrackerParams {
   /// Start each QP from the axis' previous active set: the grid moves by one control period, the
   /// length of the first step, so step k of the new horizon lies within step k of the last one.
   bool warm_start = true;
+  /// The snap cost is on the snap's difference from the desired trajectory's (from its jerk
+  /// samples), so a steady manoeuvre (a circle) is tracked without the lag a cost on the snap
+  /// itself (the anchor's) trades for a smaller snap.
+  bool snap_feedforward = true;
   AxisLimits horizontal{};
   /// z: upward motion bounded by `ascending`, downward by `descending`.
   AxisLimits ascending{};
