@@ -140,16 +140,24 @@ class ClosedLoopResult:
 
     @property
     def tracked(self) -> NDArray[np.bool_]:
-        """Records whose desired pose is above resting height: the tracking metrics' span (a
-        landing reference presses on through the floor until touchdown, where the vehicle
-        rightly does not follow)."""
-        return self.p_des_map[:, 2] > self.rest_z_map
+        """Records in flight (not waiting on the floor before takeoff, not landed): the
+        tracking metrics' span."""
+        return self.phase == FlightPhase.FLYING
+
+    @property
+    def p_des_reachable_map(self) -> FloatArray:
+        """The desired positions with heights below resting height raised to it: a landing
+        reference presses on through the floor until touchdown, where the vehicle should stand
+        right under it."""
+        p = self.p_des_map.copy()
+        p[:, 2] = np.maximum(p[:, 2], self.rest_z_map)
+        return p
 
     @property
     def tracking_error_m(self) -> FloatArray:
-        """|true - desired| position per tracked record (m)."""
+        """|true - desired| position per tracked record (m; desired raised to the floor)."""
         k = self.tracked
-        return np.linalg.norm(self.p_true_map[k] - self.p_des_map[k], axis=1)
+        return np.linalg.norm(self.p_true_map[k] - self.p_des_reachable_map[k], axis=1)
 
     @property
     def tracking_rmse_m(self) -> float:
@@ -177,8 +185,15 @@ class ClosedLoopResult:
 
     @property
     def fused_rmse_m(self) -> float:
-        """RMS of the estimate's position error (the localization in the loop)."""
-        return float(np.sqrt(np.mean(self.fused_error_m**2)))
+        """RMS of the estimate's position error in flight (the localization in the loop; the
+        tracked records)."""
+        e = self.fused_error_m[self.tracked]
+        return float(np.sqrt(np.mean(e**2))) if len(e) else float("nan")
+
+    @property
+    def fused_max_m(self) -> float:
+        e = self.fused_error_m[self.tracked]
+        return float(e.max()) if len(e) else float("nan")
 
     def invalid_input_count(self) -> int:
         """Control periods whose estimate was not finite (the controller's safe command)."""
@@ -211,6 +226,7 @@ class ClosedLoopResult:
             "tracking_max_m": self.tracking_max_m,
             "heading_rmse_deg": self.heading_rmse_deg,
             "fused_rmse_m": self.fused_rmse_m,
+            "fused_max_m": self.fused_max_m,
             "collisions": 0 if self.collision is None else 1,
             "end": self.end.label,
             "touchdown_t_s": None if math.isnan(self.touchdown_t_s) else self.touchdown_t_s,

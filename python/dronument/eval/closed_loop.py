@@ -51,9 +51,25 @@ def with_landing(reference: FlightTrajectory, lmap: LocalizationMap) -> FlightTr
         return concatenate(reference, down)
     except ValueError:
         back = reverse(reference)
-        start = back.p_world[-1]
-        home = lmap.ground_z(float(start[0]), float(start[1]))
-        return concatenate(reference, back, landing(start, home, yaw_rad=float(back.yaw_rad[-1])))
+        # Back to above the start; a takeoff from the floor there is left out (the landing
+        # replaces its reverse).
+        xy = back.p_world[-1, :2]
+        over = np.linalg.norm(back.p_world[:, :2] - xy, axis=1) < 0.01
+        k = len(over) - 1
+        while k > 0 and over[k - 1]:
+            k -= 1
+        k = max(k, 1) + int(np.argmax(back.p_world[max(k, 1) :, 2]))
+        back = FlightTrajectory(
+            back.t_s[: k + 1],
+            back.p_world[: k + 1],
+            back.v_world[: k + 1],
+            back.a_world[: k + 1],
+            back.yaw_rad[: k + 1],
+            back.level,
+        )
+        top = back.p_world[-1]
+        home = lmap.ground_z(float(top[0]), float(top[1]))
+        return concatenate(reference, back, landing(top, home, yaw_rad=float(back.yaw_rad[-1])))
 
 
 def waypoint_reference(
@@ -403,6 +419,7 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "tracking_max_m": worst(calm, "tracking_max_m"),
         "heading_rmse_deg": worst(calm, "heading_rmse_deg"),
         "fused_rmse_m": worst(rows, "fused_rmse_m"),
+        "fused_max_m": worst(rows, "fused_max_m"),
         "gust_tracking_rmse_m": worst(gusty, "tracking_rmse_m"),
         "gust_tracking_max_m": worst(gusty, "tracking_max_m"),
         "invalid_estimates": sum(r["invalid_estimates"] for r in rows),
