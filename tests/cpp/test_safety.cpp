@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <random>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -714,6 +715,50 @@ TEST(SafetyTransitions, TableAndGraph) {
   const std::string dot = safety_transitions_dot();
   EXPECT_EQ(dot.rfind("digraph safety {", 0), 0u);
   for (S s : all) EXPECT_NE(dot.find(std::string("\"") + name(s) + "\""), std::string::npos);
+}
+
+// Seeded random faults and commands: every transition taken is listed (checked by Flight), a
+// reaction never falls without an operator command, and disarmed stays disarmed.
+TEST(SafetyTransitions, RandomFaultsAndCommandsKeepTheRules) {
+  const C commands[] = {C::kTakeover, C::kSemiAutonomous,      C::kAutonomous,
+                        C::kHold,     C::kTerminateTrajectory, C::kReturnToTakeoff,
+                        C::kLand,     C::kFailsafeLand,        C::kEscalate,
+                        C::kDisarm};
+  std::set<std::pair<S, S>> seen;
+  for (unsigned seed = 0; seed < 20; ++seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    Flight f;
+    for (int i = 0; i < 20000; ++i) {
+      if (u(rng) < 0.01) f.in.position_error_m = 3.0 * u(rng);
+      if (u(rng) < 0.005) f.in.tilt_error_rad = u(rng) < 0.9 ? 0.0 : 0.5;
+      if (u(rng) < 0.005) f.in.obstacle_distance_m = 5.0 * u(rng);
+      if (u(rng) < 0.002) f.link_live = !f.link_live;
+      if (u(rng) < 0.002) f.estimate_live = !f.estimate_live;
+      if (u(rng) < 0.005) f.in.controller_switched = true;
+      const bool commanded = u(rng) < 0.004;
+      if (commanded) {
+        f.in.command = commands[static_cast<size_t>(u(rng) * 9.999)];
+        if (f.in.command == C::kDisarm && u(rng) < 0.9) f.in.command = C::kTakeover;
+      }
+      const S before = f.supervisor.state();
+      const S after = f.step().state;
+      seen.insert({before, after});
+      if (before == S::kDisarmed) {
+        ASSERT_EQ(after, S::kDisarmed);
+      }
+      const bool reacting = before >= S::kHold && before <= S::kFailsafeLanding;
+      if (reacting && !commanded) {
+        ASSERT_TRUE(after >= before && after != S::kOperatorControl)
+            << name(before) << " -> " << name(after) << " without a command";
+      }
+    }
+  }
+  size_t reached = 0;
+  for (const auto& edge : listed_transitions()) reached += seen.count(edge);
+  // The walk reaches most of the graph.
+  EXPECT_GE(reached, 0.8 * listed_transitions().size())
+      << reached << " of " << listed_transitions().size();
 }
 
 // ---- The battery ----
