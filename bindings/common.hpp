@@ -33,5 +33,6 @@ void define_dynamics(py::module_& m);
 void define_control(py::module_& m);
 void define_loop(py::module_& m);
 void define_tracker(py::module_& m);
+void define_safety(py::module_& m);
 
 }  // namespace dronument::bindings

@@ -15,4 +15,5 @@ PYBIND11_MODULE(_core, m) {
   dronument::bindings::define_control(m);
   dronument::bindings::define_loop(m);
   dronument::bindings::define_tracker(m);
+  dronument::bindings::define_safety(m);
 }

@@ -33,6 +33,18 @@ from dronument.localization import (
     TargetSettings,
     VerticalStatus,
 )
+from dronument.safety import (
+    BatterySettings,
+    ClearCondition,
+    CommandResult,
+    FlightMode,
+    MclHealth,
+    OperatorCommand,
+    SafetyAction,
+    SafetyCheck,
+    SafetySettings,
+    SafetyState,
+)
 from dronument.sim import ChurchParams, MultirotorSettings, SensorConfig
 
 PACKAGE = Path(dronument.__file__).parent
@@ -119,6 +131,8 @@ SECTIONS = [
     (So3ControllerSettings, _core.So3ControllerParams, set()),
     (RateControllerSettings, _core.RateControllerParams, set()),
     (TrackerSettings, _core.TrackerParams, set()),
+    (SafetySettings, _core.SafetyParams, set()),
+    (BatterySettings, _core.BatteryParams, set()),
 ]
 
 
@@ -164,6 +178,14 @@ def test_settings_reach_the_structs_and_bad_values_are_refused():
         (FusedStatus, _core.FusedStatus),
         (ControlStatus, _core.ControlStatus),
         (QpStatus, _core.QpStatus),
+        (SafetyAction, _core.SafetyAction),
+        (FlightMode, _core.FlightMode),
+        (SafetyState, _core.SafetyState),
+        (SafetyCheck, _core.SafetyCheck),
+        (MclHealth, _core.MclHealth),
+        (OperatorCommand, _core.OperatorCommand),
+        (CommandResult, _core.CommandResult),
+        (ClearCondition, _core.ClearCondition),
     ],
 )
 def test_status_enums_mirror_the_cpp_ones(ours, theirs):
