@@ -26,7 +26,7 @@ void define_safety_enums(py::module_& m) {
     state.value(name(static_cast<SafetyState>(i)), static_cast<SafetyState>(i));
   }
   py::enum_<SafetyCheck> check(m, "SafetyCheck");
-  for (int i = 0; i <= static_cast<int>(SafetyCheck::kTouchdown); ++i) {
+  for (int i = 0; i <= static_cast<int>(kLastSafetyCheck); ++i) {
     check.value(name(static_cast<SafetyCheck>(i)), static_cast<SafetyCheck>(i));
   }
   py::enum_<OperatorCommand> command(m, "OperatorCommand");
@@ -144,6 +144,7 @@ void define_safety_inputs(py::module_& m) {
       .def_readwrite("present", &StreamInput::present)
       .def_readwrite("last_message_s", &StreamInput::last_message_s)
       .def_readwrite("frozen", &StreamInput::frozen)
+      .def_readwrite("blank", &StreamInput::blank)
       .def_readwrite("rate_hz", &StreamInput::rate_hz);
   using I = SafetyInputs;
   py::class_<I>(m, "SafetyInputs")

@@ -383,6 +383,10 @@ TEST(SafetySupervisor, SensorTimeoutFrozenAndRate) {
   Flight h;
   h.in.depth.frozen = true;  // depth-camera frozen frames: stop
   EXPECT_EQ(h.step().action, A::kHold);
+  Flight blackout;
+  blackout.in.depth.blank = true;  // depth-camera blackout: stop
+  EXPECT_EQ(blackout.step().action, A::kHold);
+  EXPECT_TRUE(has_cause(blackout.supervisor.status(), SafetyCheck::kSensorBlank));
   Flight r;
   r.in.depth.rate_hz = 15.5;
   EXPECT_EQ(r.step().action, A::kNone);

@@ -175,6 +175,9 @@ def test_sensors_mcl_battery_and_obstacles():
     f = Flight()
     f.set(depth=StreamInput(frozen=True))
     assert f.step().action == SafetyAction.HOLD
+    blackout = Flight()
+    blackout.set(depth=StreamInput(blank=True))
+    assert blackout.step().has(SafetyCheck.SENSOR_BLANK)
     g = Flight()
     g.set(mcl=MclHealth.AMBIGUOUS)
     assert g.step().has(SafetyCheck.MCL_AMBIGUOUS)

@@ -84,6 +84,9 @@ void SafetySupervisor::check_sensors(double t_s, const SafetyInputs& in,
     if (s.input.frozen) {
       add(out, SafetyCheck::kSensorFrozen, s.check.loss_action, who + "values frozen");
     }
+    if (s.input.blank) {
+      add(out, SafetyCheck::kSensorBlank, s.check.loss_action, who + "blank: no valid values");
+    }
     if (s.check.min_rate_hz > 0.0 && below(s.input.rate_hz, s.check.min_rate_hz)) {
       add(out, SafetyCheck::kSensorRate, s.check.rate_action,
           describe((who + "rate").c_str(), s.input.rate_hz, "<", s.check.min_rate_hz, "Hz"));

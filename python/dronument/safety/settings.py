@@ -19,9 +19,9 @@ STREAMS = ("lidar", "imu", "range_down", "range_up", "depth")
 
 @dataclass(frozen=True)
 class StreamCheckSettings:
-    """One sensor stream: lost after `timeout_s` without a message (or with frozen values),
-    reacting with `loss_action`; a measured rate below `min_rate_hz` (0: not checked) reacts
-    with `rate_action`."""
+    """One sensor stream: lost after `timeout_s` without a message (or with frozen or blank
+    values), reacting with `loss_action`; a measured rate below `min_rate_hz` (0: not checked)
+    reacts with `rate_action`."""
 
     timeout_s: float = 0.5
     min_rate_hz: float = 0.0

@@ -76,6 +76,7 @@ class SafetyCheck(_Labelled):
     OPERATOR_LINK = 23
     OPERATOR_COMMAND = 24
     TOUCHDOWN = 25
+    SENSOR_BLANK = 26  # a message without valid values (depth-camera blackout)
 
 
 class MclHealth(_Labelled):

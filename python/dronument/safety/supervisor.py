@@ -41,12 +41,13 @@ from dronument.safety.status import (
 
 @dataclass(frozen=True)
 class StreamInput:
-    """One sensor stream: time of its newest message, whether its values repeat exactly, its
-    measured rate. An absent stream is not checked."""
+    """One sensor stream: time of its newest message, whether its values repeat exactly or are
+    all invalid, its measured rate. An absent stream is not checked."""
 
     present: bool = True
     last_message_s: float = 0.0
     frozen: bool = False
+    blank: bool = False  # its newest message carries no valid value (a blackout)
     rate_hz: float = math.inf
 
 

@@ -14,7 +14,7 @@ namespace dronument {
 struct StreamCheck {
   double timeout_s = 0.5;    ///< no message for longer: lost
   double min_rate_hz = 0.0;  ///< a measured rate below it: rate drop (0: not checked)
-  SafetyAction loss_action = SafetyAction::kLand;  ///< on timeout or frozen values
+  SafetyAction loss_action = SafetyAction::kLand;  ///< on timeout, frozen or blank values
   SafetyAction rate_action = SafetyAction::kWarn;
 };
 

@@ -70,7 +70,10 @@ enum class SafetyCheck : int {
   kOperatorLink = 23,
   kOperatorCommand = 24,
   kTouchdown = 25,
+  kSensorBlank = 26,
 };
+/// The last SafetyCheck (for loops over all of them).
+constexpr SafetyCheck kLastSafetyCheck = SafetyCheck::kSensorBlank;
 
 /// The global localization's health as the supervisor sees it (the loop maps MclStatus onto
 /// it: converged is ok, searching ambiguous, lost lost).
@@ -98,6 +101,8 @@ struct StreamInput {
   bool present = true;
   double last_message_s = 0.0;  ///< time of its newest message
   bool frozen = false;          ///< its newest values repeat the previous ones exactly
+  /// Its newest message carries no valid value (a depth-camera blackout, a scan without returns).
+  bool blank = false;
   double rate_hz = std::numeric_limits<double>::infinity();  ///< measured message rate
 };
 
