@@ -292,6 +292,11 @@ TEST(SafetySupervisor, UnknownValuesFailTheirChecks) {
   Flight g;
   g.in.obstacle_distance_m = kNaN;
   EXPECT_EQ(g.step().action, A::kHold);
+  Flight h;
+  h.in.height_above_ground_m = kNaN;  // an unknown way down: not enough battery for it
+  h.in.battery.remaining_time_s = 1e6;
+  EXPECT_EQ(h.step().action, A::kLand);
+  EXPECT_TRUE(has_cause(h.supervisor.status(), SafetyCheck::kBatteryLandTime));
 }
 
 // ---- Muting after a controller or tracker switch ----

@@ -19,6 +19,13 @@ bool is_reaction(SafetyAction a) {
   return a >= SafetyAction::kHold;
 }
 
+/// A distance still to fly; an unknown one (NaN) is taken as endless, so the battery checks
+/// fail rather than pass on it.
+double way_m(double distance_m) {
+  return std::isnan(distance_m) ? std::numeric_limits<double>::infinity()
+                                : std::max(0.0, distance_m);
+}
+
 SafetyAction ordered_action(OperatorCommand c) {
   switch (c) {
     case OperatorCommand::kHold:
@@ -99,18 +106,17 @@ const SafetyStatus& SafetySupervisor::step(double t_s, const SafetyInputs& in) {
   last_t_s_ = t_s;
   status_.command_result = CommandResult::kNone;
   status_.command_message.clear();
-  // A command came over the link, so it proves the link as a heartbeat does.
   if (std::isfinite(in.operator_heartbeat_s)) {
     last_contact_s_ = std::max(last_contact_s_, in.operator_heartbeat_s);
   }
+  // A command came over the link, so it proves the link as a heartbeat does.
   if (in.command != OperatorCommand::kNone) last_contact_s_ = std::max(last_contact_s_, t_s);
   if (in.controller_switched) {
     muting_ = true;
     muted_until_s_ = t_s + params_.mute_after_switch_s;
   }
-  time_to_land_s_ = std::max(0.0, in.height_above_ground_m) / params_.land_speed_mps;
-  time_to_return_s_ =
-      std::max(0.0, in.distance_to_takeoff_m) / params_.return_speed_mps + time_to_land_s_;
+  time_to_land_s_ = way_m(in.height_above_ground_m) / params_.land_speed_mps;
+  time_to_return_s_ = way_m(in.distance_to_takeoff_m) / params_.return_speed_mps + time_to_land_s_;
 
   std::vector<SafetyCause> causes = evaluate(t_s, in);
   if (reaction_ != SafetyAction::kDisarm) {
