@@ -36,6 +36,18 @@ from dronument.localization import (
     TargetSettings,
     VerticalStatus,
 )
+from dronument.safety import (
+    BatterySettings,
+    ClearCondition,
+    CommandResult,
+    FlightMode,
+    MclHealth,
+    OperatorCommand,
+    SafetyAction,
+    SafetyCheck,
+    SafetySettings,
+    SafetyState,
+)
 from dronument.sim import ChurchParams, MultirotorSettings, SensorConfig
 
 PACKAGE = Path(dronument.__file__).parent
@@ -122,6 +134,8 @@ SECTIONS = [
     (So3ControllerSettings, _core.So3ControllerParams, set()),
     (RateControllerSettings, _core.RateControllerParams, set()),
     (TrackerSettings, _core.TrackerParams, set()),
+    (SafetySettings, _core.SafetyParams, set()),
+    (BatterySettings, _core.BatteryParams, set()),
 ]
 
 
@@ -170,6 +184,14 @@ def test_settings_reach_the_structs_and_bad_values_are_refused():
         (ReferenceStage, _core.ReferenceStage),
         (FlightEnd, _core.FlightEnd),
         (FlightPhase, _core.FlightPhase),
+        (SafetyAction, _core.SafetyAction),
+        (FlightMode, _core.FlightMode),
+        (SafetyState, _core.SafetyState),
+        (SafetyCheck, _core.SafetyCheck),
+        (MclHealth, _core.MclHealth),
+        (OperatorCommand, _core.OperatorCommand),
+        (CommandResult, _core.CommandResult),
+        (ClearCondition, _core.ClearCondition),
     ],
 )
 def test_status_enums_mirror_the_cpp_ones(ours, theirs):
