@@ -191,6 +191,19 @@ class ClosedLoopResult:
         return float(np.sqrt(np.mean(e**2))) if len(e) else float("nan")
 
     @property
+    def airborne(self) -> NDArray[np.bool_]:
+        """Tracked records with the vehicle truly off the floor (5 cm above resting height;
+        evaluation only): the span of the in-air localization figure."""
+        return self.tracked & (self.p_true_map[:, 2] > self.rest_z_map + 0.05)
+
+    @property
+    def fused_airborne_rmse_m(self) -> float:
+        """RMS of the estimate's position error in the air (not on the floor before the
+        touchdown is detected)."""
+        e = self.fused_error_m[self.airborne]
+        return float(np.sqrt(np.mean(e**2))) if len(e) else float("nan")
+
+    @property
     def fused_max_m(self) -> float:
         e = self.fused_error_m[self.tracked]
         return float(e.max()) if len(e) else float("nan")
@@ -227,6 +240,7 @@ class ClosedLoopResult:
             "heading_rmse_deg": self.heading_rmse_deg,
             "fused_rmse_m": self.fused_rmse_m,
             "fused_max_m": self.fused_max_m,
+            "fused_airborne_rmse_m": self.fused_airborne_rmse_m,
             "collisions": 0 if self.collision is None else 1,
             "end": self.end.label,
             "touchdown_t_s": None if math.isnan(self.touchdown_t_s) else self.touchdown_t_s,

@@ -420,6 +420,8 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "heading_rmse_deg": worst(calm, "heading_rmse_deg"),
         "fused_rmse_m": worst(rows, "fused_rmse_m"),
         "fused_max_m": worst(rows, "fused_max_m"),
+        "fused_airborne_rmse_m": worst(rows, "fused_airborne_rmse_m"),
+        "fused_rmse_over_5cm_flights": sum(r["fused_rmse_m"] > 0.05 for r in rows),
         "gust_tracking_rmse_m": worst(gusty, "tracking_rmse_m"),
         "gust_tracking_max_m": worst(gusty, "tracking_max_m"),
         "invalid_estimates": sum(r["invalid_estimates"] for r in rows),
