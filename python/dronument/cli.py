@@ -514,12 +514,13 @@ def evaluate(
     delta: float = typer.Option(1.0, help="RPE: path-length delta in metres."),
 ) -> None:
     """The paper's table for estimates against a reference, plus APE (SE(3)-aligned) and RPE with
-    the conventions of the evo package."""
-    ref, t_ref, poses_ref, tracks, trial = _evaluation_inputs(
+    the conventions of the evo package: in 6 DoF for estimates with an attitude, in 4 DoF
+    (position and heading) for estimates whose roll and pitch are zero, as the localizer's."""
+    ref, t_ref, poses_ref, tracks, poses, trial = _evaluation_inputs(
         reference, estimates, map_path, name, max_gap
     )
     _print_table(trial)
-    evo = _evo_summaries(tracks, t_ref, poses_ref, max_diff, delta)
+    evo = _evo_summaries(poses, t_ref, poses_ref, max_diff, delta)
     if output is not None:
         _write_evaluation(output, trial, evo, tracks, ref, reference, estimates)
 
@@ -531,13 +532,16 @@ def _evaluation_inputs(
     name: str,
     max_gap: float,
 ):
-    """The reference (and its stamps and poses), the estimates by stage and their evaluation."""
+    """The reference (and its stamps and poses), the estimates by stage as (times, positions,
+    headings) and as (times, poses), and their evaluation."""
+    from dronument.eval.evo import yaw_of
     from dronument.eval.paper_table import evaluate_tracks
 
     try:
         shift = _map_shift(map_path)
         ref, t_ref, poses_ref = _read_reference(reference, shift, max_gap)
-        tracks = _read_tracks(estimates)
+        poses = _read_tracks(estimates)
+        tracks = {k: (t, P[:, :3, 3], yaw_of(P)) for k, (t, P) in poses.items()}
         trial = evaluate_tracks(name or reference.stem, tracks, ref)
         if not trial.stages:
             raise ValueError(
@@ -545,7 +549,7 @@ def _evaluation_inputs(
             )
     except (FileNotFoundError, ValueError) as error:
         _fail(error)
-    return ref, t_ref, poses_ref, tracks, trial
+    return ref, t_ref, poses_ref, tracks, poses, trial
 
 
 def _map_shift(map_path: Optional[Path]):
@@ -561,7 +565,14 @@ def _map_shift(map_path: Optional[Path]):
 
 
 def _read_reference(reference: Path, shift, max_gap: float):
-    """The Reference, its stamps and its 4x4 poses, from a TUM file or a flight log's truth."""
+    """The Reference, its stamps and its 4x4 poses, from a TUM file or a flight log's truth.
+
+    A TUM file may repeat a stamp, which evo accepts: the stamps and poses for APE/RPE keep every
+    row (evo's association picks among them), while the Reference of the paper's table, which
+    interpolates, keeps the last row of each repeated stamp (the one evo's association takes for
+    an estimate at or after that stamp). Stamps that go backwards stay an error."""
+    import numpy as np
+
     from dronument.eval.evo import poses_of, yaw_of
     from dronument.eval.reference import Reference
 
@@ -570,7 +581,15 @@ def _read_reference(reference: Path, shift, max_gap: float):
 
         t_ref, poses_ref = read_tum_poses(reference)
         poses_ref[:, :3, 3] -= shift
-        ref = Reference(t_ref, poses_ref[:, :3, 3], yaw_of(poses_ref), max_gap_s=max_gap)
+        last = np.r_[np.diff(t_ref) != 0, True]
+        if not last.all():
+            typer.echo(
+                f"reference: {int((~last).sum())} repeated stamps; the table keeps the last pose "
+                "of each, APE/RPE associate all rows as evo does"
+            )
+        ref = Reference(
+            t_ref[last], poses_ref[last, :3, 3], yaw_of(poses_ref[last]), max_gap_s=max_gap
+        )
     else:
         from dronument.io.flightlog import read_flight
 
@@ -582,15 +601,16 @@ def _read_reference(reference: Path, shift, max_gap: float):
 
 
 def _read_tracks(estimates: list[Path]) -> dict:
-    """The estimate files by stage; two files for one stage are an error."""
-    from dronument.eval.paper_table import read_estimates, stage_name
+    """The estimate files by stage as (times, 4 x 4 poses); two files for one stage are an
+    error."""
+    from dronument.eval.paper_table import read_estimate_poses, stage_name
 
     tracks = {}
     for path in estimates:
         key = stage_name(path)
         if key in tracks:
             raise ValueError(f"two estimates for the stage '{key}': name the files apart")
-        tracks[key] = read_estimates(path)
+        tracks[key] = read_estimate_poses(path)
     return tracks
 
 
@@ -602,23 +622,29 @@ def _print_table(trial) -> None:
     typer.echo(table_markdown([trial], paper))
 
 
-def _evo_summaries(tracks: dict, t_ref, poses_ref, max_diff: float, delta: float) -> dict:
-    """evo's APE and RPE per stage, each printed; stages without them are skipped."""
-    from dronument.eval.evo import evo_stats
+def _evo_summaries(poses: dict, t_ref, poses_ref, max_diff: float, delta: float) -> dict:
+    """evo's APE and RPE per stage from (times, poses), each printed with the degrees of freedom
+    compared; stages without them are skipped."""
+    from dronument.eval.evo import evo_pose_stats
 
     evo = {}
-    for key, (t, p, yaw) in tracks.items():
+    for key, (t, P) in poses.items():
         try:
-            stats = evo_stats(t_ref, poses_ref, t, p, yaw, max_diff, delta)
+            stats = evo_pose_stats(t_ref, poses_ref, t, P, max_diff, delta)
         except ValueError as error:
             typer.echo(f"  {key}: no APE/RPE ({error})")
             continue
         evo[key] = stats
         rpe = f", RPE ({delta} m) rmse {stats['rpe_m']['rmse']:.4f} m" if stats["rpe_m"] else ""
         typer.echo(
-            f"  {key}: APE (SE(3)-aligned, {stats['pairs']} pairs) rmse "
+            f"  {key} ({stats['dof']}-DoF): APE (SE(3)-aligned, {stats['pairs']} pairs) rmse "
             f"{stats['ape_m']['rmse']:.4f} m{rpe}"
         )
+        if stats["dof"] == 4:
+            typer.echo(
+                f"  {key}: the estimate has no roll or pitch (4-DoF): its RPE is against the "
+                "reference's position and heading, the reference's roll and pitch dropped"
+            )
     return evo
 
 

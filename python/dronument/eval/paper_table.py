@@ -320,14 +320,23 @@ def read_estimates(path: PathLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     (columns t_s, x_m, y_m, z_m, yaw_rad; with a status column, only the estimates that count:
     converged MCL rows of a global CSV, initialized rows of a fused CSV)."""
     from dronument.eval.evo import yaw_of
+
+    t, poses = read_estimate_poses(path)
+    return t, poses[:, :3, 3], yaw_of(poses)
+
+
+def read_estimate_poses(path: PathLike) -> tuple[FloatArray, FloatArray]:
+    """Times and N x 4 x 4 poses of the estimates in a TUM file (with the file's attitude) or in
+    a CSV of ``dronument localize`` (position and heading, roll and pitch zero), the rows that
+    count as :func:`read_estimates` selects them."""
+    from dronument.eval.evo import poses_of
     from dronument.io.tum import read_tum_poses
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no estimate file at '{path}'")
     if path.suffix.lower() != ".csv":
-        t, poses = read_tum_poses(path)
-        return t, poses[:, :3, 3], yaw_of(poses)
+        return read_tum_poses(path)
     try:
         table = np.genfromtxt(path, delimiter=",", names=True)
     except ValueError as error:
@@ -347,11 +356,8 @@ def read_estimates(path: PathLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         raise ValueError(
             f"'{path}' holds no estimate that counts (all rows uninitialized or not converged)"
         )
-    return (
-        np.asarray(table["t_s"], np.float64),
-        np.c_[table["x_m"], table["y_m"], table["z_m"]],
-        np.asarray(table["yaw_rad"], np.float64),
-    )
+    p = np.c_[table["x_m"], table["y_m"], table["z_m"]]
+    return np.asarray(table["t_s"], np.float64), poses_of(p, np.asarray(table["yaw_rad"]))
 
 
 def stage_name(path: PathLike) -> str:
