@@ -336,14 +336,30 @@ def bench_dynamics() -> dict[str, dict]:
     return results
 
 
-def _circle(t_s: float, radius_m: float = 2.0, speed_mps: float = 2.5, height_m: float = 2.0):
-    """Position, velocity, acceleration and jerk on a circle flown counter-clockwise."""
-    w = speed_mps / radius_m
-    c, s = np.cos(w * t_s), np.sin(w * t_s)
-    p = np.array([radius_m * c, radius_m * s, height_m])
-    v = radius_m * w * np.array([-s, c, 0.0])
-    a = -radius_m * w * w * np.array([c, s, 0.0])
-    j = radius_m * w**3 * np.array([s, -c, 0.0])
+def _circle(
+    t_s: float,
+    radius_m: float = 2.0,
+    speed_mps: float = 2.5,
+    height_m: float = 2.0,
+    ramp_s: float = 2.0,
+):
+    """Position, velocity, acceleration and jerk on a circle flown counter-clockwise from rest
+    at (radius, 0): the speed ramps up to `speed_mps` over `ramp_s` (minimum jerk), then holds."""
+    tau = min(max(t_s / ramp_s, 0.0), 1.0)
+    if t_s < ramp_s:
+        s = speed_mps * ramp_s * (2.5 * tau**4 - 3.0 * tau**5 + tau**6)  # arc length
+        ds = speed_mps * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+        dds = speed_mps * (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / ramp_s
+        ddds = speed_mps * (60 * tau - 180 * tau**2 + 120 * tau**3) / ramp_s**2
+    else:
+        s, ds, dds, ddds = speed_mps * (0.5 * ramp_s + t_s - ramp_s), speed_mps, 0.0, 0.0
+    phi, r = s / radius_m, radius_m
+    radial = np.array([np.cos(phi), np.sin(phi), 0.0])
+    along = np.array([-np.sin(phi), np.cos(phi), 0.0])
+    p = r * radial + np.array([0.0, 0.0, height_m])
+    v = ds * along
+    a = dds * along - ds * ds / r * radial
+    j = (ddds - ds**3 / r**2) * along - 3.0 * ds * dds / r * radial
     return p, v, a, j
 
 
@@ -370,11 +386,18 @@ def bench_loop() -> dict[str, dict]:
     from dronument.control import AxisLimits, TrackerSettings
 
     tracker = replace(TrackerSettings(), horizontal=AxisLimits(3.0, 4.0)).native()
-    t = np.arange(steps + 1) * dt_s
-    p_d = np.stack([r[0] for r in references])
-    v_d = np.stack([r[1] for r in references])
-    a_d = np.stack([r[2] for r in references])
-    desired = _core.Trajectory(t, p_d, v_d, a_d, np.zeros(steps + 1), False)
+    # The circle goes on past the flight's end by more than the MPC's horizon (7.8 s): the MPC
+    # sees a circle, not a trajectory that stops.
+    t = np.arange(0.0, flight_s + 10.0, 0.01)
+    sampled = [_circle(s) for s in t]
+    desired = _core.Trajectory(
+        t,
+        np.stack([r[0] for r in sampled]),
+        np.stack([r[1] for r in sampled]),
+        np.stack([r[2] for r in sampled]),
+        np.zeros(len(t)),
+        False,
+    )
 
     def fly_ours(stage: "_core.ReferenceStage", key: str) -> None:
         control = _core.FlightControl(vehicle=vehicle, control_every=every)
@@ -384,22 +407,31 @@ def bench_loop() -> dict[str, dict]:
         errors = (np.asarray(p) - targets)[settled]
         rmse[key] = float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
 
-    ours = timed(lambda: fly_ours(_core.ReferenceStage.mpc, "ours"), 5)
-    fly_ours(_core.ReferenceStage.direct, "direct")
+    ours = timed(lambda: fly_ours(_core.ReferenceStage.direct, "ours"), 5)
+    with_mpc = timed(lambda: fly_ours(_core.ReferenceStage.mpc, "mpc"), 5)
     entry = {
         **ours,
         "steps": steps,
         "us_per_step": ours["median_s"] / steps * 1e6,
         "realtime_factor": flight_s / ours["median_s"],
         "tracking_rmse_m": rmse["ours"],
-        "tracking_rmse_m_direct": rmse["direct"],
         "what": f"circle of 2 m radius at 2.5 m/s for {flight_s:g} s with perfect state: dynamics, "
-        "rate loop and mixer at 500 Hz, the MPC tracker (horizontal limits 3 m/s, 4 m/s^2; its "
-        "virtual vehicle starts at rest) and the SO(3) controller at 100 Hz, one call into C++ "
-        f"for the whole flight; RMSE of the true position against the circle after {settle_s:g} "
-        "s (tracking_rmse_m_direct: the circle handed straight to the controller)",
+        "rate loop and mixer at 500 Hz, the SO(3) controller at 100 Hz on the circle itself (from "
+        "rest, the speed ramped up over 2 s), one "
+        f"call into C++ for the whole flight; RMSE of the true position after {settle_s:g} s",
     }
-    results = {"loop.ours": entry}
+    mpc_entry = {
+        **with_mpc,
+        "steps": steps,
+        "us_per_step": with_mpc["median_s"] / steps * 1e6,
+        "realtime_factor": flight_s / with_mpc["median_s"],
+        "tracking_rmse_m": rmse["mpc"],
+        "what": "the same circle through the MPC tracker (horizontal limits 3 m/s, 4 m/s^2; its "
+        "virtual vehicle starts at the vehicle's state, without the circle's acceleration) into "
+        "the SO(3) controller, both at 100 Hz; RMSE of the true position against the circle "
+        f"after {settle_s:g} s",
+    }
+    results = {"loop.ours": entry, "loop.ours.mpc": mpc_entry}
     try:
         from rotorpy.controllers.quadrotor_control import SE3Control
         from rotorpy.vehicles.crazyflie_params import quad_params
@@ -424,6 +456,8 @@ def bench_loop() -> dict[str, dict]:
             "yaw_ddot": 0.0,
         }
 
+    aero = True  # its rotor drag and body drag on, as ours are
+
     def fly_rotorpy() -> None:
         hover = float(np.sqrt(quad_params["mass"] * 9.81 / (4 * quad_params["k_eta"])))
         first = flat(0.0)
@@ -435,7 +469,7 @@ def bench_loop() -> dict[str, dict]:
             "wind": np.zeros(3),
             "rotor_speeds": np.full(4, hover),
         }
-        vehicle = RotorPyMultirotor(quad_params, initial_state=state, aero=False)
+        vehicle = RotorPyMultirotor(quad_params, initial_state=state, aero=aero)
         controller = SE3Control(quad_params)
         errors = []
         for k in range(rp_steps):
@@ -443,20 +477,29 @@ def bench_loop() -> dict[str, dict]:
             state = vehicle.step(state, control, rp_dt_s)
             if (k + 1) * rp_dt_s >= settle_s:
                 errors.append(state["x"] - flat((k + 1) * rp_dt_s)["x"])
-        rmse["rotorpy"] = float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
+        rmse["rotorpy" if aero else "rotorpy_no_aero"] = float(
+            np.sqrt(np.mean(np.sum(np.square(errors), axis=1)))
+        )
 
     theirs = timed(fly_rotorpy, 3)
+    aero = False
+    fly_rotorpy()
     results["loop.rotorpy"] = {
         **theirs,
         "steps": rp_steps,
         "us_per_step": theirs["median_s"] / rp_steps * 1e6,
         "realtime_factor": flight_s / theirs["median_s"],
         "tracking_rmse_m": rmse["rotorpy"],
+        "tracking_rmse_m_no_aero": rmse["rotorpy_no_aero"],
         "what": "the same circle in RotorPy: SE3Control in its own Multirotor (Crazyflie "
-        "parameters, aero off, SciPy RK45 per step) at 100 Hz; RMSE after 5 s",
+        "parameters, its rotor and body drag on as ours are; tracking_rmse_m_no_aero with them "
+        "off; SciPy RK45 per step) at 100 Hz; RMSE after 5 s",
     }
     # Per simulated second: ours steps five times as often.
     entry["rotorpy_over_ours"] = theirs["median_s"] / ours["median_s"]
+    mpc_entry["rotorpy_over_ours"] = theirs["median_s"] / with_mpc["median_s"]
+    mpc_entry["rotorpy_tracking_rmse_m"] = rmse["rotorpy"]
+    return results
 
 
 # OSQP solves every 20th update's QPs (1,200 of 24,000) rather than all: at the tolerances below

@@ -22,7 +22,8 @@ void define_control_params(py::module_& m) {
       .def_readwrite("max_tilt_rad", &So3ControllerParams::max_tilt_rad)
       .def_readwrite("throttle_limit", &So3ControllerParams::throttle_limit)
       .def_readwrite("acceleration_feedforward", &So3ControllerParams::acceleration_feedforward)
-      .def_readwrite("jerk_feedforward", &So3ControllerParams::jerk_feedforward);
+      .def_readwrite("jerk_feedforward", &So3ControllerParams::jerk_feedforward)
+      .def_readwrite("drag_feedforward", &So3ControllerParams::drag_feedforward);
   py::class_<RateControllerParams>(m, "RateControllerParams")
       .def(py::init<>())
       .def_readwrite("kp_per_s", &RateControllerParams::kp_per_s)

@@ -67,6 +67,10 @@ So3Controller::So3Controller(const So3ControllerParams& params, const Multirotor
                     vehicle.max_rotor_speed_rad_s * vehicle.max_rotor_speed_rad_s) {
   validate(params_);
   validate(vehicle);
+  drag_linear_n_s_per_m_ = vehicle.body_drag_linear_n_s_per_m;
+  drag_quadratic_n_s2_per_m2_ = vehicle.body_drag_quadratic_n_s2_per_m2;
+  rotor_drag_n_s_per_m_ =
+      vehicle.rotor_count * vehicle.rotor_drag_n_s_per_m_rad * hover_rotor_speed_rad_s(vehicle);
   require(params_.throttle_limit * max_thrust_n_ > hover_thrust_n(),
           "the vehicle cannot hover below throttle_limit: raise it or the rotors' maximum speed");
 }
@@ -78,6 +82,13 @@ So3Command So3Controller::update(const StateEstimate& s, const TrackingReference
   Vec3 a = -k.kp_per_s2.cwiseProduct(s.p_world - r.p_world) -
            k.kv_per_s.cwiseProduct(s.v_world - r.v_world) + gravity_mps2_ * Vec3::UnitZ();
   if (k.acceleration_feedforward) a += r.a_world;
+  if (k.drag_feedforward) {
+    const Vec3& v = r.v_world;
+    Vec3 drag = drag_linear_n_s_per_m_.cwiseProduct(v) +
+                drag_quadratic_n_s2_per_m2_.cwiseProduct(v.cwiseAbs().cwiseProduct(v));
+    drag.head<2>() += rotor_drag_n_s_per_m_ * v.head<2>();
+    a += drag / mass_kg_;
+  }
   if (!(a.z() > 0.0)) return safe_command(s, r, ControlStatus::kUnreachableTilt);
 
   So3Command out;

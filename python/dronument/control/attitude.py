@@ -52,6 +52,7 @@ class So3ControllerSettings:
     throttle_limit: float = 0.9
     acceleration_feedforward: bool = True
     jerk_feedforward: bool = True
+    drag_feedforward: bool = True
 
     def native(self) -> _core.So3ControllerParams:
         return to_native(self, _core.So3ControllerParams())

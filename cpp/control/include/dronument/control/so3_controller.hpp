@@ -28,6 +28,10 @@ struct So3ControllerParams {
   /// Feed-forward of the reference's acceleration (into the force) and jerk (into body rates).
   bool acceleration_feedforward = true;
   bool jerk_feedforward = true;
+  /// Feed-forward of the drag of the vehicle's model (body drag, and the rotors' H-force at
+  /// hover speed) at the reference's velocity in still air: on a fast circle the drag is a
+  /// rotating disturbance the feedback alone follows centimetres behind.
+  bool drag_feedforward = true;
 };
 
 /// Throws std::invalid_argument naming the first field out of range.
@@ -66,6 +70,8 @@ class So3Controller {
   double mass_kg_;
   double gravity_mps2_;
   double max_thrust_n_;
+  Vec3 drag_linear_n_s_per_m_, drag_quadratic_n_s2_per_m2_;
+  double rotor_drag_n_s_per_m_;  // all rotors' H-force at hover speed, in-plane
 
   So3Command safe_command(const StateEstimate& estimate, const TrackingReference& reference,
                           ControlStatus status) const;
