@@ -243,7 +243,7 @@ def write_records_csv(path: Path, result: ClosedLoopResult) -> None:
     np.savetxt(path, table, delimiter=",", fmt="%.6f", header=header, comments="")
 
 
-def flight_report(lmap: LocalizationMap, result: ClosedLoopResult, horizons_every_s: float = 5.0):
+def flight_report(lmap: LocalizationMap, result: ClosedLoopResult, horizons_every_s: float = 15.0):
     """The flight at a glance: the paths over the map's top view with the MPC's predicted
     horizons every `horizons_every_s`; height over time with the horizons; tracking and
     localization errors; tilt (flown and desired); the rotor commands against their limits."""
@@ -265,9 +265,11 @@ def flight_report(lmap: LocalizationMap, result: ClosedLoopResult, horizons_ever
             h[:, 0],
             h[:, 1],
             c="tab:green",
-            lw=2,
-            alpha=0.6,
-            label="MPC horizon" if i == 0 else None,
+            lw=1.5,
+            ls="--",
+            marker=".",
+            ms=4,
+            label="MPC horizon (8 s ahead)" if i == 0 else None,
         )
     end = result.end.label + ("" if result.collision is None else f" ({result.collision.label})")
     errors = (
@@ -286,9 +288,11 @@ def flight_report(lmap: LocalizationMap, result: ClosedLoopResult, horizons_ever
             result.t_s[k] + result.horizon_times_s,
             result.horizons[k][:, 2],
             c="tab:green",
-            lw=2,
-            alpha=0.6,
-            label="MPC horizon" if i == 0 else None,
+            lw=1.5,
+            ls="--",
+            marker=".",
+            ms=4,
+            label="MPC horizon (8 s ahead)" if i == 0 else None,
         )
     if np.isfinite(result.touchdown_t_s):
         ax_z.axvline(result.touchdown_t_s, c="tab:red", ls=":", label="touchdown")
