@@ -46,6 +46,9 @@ py::dict record_columns(const ClosedLoop& loop, size_t from) {
       .add("mixer_saturated", [](const R& r) { return r.mixer_saturated; })
       .add("fused_status", [](const R& r) { return r.fused_status; })
       .add("phase", [](const R& r) { return r.phase; })
+      .add("safety_action", [](const R& r) { return r.safety_action; })
+      .add("safety_state", [](const R& r) { return r.safety_state; })
+      .add("battery_soc", [](const R& r) { return r.battery_soc; })
       .dict();
 }
 
@@ -79,7 +82,8 @@ void define_loop(py::module_& m) {
   py::enum_<FlightEnd>(m, "FlightEnd")
       .value("flying", FlightEnd::kFlying)
       .value("collision", FlightEnd::kCollision)
-      .value("touchdown", FlightEnd::kTouchdown);
+      .value("touchdown", FlightEnd::kTouchdown)
+      .value("disarmed", FlightEnd::kDisarmed);
   using P = ClosedLoopParams;
   py::class_<P>(m, "ClosedLoopParams")
       .def(py::init<>())
@@ -99,7 +103,12 @@ void define_loop(py::module_& m) {
       .def_readwrite("reference_stage", &P::reference_stage)
       .def_readwrite("tracker", &P::tracker)
       .def_readwrite("touchdown_thrust_fraction", &P::touchdown_thrust_fraction)
-      .def_readwrite("touchdown_time_s", &P::touchdown_time_s);
+      .def_readwrite("touchdown_time_s", &P::touchdown_time_s)
+      .def_readwrite("supervise", &P::supervise)
+      .def_readwrite("safety", &P::safety)
+      .def_readwrite("battery", &P::battery)
+      .def_readwrite("failsafe_descent_mps", &P::failsafe_descent_mps)
+      .def_readwrite("failsafe_gain_n_s_per_m", &P::failsafe_gain_n_s_per_m);
 
   m.def(
       "fly_tracked_with_perfect_state",
@@ -155,6 +164,44 @@ void define_loop(py::module_& m) {
       .def_property_readonly("collision", &ClosedLoop::collision)
       .def_property_readonly("end", &ClosedLoop::end)
       .def_property_readonly("phase", &ClosedLoop::phase)
+      .def("command", &ClosedLoop::command, py::arg("command"))
+      .def("set_operator_link", &ClosedLoop::set_operator_link, py::arg("up"))
+      .def_property_readonly("safety_status", &ClosedLoop::safety_status)
+      .def_property_readonly("battery", &ClosedLoop::battery)
+      .def_property_readonly("reaction", &ClosedLoop::reaction)
+      .def(
+          "cut_streams",
+          [](ClosedLoop& l, double from_s, double to_s, bool lidar, bool imu, bool range_down,
+             bool range_up, bool depth) {
+            if (!(from_s <= to_s)) throw std::invalid_argument("cut_streams: from_s after to_s");
+            l.set_message_fault([=](double t_s, SensorMessages& m) {
+              if (t_s < from_s || t_s >= to_s) return;
+              if (lidar)
+                m.lidar.stamp_s.resize(0), m.lidar.range_m.resize(0, m.lidar.range_m.cols());
+              if (imu)
+                for (ImuReadings& r : m.imu) r.stamp_s.resize(0);
+              if (range_down) m.range_down.stamp_s.resize(0), m.range_down.range_m.resize(0);
+              if (range_up) m.range_up.stamp_s.resize(0), m.range_up.range_m.resize(0);
+              if (depth)
+                m.depth.stamp_s.resize(0), m.depth.depth_m.resize(0, m.depth.depth_m.cols());
+            });
+          },
+          py::arg("from_s"), py::arg("to_s"), py::arg("lidar") = false, py::arg("imu") = false,
+          py::arg("range_down") = false, py::arg("range_up") = false, py::arg("depth") = false,
+          "Withholds the named sensors' messages over [from_s, to_s) (a stream cut)")
+      .def(
+          "corrupt_estimate",
+          [](ClosedLoop& l, double from_s, double to_s, const Vec3& offset_m, bool nan) {
+            l.set_estimate_fault([=](double t_s, StateEstimate& e) {
+              if (t_s < from_s || t_s >= to_s) return;
+              e.p_world += offset_m;
+              if (nan) e.p_world.x() = std::nan("");
+            });
+          },
+          py::arg("from_s"), py::arg("to_s"), py::arg("offset_m") = Vec3::Zero(),
+          py::arg("nan") = false,
+          "Offsets the estimate the controllers and the supervisor read (or makes it NaN) over "
+          "[from_s, to_s)")
       .def_property_readonly("touchdown_t_s", &ClosedLoop::touchdown_t_s)
       .def_property_readonly("p_est_map",
                              [](const ClosedLoop& l) { return Vec3(l.estimate_map().p_world); })

@@ -350,8 +350,10 @@ TEST(ClosedLoop, AnEstimateOffsetShowsInTheFlownPath) {
   EXPECT_NEAR(dx / n, -0.3, 0.05);
 }
 
+// Without the supervisor, the controller's own guard: a NaN estimate gives its safe command.
 TEST(ClosedLoop, ANanEstimateGivesInvalidInputAndAFiniteCommand) {
-  const Room room;
+  Room room;
+  room.params.supervise = false;
   const Trajectory desired = room.flight();
   ClosedLoop loop = room.loop(desired);
   loop.set_estimate_fault([](double t_s, StateEstimate& e) {
@@ -385,6 +387,95 @@ TEST(ClosedLoop, ACollisionEndsTheFlightAndIsRecorded) {
   EXPECT_EQ(loop.collision()->label, "pillar");
   EXPECT_FALSE(loop.step());
   EXPECT_LT(loop.t_s(), desired.t_end());
+}
+
+// The supervisor in the loop: a nominal flight raises nothing above a warning.
+TEST(ClosedLoopSafety, ANominalFlightRaisesNoReaction) {
+  const Room room;
+  const Trajectory desired = room.flight();
+  ClosedLoop loop = room.loop(desired);
+  loop.run_until(desired.t_end() + 5.0);
+  ASSERT_EQ(loop.end(), FlightEnd::kTouchdown);
+  for (const ClosedLoopRecord& r : loop.records()) {
+    EXPECT_LE(r.safety_action, SafetyAction::kWarn) << r.t_s;
+  }
+  EXPECT_LT(loop.battery().state_of_charge, 1.0);
+  EXPECT_GT(loop.battery().state_of_charge, 0.9);
+}
+
+// The operator orders a landing in the hover: the vehicle lands where it is.
+TEST(ClosedLoopSafety, AnOperatorLandingLandsInPlace) {
+  const Room room;
+  const Trajectory desired = room.flight(6.0);
+  ClosedLoop loop = room.loop(desired);
+  loop.run_until(5.0);
+  const Vec3 here = loop.estimate_map().p_world;
+  loop.command(OperatorCommand::kLand);
+  loop.run_until(20.0);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kLand);
+  ASSERT_EQ(loop.end(), FlightEnd::kTouchdown);
+  const Vec3 landed = loop.vehicle().state().p_world - kMapOrigin;
+  EXPECT_LT((landed - here).head<2>().norm(), 0.3);
+  EXPECT_FALSE(loop.collision());
+}
+
+// A NaN estimate for 0.2 s in flight: the estimate counts as missing, the supervisor orders a
+// failsafe landing, flown level without position feedback down to the floor, then disarms.
+TEST(ClosedLoopSafety, ANanEstimateGivesAFailsafeLanding) {
+  const Room room;
+  const Trajectory desired = room.flight(6.0);
+  ClosedLoop loop = room.loop(desired);
+  loop.set_estimate_fault([](double t_s, StateEstimate& e) {
+    if (t_s >= 5.0 && t_s < 5.2) e.p_world.x() = std::nan("");
+  });
+  loop.run_until(5.02);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kFailsafeLand);  // within two control periods
+  loop.run_until(30.0);
+  EXPECT_FALSE(loop.collision());
+  EXPECT_TRUE(loop.end() == FlightEnd::kTouchdown || loop.end() == FlightEnd::kDisarmed);
+  EXPECT_TRUE(loop.vehicle().on_floor());
+  for (const ClosedLoopRecord& r : loop.records()) {
+    EXPECT_TRUE(r.rotor_speed_cmd_rad_s.head(4).allFinite());
+  }
+}
+
+// The operator link is cut: hold, then 5 s later a return along the way flown and a landing at
+// the takeoff point.
+TEST(ClosedLoopSafety, ALostOperatorLinkHoldsThenReturnsHome) {
+  const Room room;
+  const Trajectory desired = room.flight(2.0);
+  ClosedLoop loop = room.loop(desired);
+  loop.run_until(8.0);  // along the leg
+  loop.set_operator_link(false);
+  loop.run_until(9.5);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kHold);
+  loop.run_until(60.0);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kReturnToTakeoff);
+  ASSERT_EQ(loop.end(), FlightEnd::kTouchdown);
+  const Vec3 landed = loop.vehicle().state().p_world;
+  EXPECT_LT((landed - Vec3(3.0, 2.0, 0.0)).head<2>().norm(), 0.3);
+  EXPECT_FALSE(loop.collision());
+}
+
+// The lidar goes silent in the hover: its timeout (0.3 s) orders a landing, flown on the
+// inertial and rangefinder estimate, in place.
+TEST(ClosedLoopSafety, ALostLidarLandsInPlace) {
+  const Room room;
+  const Trajectory desired = room.flight(6.0);
+  ClosedLoop loop = room.loop(desired);
+  loop.set_message_fault([](double t_s, SensorMessages& m) {
+    if (t_s >= 5.0) m.lidar.stamp_s.resize(0), m.lidar.range_m.resize(0, m.lidar.range_m.cols());
+  });
+  loop.run_until(5.45);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kLand);
+  const Vec3 here = loop.vehicle().state().p_world;
+  loop.run_until(30.0);
+  EXPECT_FALSE(loop.collision());
+  // Down: the touchdown detected, or the supervisor's disarm on the floor (without scans the
+  // estimate drifts and the attitude error there grows past its limit).
+  EXPECT_TRUE(loop.end() == FlightEnd::kTouchdown || loop.end() == FlightEnd::kDisarmed);
+  EXPECT_TRUE(loop.vehicle().on_floor());
+  EXPECT_LT((loop.vehicle().state().p_world - here).head<2>().norm(), 0.3);
 }
 
 TEST(ClosedLoop, RefusesBadSettings) {

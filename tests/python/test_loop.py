@@ -174,3 +174,30 @@ def test_a_tracker_for_another_control_rate_is_refused(church_world, church_lmap
             church_flight(church_lmap),
             tracker=replace(TrackerSettings(), control_period_s=0.02),
         )
+
+
+def test_the_supervisor_reacts_to_the_operator_and_to_faults(church_world, church_lmap):
+    from dronument.control import FlightEnd
+    from dronument.control.loop import ClosedLoop
+    from dronument.safety import SafetyAction
+
+    reference = church_flight(church_lmap, hover_s=6.0)
+    loop = ClosedLoop(church_world, church_lmap, reference, seed=3)
+    loop.run(6.0)
+    assert loop.reaction == SafetyAction.NONE
+    here = loop.p_est_map.copy()
+    loop.command("land")
+    result = loop.run(30.0)
+    assert loop.reaction == SafetyAction.LAND and result.end == FlightEnd.TOUCHDOWN
+    assert np.linalg.norm(result.p_true_map[-1, :2] - here[:2]) < 0.3
+    assert ("land" in dict((a, t) for t, a in result.reactions())) and result.collision is None
+    with pytest.raises(ValueError, match="unknown operator command"):
+        loop.command("fly to the moon")
+
+    faulty = ClosedLoop(church_world, church_lmap, reference, seed=3)
+    faulty.corrupt_estimate(5.0, 5.2, nan=True)
+    result = faulty.run(30.0)
+    assert SafetyAction.FAILSAFE_LAND in set(result.safety_action.tolist())
+    assert result.collision is None and np.isfinite(result.rotor_speed_cmd_rad_s).all()
+    with pytest.raises(ValueError, match="unknown streams"):
+        faulty.cut_streams(1.0, 2.0, radar=True)

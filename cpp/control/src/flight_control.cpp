@@ -25,6 +25,16 @@ void FlightControl::reset() {
 FlightControlOutput FlightControl::step(const StateEstimate& estimate,
                                         const TrackingReference& reference, double dt_s) {
   if (steps_++ % control_every_ == 0) command_ = so3_.update(estimate, reference);
+  return actuate(estimate, dt_s);
+}
+
+FlightControlOutput FlightControl::step_level(const StateEstimate& estimate, double thrust_n,
+                                              double dt_s) {
+  if (steps_++ % control_every_ == 0) command_ = so3_.level(estimate, thrust_n);
+  return actuate(estimate, dt_s);
+}
+
+FlightControlOutput FlightControl::actuate(const StateEstimate& estimate, double dt_s) {
   const RateCommand torque =
       rate_.update(command_.omega_body_rad_s, estimate.omega_body, dt_s, saturated_);
   const MixerOutput rotors = mixer_.mix(command_.thrust_n, torque.torque_body_nm);

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include "dronument/control/so3_controller.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "dronument/core/check.hpp"
@@ -149,6 +150,14 @@ So3Command So3Controller::safe_command(const StateEstimate& s, const TrackingRef
   if (attitude_known) {
     out.omega_body_rad_s = attitude_rates(R, R_level, Vec3::Zero(), params_.kq_per_s);
   }
+  return out;
+}
+
+So3Command So3Controller::level(const StateEstimate& s, double thrust_n) const {
+  So3Command out = safe_command(s, TrackingReference{}, ControlStatus::kOk);
+  out.thrust_n = std::clamp(std::isfinite(thrust_n) ? thrust_n : hover_thrust_n(), 0.0,
+                            params_.throttle_limit * max_thrust_n_);
+  out.a_thrust_world_mps2 = out.thrust_n / mass_kg_ * Vec3::UnitZ();
   return out;
 }
 

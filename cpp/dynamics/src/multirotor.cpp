@@ -207,8 +207,8 @@ void Multirotor::apply_floor(double dt_s) {
   v.y() *= keep;
   // Friction acts sideways; vertically the support while resting is in outputs() already, so
   // the impulse is the descent speed the vehicle came in with.
-  floor_dv_world_mps_ = Vec3(v.x() - v_before.x(), v.y() - v_before.y(),
-                             std::max(0.0, -v_z_step_start_mps_));
+  floor_dv_world_mps_ =
+      Vec3(v.x() - v_before.x(), v.y() - v_before.y(), std::max(0.0, -v_z_step_start_mps_));
 }
 
 MultirotorOutputs Multirotor::outputs() const {

@@ -84,9 +84,27 @@ void validate(const ClosedLoopParams& p) {
           "ClosedLoopParams.touchdown_thrust_fraction must be in (0, 1)");
   require(p.touchdown_time_s > 0.0 && std::isfinite(p.touchdown_time_s),
           "ClosedLoopParams.touchdown_time_s must be positive");
+  validate(p.safety);
+  require(p.failsafe_descent_mps > 0.0 && p.failsafe_gain_n_s_per_m > 0.0,
+          "ClosedLoopParams.failsafe_descent_mps and failsafe_gain_n_s_per_m must be positive");
 }
 
 namespace {
+
+// The supervisor's stream timeouts no shorter than 2.5 periods of each stream's rate (a 3 Hz
+// depth camera is not late after 0.2 s).
+SafetyParams loop_safety(const ClosedLoopParams& p) {
+  SafetyParams s = p.safety;
+  auto widen = [](StreamCheck& check, double rate_hz) {
+    if (rate_hz > 0.0) check.timeout_s = std::max(check.timeout_s, 2.5 / rate_hz);
+  };
+  widen(s.lidar, p.sensors.lidar.rate_hz);
+  widen(s.imu, p.sensors.imu.rate_hz);
+  widen(s.range_down, p.sensors.range_down.rate_hz);
+  widen(s.range_up, p.sensors.range_up.rate_hz);
+  widen(s.depth, p.sensors.depth.rate_hz);
+  return s;
+}
 
 std::unique_ptr<ReferenceTracker> make_stage(const Trajectory& desired,
                                              const ClosedLoopParams& params) {
@@ -103,6 +121,7 @@ ClosedLoop::ClosedLoop(const World& world, std::vector<Walker> walkers, Dust dus
                        std::unique_ptr<ReferenceTracker> tracker)
     : params_((validate(params), params)),
       desired_(desired_map),
+      mission_(desired_map),
       scene_(world, std::move(walkers), dust),
       vehicle_(params.vehicle),
       contact_(world, params.vehicle),
@@ -112,6 +131,8 @@ ClosedLoop::ClosedLoop(const World& world, std::vector<Walker> walkers, Dust dus
       localizer_(map, points_map, params.pipeline, seed),
       control_(params.so3, params.rate, params.vehicle, params.control_every),
       tracker_(tracker ? std::move(tracker) : make_stage(desired_map, params_)),
+      safety_(loop_safety(params)),
+      battery_(params.battery),
       t0_s_(desired_map.t_begin()),
       t_s_(desired_map.t_begin()),
       rest_z_map_(params.floor_height_world_m + params.vehicle.rest_height_m -
@@ -121,6 +142,9 @@ ClosedLoop::ClosedLoop(const World& world, std::vector<Walker> walkers, Dust dus
   if (start.rotor_speed_rad_s[0] == params_.vehicle.min_rotor_speed_rad_s)
     phase_ = FlightPhase::kGrounded;
   const Vec3 p_map = start.p_world - params_.map_origin_world_m;
+  takeoff_map_ = p_map;
+  for (StreamSeen* seen : {&lidar_seen_, &imu_seen_, &down_seen_, &up_seen_, &depth_seen_})
+    seen->last_s = t0_s_;  // every stream starts with the flight
   const double yaw = yaw_of(start.q_world_body.toRotationMatrix());
   localizer_.set_initial_pose(Pose4{p_map, yaw}, params_.takeoff_sigma, params_.takeoff_particles);
   estimate_map_.p_world = p_map;  // the known takeoff pose, until the first IMU reading
@@ -131,26 +155,38 @@ ClosedLoop::ClosedLoop(const World& world, std::vector<Walker> walkers, Dust dus
                   start.q_world_body.conjugate() * g_up);
 }
 
-void ClosedLoop::append_state() {
+MultirotorOutputs ClosedLoop::append_state() {
   const MultirotorState& s = vehicle_.state();
   const MultirotorOutputs out = vehicle_.outputs();
   history_.append(t_s_, s.p_world, s.v_world, out.a_world_mps2, s.q_world_body, s.omega_body,
                   out.specific_force_body_mps2, vehicle_.floor_dv_world_mps());
+  return out;
 }
 
 bool ClosedLoop::step() {
   if (end_ != FlightEnd::kFlying) return false;
   const bool control_tick = steps_ % params_.control_every == 0;
   if (control_tick && phase_ == FlightPhase::kGrounded) watch_takeoff();
-  // (1) The controllers see the estimate (and the reference made from it) only.
-  if (control_tick) reference_ = tracker_->track(t_s_, estimate_map_);
+  // (1) The controllers and the supervisor see the estimate (and what is made from it) only.
   StateEstimate estimate = estimate_map_;
   if (fault_) fault_(t_s_, estimate);
+  if (control_tick && params_.supervise) supervise(estimate);
+  if (control_tick) reference_ = tracker_->track(t_s_, estimate_map_);
   FlightControlOutput out;
-  if (phase_ == FlightPhase::kGrounded) {
-    out.rotor_speed_cmd_rad_s =
-        RotorVector::Constant(params_.vehicle.rotor_count, params_.vehicle.min_rotor_speed_rad_s);
+  const RotorVector idle =
+      RotorVector::Constant(params_.vehicle.rotor_count, params_.vehicle.min_rotor_speed_rad_s);
+  if (reaction_ == SafetyAction::kDisarm) {
+    out.rotor_speed_cmd_rad_s = RotorVector::Zero(params_.vehicle.rotor_count);
+  } else if (phase_ == FlightPhase::kGrounded) {
+    out.rotor_speed_cmd_rad_s = idle;
     out.status = finite(estimate) ? ControlStatus::kOk : ControlStatus::kInvalidInput;
+  } else if (reaction_ == SafetyAction::kFailsafeLand) {
+    const double vz = std::isfinite(estimate.v_world.z()) ? estimate.v_world.z() : 0.0;
+    const double weight_n = params_.vehicle.mass_kg * params_.vehicle.gravity_mps2;
+    const double thrust_n =
+        weight_n - params_.failsafe_gain_n_s_per_m * (vz + params_.failsafe_descent_mps);
+    out = control_.step_level(estimate, std::clamp(thrust_n, 0.3 * weight_n, 1.2 * weight_n),
+                              params_.dt_s);
   } else {
     out = control_.step(estimate, reference_, params_.dt_s);
   }
@@ -172,9 +208,18 @@ bool ClosedLoop::step() {
     return false;
   }
   if (end_ == FlightEnd::kTouchdown) return false;
+  if (reaction_ == SafetyAction::kDisarm && vehicle_.on_floor()) {
+    end_ = FlightEnd::kDisarmed;
+    phase_ = FlightPhase::kLanded;
+    return false;
+  }
   // (3)-(5) Sensors on the flown states, the localizer on their messages, the next estimate.
-  append_state();
-  feed(sensors_.poll(history_, t_s_));
+  const MultirotorOutputs outputs = append_state();
+  battery_.step(outputs.electrical_power_w, params_.dt_s);
+  SensorMessages messages = sensors_.poll(history_, t_s_);
+  if (message_fault_) message_fault_(t_s_, messages);
+  note_messages(messages);
+  feed(messages);
   estimate_map_ = estimate_from(localizer_, gyro_mean_, t_s_, estimate_map_);
   return true;
 }
@@ -273,6 +318,9 @@ void ClosedLoop::record(const StateEstimate& estimate, const FlightControlOutput
   r.fused_status =
       localizer_.fused().empty() ? FusedStatus::kUninitialized : localizer_.fused().back().status;
   r.phase = phase_;
+  r.safety_action = params_.supervise ? safety_.status().action : SafetyAction::kNone;
+  r.safety_state = params_.supervise ? safety_.status().state : SafetyState::kNominal;
+  r.battery_soc = battery_.status().state_of_charge;
   records_.push_back(r);
 }
 
@@ -289,6 +337,7 @@ void ClosedLoop::watch_takeoff() {
   phase_ = FlightPhase::kFlying;
   control_.reset();
   tracker_->restart();
+  switched_ = true;
 }
 
 // The control manager's rule: on a landing reference, the floor carries part of the weight, so
@@ -309,6 +358,7 @@ void ClosedLoop::watch_touchdown() {
   if (r.t_s - light_since_s_ >= params_.touchdown_time_s - 1e-9) {
     end_ = FlightEnd::kTouchdown;
     phase_ = FlightPhase::kLanded;
+    touchdown_now_ = true;
     touchdown_t_s_ = r.t_s;
   }
 }

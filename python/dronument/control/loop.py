@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional, Union
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from dronument import _core
 from dronument.control.attitude import (
@@ -27,6 +27,8 @@ from dronument.control.tracker import AxisLimits, QpStatus, TrackerSettings
 from dronument.localization.settings import LocalizerSettings, PipelineSettings, TargetSettings
 from dronument.localization.status import FusedStatus
 from dronument.map.localization_map import LocalizationMap, octree_of
+from dronument.safety.settings import BatterySettings, SafetySettings
+from dronument.safety.status import OperatorCommand, SafetyAction, SafetyState
 from dronument.sim.dynamics import MultirotorSettings, WindField
 from dronument.sim.flight import SensorConfig, WorldEffects
 from dronument.sim.trajectory import FlightTrajectory
@@ -66,6 +68,7 @@ class FlightEnd(enum.IntEnum):
     FLYING = 0  # not ended (the reference's end reached, or stopped by the caller)
     COLLISION = 1  # the guarded airframe touched the world
     TOUCHDOWN = 2  # touchdown detected on a landing reference; motors stopped
+    DISARMED = 3  # the supervisor stopped the motors and the vehicle lies on the floor
 
     @property
     def label(self) -> str:
@@ -125,6 +128,9 @@ class ClosedLoopResult:
     mixer_saturated: NDArray[np.bool_]
     fused_status: NDArray[np.int32]  #: FusedStatus values
     phase: NDArray[np.int32]  #: FlightPhase values
+    safety_action: NDArray[np.int32]  #: the supervisor's SafetyAction per record
+    safety_state: NDArray[np.int32]  #: its SafetyState
+    battery_soc: FloatArray  #: the battery's state of charge
     tracker_status: NDArray[np.int32]  #: N x 4 QpStatus values (x, y, z, heading)
     tracker_iterations: NDArray[np.int32]  #: the four QPs' iterations per update
     tracker_solve_s: FloatArray  #: the four QPs' solve time per update
@@ -222,6 +228,19 @@ class ClosedLoopResult:
         still = self.tracked & (np.linalg.norm(self.v_ref, axis=1) < 1e-3)
         return float(np.median(self.thrust_cmd_n[still] if still.any() else self.thrust_cmd_n))
 
+    def reactions(self) -> list[tuple[float, str]]:
+        """(time, action) whenever the supervisor's verdict changed (warnings included)."""
+        a = self.safety_action
+        changed = np.flatnonzero(np.r_[a[:1] != SafetyAction.NONE, a[1:] != a[:-1]])
+        return [(float(self.t_s[k]), SafetyAction(int(a[k])).label) for k in changed]
+
+    @property
+    def disarm_height_m(self) -> float:
+        """True height above resting height when the supervisor first disarmed (evaluation
+        only; NaN without a disarm): a disarm aloft drops the vehicle."""
+        k = np.flatnonzero(self.safety_action == SafetyAction.DISARM)
+        return float(self.p_true_map[k[0], 2] - self.rest_z_map) if len(k) else float("nan")
+
     def softened_share(self) -> float:
         """Share of the MPC's QPs solved soft (boxes unmet at some horizon sample)."""
         if self.tracker_status.size == 0:
@@ -245,6 +264,8 @@ class ClosedLoopResult:
             "end": self.end.label,
             "touchdown_t_s": None if math.isnan(self.touchdown_t_s) else self.touchdown_t_s,
             "invalid_estimates": self.invalid_input_count(),
+            "reactions": self.reactions(),
+            "disarm_height_m": None if math.isnan(self.disarm_height_m) else self.disarm_height_m,
             "saturated_share": self.saturated_share(),
             "mpc_softened_share": self.softened_share(),
             "mpc_solve_median_s": float(np.median(self.tracker_solve_s))
@@ -307,6 +328,8 @@ class ClosedLoop:
         global_localization: Union[LocalizerSettings, dict[str, Any], None] = None,
         stage: ReferenceStage = ReferenceStage.MPC,
         tracker: Optional[TrackerSettings] = None,
+        safety: Optional[SafetySettings] = SafetySettings(),
+        battery: BatterySettings = BatterySettings(),
     ):
         if not isinstance(lmap, LocalizationMap):
             raise ValueError("the closed loop needs a prepared LocalizationMap (prepare_map)")
@@ -334,6 +357,10 @@ class ClosedLoop:
         tracker = tracker_for(limits) if tracker is None else tracker
         params.tracker = tracker.native()
         self.tracker = tracker
+        params.supervise = safety is not None
+        if safety is not None:
+            params.safety = safety.native()
+        params.battery = battery.native()
         self.reference, self.seed = reference, int(seed)
         self._touchdown_time_s = float(params.touchdown_time_s)
         self.rest_z_map = params.floor_height_world_m + vehicle.rest_height_m - float(shift[2])
@@ -371,6 +398,54 @@ class ClosedLoop:
     @property
     def phase(self) -> FlightPhase:
         return FlightPhase(int(self._loop.phase))
+
+    @property
+    def reaction(self) -> SafetyAction:
+        """The reaction the loop flies (NONE while it flies the desired trajectory)."""
+        return SafetyAction(int(self._loop.reaction))
+
+    @property
+    def safety_state(self) -> SafetyState:
+        return SafetyState(int(self._loop.safety_status.state))
+
+    def safety_causes(self) -> list[str]:
+        """The supervisor's active causes, most severe first."""
+        return [c.message for c in self._loop.safety_status.causes]
+
+    def command(self, command: Union[OperatorCommand, str]) -> None:
+        """The operator's command, handed to the supervisor at the next control period
+        (``"land"``, ``OperatorCommand.HOLD``, ...)."""
+        if isinstance(command, str):
+            names = {c.label: c for c in OperatorCommand}
+            if command not in names:
+                raise ValueError(f"unknown operator command {command!r}; one of {sorted(names)}")
+            command = names[command]
+        self._loop.command(_core.OperatorCommand.__members__[OperatorCommand(command).label])
+
+    def operator_link(self, up: bool) -> None:
+        """Cut (False) or restore the operator link's heartbeats."""
+        self._loop.set_operator_link(bool(up))
+
+    def cut_streams(self, from_s: float, to_s: float, **streams: bool) -> None:
+        """Withhold sensor messages over [from_s, to_s): ``lidar``, ``imu``, ``range_down``,
+        ``range_up``, ``depth`` (True for each cut)."""
+        known = {"lidar", "imu", "range_down", "range_up", "depth"}
+        if not set(streams) <= known:
+            raise ValueError(
+                f"unknown streams {sorted(set(streams) - known)}; one of {sorted(known)}"
+            )
+        self._loop.cut_streams(
+            float(from_s), float(to_s), **{k: bool(v) for k, v in streams.items()}
+        )
+
+    def corrupt_estimate(
+        self, from_s: float, to_s: float, offset_m: ArrayLike = (0.0, 0.0, 0.0), nan: bool = False
+    ) -> None:
+        """Offset (or make NaN) the estimate the controllers and the supervisor read over
+        [from_s, to_s): a localization fault."""
+        self._loop.corrupt_estimate(
+            float(from_s), float(to_s), np.asarray(offset_m, np.float64).reshape(3), bool(nan)
+        )
 
     @property
     def ended(self) -> bool:

@@ -429,4 +429,12 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "gust_tracking_rmse_m": worst(gusty, "tracking_rmse_m"),
         "gust_tracking_max_m": worst(gusty, "tracking_max_m"),
         "invalid_estimates": sum(r["invalid_estimates"] for r in rows),
+        # The supervisor in the loop: flights with a reaction (hold or more) or a warning.
+        "flights_with_reactions": sum(
+            any(a not in ("none", "warn") for _, a in r.get("reactions", [])) for r in rows
+        ),
+        "disarmed_aloft": sum((r.get("disarm_height_m") or 0.0) > 0.1 for r in rows),
+        "flights_with_warnings": sum(
+            any(a == "warn" for _, a in r.get("reactions", [])) for r in rows
+        ),
     }

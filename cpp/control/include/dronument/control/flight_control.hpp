@@ -29,6 +29,9 @@ class FlightControl {
 
   FlightControlOutput step(const StateEstimate& estimate, const TrackingReference& reference,
                            double dt_s);
+  /// The same step with the SO(3) controller's level, attitude-only command of `thrust_n`
+  /// (updated every `control_every` steps) instead of position control.
+  FlightControlOutput step_level(const StateEstimate& estimate, double thrust_n, double dt_s);
   const So3Command& last_command() const { return command_; }
   void reset();
 
@@ -36,6 +39,7 @@ class FlightControl {
   So3Controller so3_;
   RateController rate_;
   Mixer mixer_;
+  FlightControlOutput actuate(const StateEstimate& estimate, double dt_s);
   int control_every_;
   long steps_ = 0;
   So3Command command_;

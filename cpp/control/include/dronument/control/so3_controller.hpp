@@ -60,6 +60,9 @@ class So3Controller {
 
   const So3ControllerParams& params() const { return params_; }
   double hover_thrust_n() const { return mass_kg_ * gravity_mps2_; }
+  /// Level at the estimated heading with `thrust_n` (capped by the throttle limit): the
+  /// attitude-only command of a landing without position feedback.
+  So3Command level(const StateEstimate& estimate, double thrust_n) const;
   double max_thrust_n() const { return max_thrust_n_; }
 
   /// One update. Never returns a non-finite command: see ControlStatus for the safe ones.

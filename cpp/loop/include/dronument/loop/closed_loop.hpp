@@ -20,6 +20,8 @@
 #include "dronument/loop/mpc_reference.hpp"
 #include "dronument/loop/reference_tracker.hpp"
 #include "dronument/pipeline/localizer.hpp"
+#include "dronument/safety/battery.hpp"
+#include "dronument/safety/safety_supervisor.hpp"
 #include "dronument/sensors/sensor_suite.hpp"
 
 namespace dronument {
@@ -44,6 +46,7 @@ enum class FlightEnd {
   kFlying,     ///< not ended
   kCollision,  ///< the guarded airframe touched the world
   kTouchdown,  ///< touchdown detected on a landing reference; motors stopped
+  kDisarmed,   ///< the supervisor stopped the motors and the vehicle lies on the floor
 };
 
 /// Everything the loop flies with. The controllers and the localization work in the map frame
@@ -75,6 +78,17 @@ struct ClosedLoopParams {
   /// weight; a landing reference 0.3 m below the floor brings it to ~0.55.
   double touchdown_thrust_fraction = 0.6;
   double touchdown_time_s = 2.0;
+  /// The safety supervisor at the control rate on what the loop observes (sensor streams, the
+  /// estimate, the localizer, the controller, the battery, the map): its reaction replaces the
+  /// desired trajectory (hold, terminate, return, land), flies level without position feedback
+  /// (failsafe landing) or stops the motors (disarm).
+  bool supervise = true;
+  SafetyParams safety;
+  BatteryParams battery;
+  /// Failsafe landing: level, thrust = weight - gain * (v_z - descent), v_z the estimate's
+  /// vertical speed (0 when not finite).
+  double failsafe_descent_mps = 0.5;
+  double failsafe_gain_n_s_per_m = 50.0;
 };
 
 /// Throws std::invalid_argument naming the first field out of range.
@@ -110,11 +124,17 @@ struct ClosedLoopRecord {
   bool tilt_limited = false, thrust_limited = false, mixer_saturated = false;
   FusedStatus fused_status = FusedStatus::kUninitialized;
   FlightPhase phase = FlightPhase::kFlying;
+  SafetyAction safety_action = SafetyAction::kNone;  ///< the supervisor's verdict this period
+  SafetyState safety_state = SafetyState::kNominal;
+  double battery_soc = 1.0;
 };
 
 /// Alters the estimate after it is formed and before the controllers read it (fault drills and
 /// tests: an offset, a NaN).
 using EstimateFault = std::function<void(double t_s, StateEstimate& estimate_map)>;
+/// Alters the sensor messages of a step before the localizer and the supervisor see them
+/// (fault drills: a stream cut, frozen values, a blank scan).
+using MessageFault = std::function<void(double t_s, SensorMessages& messages)>;
 
 /// The lockstep loop. Per dynamics step: (1) the controllers' command from the latest estimate
 /// and the reference at t; (2) the dynamics step in the wind at the vehicle, then the contact
@@ -152,6 +172,8 @@ class ClosedLoop {
   FlightPhase phase() const { return phase_; }
   /// Time of the detected touchdown (NaN before).
   double touchdown_t_s() const { return touchdown_t_s_; }
+  /// The desired trajectory flown now (the reaction's when one replaced it).
+  const Trajectory& desired() const { return desired_; }
   /// Per record, the MPC's predicted (x, y, z, heading) at its horizon times (rows), map frame;
   /// empty matrices for the direct stage.
   const std::vector<HorizonSamples>& horizons() const { return horizons_; }
@@ -161,16 +183,32 @@ class ClosedLoop {
   const Localizer& localizer() const { return localizer_; }
   const Multirotor& vehicle() const { return vehicle_; }  ///< ground truth, for evaluation
   void set_estimate_fault(EstimateFault fault) { fault_ = std::move(fault); }
+  void set_message_fault(MessageFault fault) { message_fault_ = std::move(fault); }
+  /// The operator's command, handed to the supervisor at the next control period.
+  void command(OperatorCommand command) { pending_command_ = command; }
+  /// Whether the operator link delivers heartbeats (it does unless cut).
+  void set_operator_link(bool up) { link_up_ = up; }
+  const SafetyStatus& safety_status() const { return safety_.status(); }
+  const BatteryStatus& battery() const { return battery_.status(); }
+  /// The reaction the loop flies (none while the desired trajectory is flown).
+  SafetyAction reaction() const { return reaction_; }
 
  private:
-  void append_state();
+  MultirotorOutputs append_state();
   void feed(const SensorMessages& messages);
   void record(const StateEstimate& estimate, const FlightControlOutput& out);
   void watch_touchdown();
   void watch_takeoff();
+  void note_messages(const SensorMessages& m);
+  SafetyInputs safety_inputs(const StateEstimate& estimate) const;
+  void supervise(const StateEstimate& estimate);
+  void react(SafetyAction action);
+  void replace_desired(Trajectory desired);
 
   ClosedLoopParams params_;
   Trajectory desired_;
+  Trajectory mission_;                    // the desired trajectory the flight began with
+  double mission_left_s_ = std::nan("");  // when a reaction replaced it
   Scene scene_;
   Multirotor vehicle_;
   ContactMonitor contact_;
@@ -181,6 +219,23 @@ class ClosedLoop {
   FlightControl control_;
   std::unique_ptr<ReferenceTracker> tracker_;
   EstimateFault fault_;
+  MessageFault message_fault_;
+  SafetySupervisor safety_;
+  Battery battery_;
+  SafetyAction reaction_ = SafetyAction::kNone;
+  OperatorCommand pending_command_ = OperatorCommand::kNone;
+  bool link_up_ = true;
+  double last_heartbeat_s_ = 0.0;
+  bool switched_ = false;  // a controller or reference-stage switch at this control period
+  bool touchdown_now_ = false;
+  Vec3 takeoff_map_ = Vec3::Zero();
+  // The sensor streams as the supervisor sees them: newest stamp, frozen, blank.
+  struct StreamSeen {
+    double last_s = -std::numeric_limits<double>::infinity();
+    bool frozen = false, blank = false;
+    std::vector<float> previous;
+  };
+  StreamSeen lidar_seen_, imu_seen_, down_seen_, up_seen_, depth_seen_;
 
   double t0_s_, t_s_;
   long steps_ = 0;
