@@ -123,7 +123,13 @@ SafetyInputs ClosedLoop::safety_inputs(const StateEstimate& e) const {
       in.mcl_fused_disagreement_m = (mcl.back().mcl.pose.p - f.pose.p).head<2>().norm();
   }
   // Control, from the estimate and the commands.
-  in.airborne = phase_ == FlightPhase::kFlying;
+  // Landing: once the reference presses into the floor and the estimate stands at resting
+  // height, the vehicle is down (the touchdown detector confirms it); the flight checks stop.
+  Vec3 p_des, v_des, a_des;
+  double yaw_des = 0.0;
+  desired_.interpolate(t_s_, p_des, v_des, a_des, yaw_des);
+  const bool down = airborne_ && p_des.z() <= rest_z_map_ && e.p_world.z() <= rest_z_map_ + 0.05;
+  in.airborne = phase_ == FlightPhase::kFlying && !down;
   in.controller_switched = switched_;
   in.touchdown = touchdown_now_;
   in.position_error_m = (reference_.p_world - e.p_world).norm();
