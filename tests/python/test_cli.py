@@ -222,6 +222,8 @@ def test_fly_writes_the_flight_and_refuses_a_reference_through_a_wall(tmp_path):
     assert summary["collisions"] == 0 and summary["tracking_rmse_m"] < 0.1
     assert summary["fused_rmse_m"] < 0.1
     assert summary["end"] == "touchdown"  # a landing is appended where the waypoints end
+    # A flight that starts in the air: the supervisor raises nothing above a warning.
+    assert not [a for _, a in summary["reactions"] if a not in ("none", "warn")]
     assert (tmp_path / "fly" / "flight.png").stat().st_size > 10_000
     log = np.load(tmp_path / "fly" / "log.npz")
     assert log["horizons"].shape[1:] == (40, 4) and len(log["t_s"]) == len(log["horizons"])

@@ -170,8 +170,12 @@ bool ClosedLoop::step() {
   // (1) The controllers and the supervisor see the estimate (and what is made from it) only.
   StateEstimate estimate = estimate_map_;
   if (fault_) fault_(t_s_, estimate);
-  if (control_tick && params_.supervise) supervise(estimate);
-  if (control_tick) reference_ = tracker_->track(t_s_, estimate_map_);
+  if (control_tick) {
+    // The supervisor judges the reference this period's controller tracks; a reaction it
+    // orders replaces the stage, whose reference is then flown at once.
+    reference_ = tracker_->track(t_s_, estimate_map_);
+    if (params_.supervise && supervise(estimate)) reference_ = tracker_->track(t_s_, estimate_map_);
+  }
   FlightControlOutput out;
   const RotorVector idle =
       RotorVector::Constant(params_.vehicle.rotor_count, params_.vehicle.min_rotor_speed_rad_s);

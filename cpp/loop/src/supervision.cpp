@@ -160,13 +160,15 @@ SafetyInputs ClosedLoop::safety_inputs(const StateEstimate& e) const {
   return in;
 }
 
-void ClosedLoop::supervise(const StateEstimate& estimate) {
+bool ClosedLoop::supervise(const StateEstimate& estimate) {
   if (link_up_) last_heartbeat_s_ = t_s_;
   const SafetyStatus& status = safety_.step(t_s_, safety_inputs(estimate));
   pending_command_ = OperatorCommand::kNone;
   switched_ = false;
   touchdown_now_ = false;
-  if (status.action != reaction_ && status.action >= SafetyAction::kHold) react(status.action);
+  if (status.action == reaction_ || status.action < SafetyAction::kHold) return false;
+  react(status.action);
+  return true;
 }
 
 void ClosedLoop::replace_desired(Trajectory desired) {

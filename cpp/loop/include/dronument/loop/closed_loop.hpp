@@ -201,7 +201,8 @@ class ClosedLoop {
   void watch_takeoff();
   void note_messages(const SensorMessages& m);
   SafetyInputs safety_inputs(const StateEstimate& estimate) const;
-  void supervise(const StateEstimate& estimate);
+  /// Steps the supervisor; true when a new reaction replaced the reference stage.
+  bool supervise(const StateEstimate& estimate);
   void react(SafetyAction action);
   void replace_desired(Trajectory desired);
 
