@@ -203,8 +203,10 @@ void ClosedLoop::react(SafetyAction action) {
       const double left_s = std::isnan(mission_left_s_) ? t_s_ : mission_left_s_;
       const double span = std::max(left_s - t0_s_, 0.05);
       const int n = std::max(int(std::ceil(span / 0.05)), 1) + 1;
-      VecX t(n + 1), yaw_rad(n + 1);
-      Points P(n + 1, 3), V(n + 1, 3), A(n + 1, 3);
+      // n samples back along the mission, then a 1 s hover over its start, the descent through
+      // the floor and the hold there.
+      VecX t(n + 3), yaw_rad(n + 3);
+      Points P(n + 3, 3), V = Points::Zero(n + 3, 3), A = Points::Zero(n + 3, 3);
       for (int k = 0; k < n; ++k) {
         const double back = std::max(left_s - double(k) * span / double(n - 1), t0_s_);
         Vec3 p, v, a;
@@ -216,31 +218,16 @@ void ClosedLoop::react(SafetyAction action) {
         A.row(k) = a.transpose();
         yaw_rad[k] = y;
       }
-      t[n] = t[n - 1] + kHoldHorizonS;
-      P.row(n) = P.row(n - 1);
-      V.row(n).setZero();
-      A.row(n).setZero();
-      yaw_rad[n] = yaw_rad[n - 1];
-      // Then down through the floor at the start.
-      const Trajectory back(t, P, V, A, yaw_rad);
       const Vec3 home = P.row(n - 1).transpose();
       const double drop = std::max(home.z() - bottom, 0.0);
-      VecX t2(n + 3), y2(n + 3);
-      Points P2(n + 3, 3), V2 = Points::Zero(n + 3, 3), A2 = Points::Zero(n + 3, 3);
-      t2.head(n) = t.head(n);
-      y2.head(n) = yaw_rad.head(n);
-      P2.topRows(n) = P.topRows(n);
-      V2.topRows(n) = V.topRows(n);
-      A2.topRows(n) = A.topRows(n);
-      const double down_s = std::max(drop / land_speed, 0.1);
-      t2[n] = t[n - 1] + 1.0;  // a hover before the descent
-      P2.row(n) = home.transpose();
-      t2[n + 1] = t2[n] + down_s;
-      P2.row(n + 1) = (home - Vec3(0, 0, drop)).transpose();
-      t2[n + 2] = t2[n + 1] + kHoldHorizonS;
-      P2.row(n + 2) = P2.row(n + 1);
-      y2.tail(3).setConstant(yaw_rad[n - 1]);
-      replace_desired(Trajectory(t2, P2, V2, A2, y2));
+      t[n] = t[n - 1] + 1.0;
+      P.row(n) = home.transpose();
+      t[n + 1] = t[n] + std::max(drop / land_speed, 0.1);
+      P.row(n + 1) = (home - Vec3(0, 0, drop)).transpose();
+      t[n + 2] = t[n + 1] + kHoldHorizonS;
+      P.row(n + 2) = P.row(n + 1);
+      yaw_rad.tail(3).setConstant(yaw_rad[n - 1]);
+      replace_desired(Trajectory(t, P, V, A, yaw_rad));
       break;
     }
     case SafetyAction::kLand:
