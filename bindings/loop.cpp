@@ -48,6 +48,11 @@ py::dict record_columns(const ClosedLoop& loop, size_t from) {
       .add("phase", [](const R& r) { return r.phase; })
       .add("safety_action", [](const R& r) { return r.safety_action; })
       .add("safety_state", [](const R& r) { return r.safety_state; })
+      .add("safety_demanded", [](const R& r) { return r.safety_demanded; })
+      .add("safety_checks", [](const R& r) { return int64_t(r.safety_checks); })
+      .add("obstacle_distance_m", [](const R& r) { return r.obstacle_distance_m; })
+      .add("stopping_distance_m", [](const R& r) { return r.stopping_distance_m; })
+      .add("mcl_disagreement_m", [](const R& r) { return r.mcl_disagreement_m; })
       .add("battery_soc", [](const R& r) { return r.battery_soc; })
       .dict();
 }
@@ -84,6 +89,33 @@ void define_loop(py::module_& m) {
       .value("collision", FlightEnd::kCollision)
       .value("touchdown", FlightEnd::kTouchdown)
       .value("disarmed", FlightEnd::kDisarmed);
+  py::enum_<FaultKind>(m, "FaultKind")
+      .value("stream_loss", FaultKind::kStreamLoss)
+      .value("stream_freeze", FaultKind::kStreamFreeze)
+      .value("stream_blank", FaultKind::kStreamBlank)
+      .value("estimate_drift", FaultKind::kEstimateDrift)
+      .value("estimate_jump", FaultKind::kEstimateJump)
+      .value("estimate_nan", FaultKind::kEstimateNan)
+      .value("covariance_growth", FaultKind::kCovarianceGrowth)
+      .value("battery_sag", FaultKind::kBatterySag)
+      .value("motor_loss", FaultKind::kMotorLoss)
+      .value("reference_runaway", FaultKind::kReferenceRunaway);
+  py::enum_<SensorStream>(m, "SensorStream")
+      .value("lidar", SensorStream::kLidar)
+      .value("imu", SensorStream::kImu)
+      .value("range_down", SensorStream::kRangeDown)
+      .value("range_up", SensorStream::kRangeUp)
+      .value("depth", SensorStream::kDepth);
+  using F = FaultDrill;
+  py::class_<F>(m, "FaultDrill")
+      .def(py::init<>())
+      .def_readwrite("kind", &F::kind)
+      .def_readwrite("onset_s", &F::onset_s)
+      .def_readwrite("duration_s", &F::duration_s)
+      .def_readwrite("size", &F::size)
+      .def_readwrite("stream", &F::stream)
+      .def_readwrite("direction", &F::direction)
+      .def_readwrite("rotor", &F::rotor);
   using P = ClosedLoopParams;
   py::class_<P>(m, "ClosedLoopParams")
       .def(py::init<>())
@@ -108,7 +140,8 @@ void define_loop(py::module_& m) {
       .def_readwrite("safety", &P::safety)
       .def_readwrite("battery", &P::battery)
       .def_readwrite("failsafe_descent_mps", &P::failsafe_descent_mps)
-      .def_readwrite("failsafe_gain_n_s_per_m", &P::failsafe_gain_n_s_per_m);
+      .def_readwrite("failsafe_gain_n_s_per_m", &P::failsafe_gain_n_s_per_m)
+      .def_readwrite("failsafe_damping_per_s", &P::failsafe_damping_per_s);
 
   m.def(
       "fly_tracked_with_perfect_state",
@@ -169,39 +202,8 @@ void define_loop(py::module_& m) {
       .def_property_readonly("safety_status", &ClosedLoop::safety_status)
       .def_property_readonly("battery", &ClosedLoop::battery)
       .def_property_readonly("reaction", &ClosedLoop::reaction)
-      .def(
-          "cut_streams",
-          [](ClosedLoop& l, double from_s, double to_s, bool lidar, bool imu, bool range_down,
-             bool range_up, bool depth) {
-            if (!(from_s <= to_s)) throw std::invalid_argument("cut_streams: from_s after to_s");
-            l.set_message_fault([=](double t_s, SensorMessages& m) {
-              if (t_s < from_s || t_s >= to_s) return;
-              if (lidar)
-                m.lidar.stamp_s.resize(0), m.lidar.range_m.resize(0, m.lidar.range_m.cols());
-              if (imu)
-                for (ImuReadings& r : m.imu) r.stamp_s.resize(0);
-              if (range_down) m.range_down.stamp_s.resize(0), m.range_down.range_m.resize(0);
-              if (range_up) m.range_up.stamp_s.resize(0), m.range_up.range_m.resize(0);
-              if (depth)
-                m.depth.stamp_s.resize(0), m.depth.depth_m.resize(0, m.depth.depth_m.cols());
-            });
-          },
-          py::arg("from_s"), py::arg("to_s"), py::arg("lidar") = false, py::arg("imu") = false,
-          py::arg("range_down") = false, py::arg("range_up") = false, py::arg("depth") = false,
-          "Withholds the named sensors' messages over [from_s, to_s) (a stream cut)")
-      .def(
-          "corrupt_estimate",
-          [](ClosedLoop& l, double from_s, double to_s, const Vec3& offset_m, bool nan) {
-            l.set_estimate_fault([=](double t_s, StateEstimate& e) {
-              if (t_s < from_s || t_s >= to_s) return;
-              e.p_world += offset_m;
-              if (nan) e.p_world.x() = std::nan("");
-            });
-          },
-          py::arg("from_s"), py::arg("to_s"), py::arg("offset_m") = Vec3::Zero(),
-          py::arg("nan") = false,
-          "Offsets the estimate the controllers and the supervisor read (or makes it NaN) over "
-          "[from_s, to_s)")
+      .def("add_fault", &ClosedLoop::add_fault, py::arg("fault"),
+           "Schedules a fault (kind, onset, duration, size, stream, direction, rotor)")
       .def_property_readonly("touchdown_t_s", &ClosedLoop::touchdown_t_s)
       .def_property_readonly("p_est_map",
                              [](const ClosedLoop& l) { return Vec3(l.estimate_map().p_world); })

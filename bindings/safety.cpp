@@ -96,6 +96,7 @@ void define_safety_params(py::module_& m) {
       .def_readwrite("geofence_action", &P::geofence_action)
       .def_readwrite("obstacle_margin_m", &P::obstacle_margin_m)
       .def_readwrite("obstacle_action", &P::obstacle_action)
+      .def_readwrite("disagreement_action", &P::disagreement_action)
       .def_readwrite("operator_link_required", &P::operator_link_required)
       .def_readwrite("link_loss_s", &P::link_loss_s)
       .def_readwrite("link_loss_hold_s", &P::link_loss_hold_s)

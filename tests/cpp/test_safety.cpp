@@ -111,7 +111,9 @@ TEST(SafetyParams, DefaultsAreTheControlManagersThresholds) {
   EXPECT_DOUBLE_EQ(p.throttle_land_s, 1.0);
   EXPECT_DOUBLE_EQ(p.escalation_spacing_s, 2.0);
   EXPECT_DOUBLE_EQ(p.mute_after_switch_s, 1.0);
-  EXPECT_DOUBLE_EQ(p.obstacle_margin_m, 1.2);
+  // The bumper is measured ahead along the motion from the guard's rim, not all around as the
+  // control manager's 1.2 m: paths planned 5 cm off the surfaces pass within 1.2 m of them.
+  EXPECT_DOUBLE_EQ(p.obstacle_margin_m, 0.3);
   EXPECT_NO_THROW(validate(p));
 }
 
@@ -230,7 +232,7 @@ TEST(SafetySupervisor, TiltHeadingAndInnovationThresholds) {
       {&SafetyInputs::position_cov_trace_m2, 0.24, 0.26, A::kWarn},
       {&SafetyInputs::position_cov_trace_m2, 0.99, 1.01, A::kLand},
       {&SafetyInputs::mcl_fused_disagreement_m, 0.49, 0.51, A::kWarn},
-      {&SafetyInputs::mcl_fused_disagreement_m, 1.49, 1.51, A::kLand},
+      {&SafetyInputs::mcl_fused_disagreement_m, 0.99, 1.01, A::kFailsafeLand},
   };
   for (const Case& c : cases) {
     Flight f;

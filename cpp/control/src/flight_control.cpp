@@ -20,11 +20,20 @@ void FlightControl::reset() {
   steps_ = 0;
   saturated_ = false;
   command_ = So3Command();
+  rotors_.resize(0);
 }
 
 FlightControlOutput FlightControl::step(const StateEstimate& estimate,
                                         const TrackingReference& reference, double dt_s) {
   if (steps_++ % control_every_ == 0) command_ = so3_.update(estimate, reference);
+  return actuate(estimate, dt_s);
+}
+
+FlightControlOutput FlightControl::step_accelerate(const StateEstimate& estimate,
+                                                   const Vec3& a_world_mps2, double heading_rad,
+                                                   double dt_s) {
+  if (steps_++ % control_every_ == 0)
+    command_ = so3_.accelerate(estimate, a_world_mps2, heading_rad);
   return actuate(estimate, dt_s);
 }
 
@@ -39,6 +48,7 @@ FlightControlOutput FlightControl::actuate(const StateEstimate& estimate, double
       rate_.update(command_.omega_body_rad_s, estimate.omega_body, dt_s, saturated_);
   const MixerOutput rotors = mixer_.mix(command_.thrust_n, torque.torque_body_nm);
   saturated_ = rotors.saturated();
+  rotors_ = rotors.rotor_speed_cmd_rad_s;
   FlightControlOutput out;
   out.rotor_speed_cmd_rad_s = rotors.rotor_speed_cmd_rad_s;
   out.status = command_.status;

@@ -90,6 +90,12 @@ So3Command So3Controller::update(const StateEstimate& s, const TrackingReference
     drag.head<2>() += rotor_drag_n_s_per_m_ * v.head<2>();
     a += drag / mass_kg_;
   }
+  return from_acceleration(s, r, a);
+}
+
+So3Command So3Controller::from_acceleration(const StateEstimate& s, const TrackingReference& r,
+                                            Vec3 a) const {
+  const So3ControllerParams& k = params_;
   if (!(a.z() > 0.0)) return safe_command(s, r, ControlStatus::kUnreachableTilt);
 
   So3Command out;
@@ -151,6 +157,16 @@ So3Command So3Controller::safe_command(const StateEstimate& s, const TrackingRef
     out.omega_body_rad_s = attitude_rates(R, R_level, Vec3::Zero(), params_.kq_per_s);
   }
   return out;
+}
+
+So3Command So3Controller::accelerate(const StateEstimate& s, const Vec3& a_world_mps2,
+                                     double heading_rad) const {
+  const bool attitude_known = s.q_world_body.coeffs().allFinite() && s.q_world_body.norm() > 1e-9;
+  TrackingReference r;
+  r.heading_rad = std::isfinite(heading_rad) ? heading_rad : 0.0;
+  if (!attitude_known || !s.omega_body.allFinite() || !a_world_mps2.allFinite())
+    return safe_command(s, r, ControlStatus::kInvalidInput);
+  return from_acceleration(s, r, a_world_mps2);
 }
 
 So3Command So3Controller::level(const StateEstimate& s, double thrust_n) const {

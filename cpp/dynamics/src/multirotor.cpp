@@ -31,6 +31,7 @@ struct Model {
   const RotorVector& command;
   const Vec3& wind_world;
   double floor_m;
+  const RotorVector& efficiency;
 };
 
 // Cheeseman and Bennett (1955): T / T_inf = 1 / (1 - (R / 4 z)^2), clipped.
@@ -50,7 +51,7 @@ Loads loads(const Model& m, const Vec3& p_world, const Vec3& v_world,
   Loads out;
   for (int i = 0; i < p.rotor_count; ++i) {
     const Vec3 r = m.r_body.row(i).transpose();
-    double thrust = p.thrust_coefficient_n_per_rad2_s2 * speed[i] * speed[i];
+    double thrust = m.efficiency[i] * p.thrust_coefficient_n_per_rad2_s2 * speed[i] * speed[i];
     if (floor) {
       const double height = p_world.z() + R_world_body.row(2).dot(r) - m.floor_m;
       thrust *= ground_effect_gain(p, height);
@@ -126,6 +127,16 @@ Multirotor::Multirotor(const MultirotorParams& params) : params_(params) {
   state_.rotor_speed_rad_s =
       RotorVector::Constant(params_.rotor_count, params_.min_rotor_speed_rad_s);
   command_ = state_.rotor_speed_rad_s;
+  efficiency_ = RotorVector::Ones(params_.rotor_count);
+}
+
+void Multirotor::set_rotor_efficiency(int rotor, double efficiency) {
+  require(rotor >= 0 && rotor < params_.rotor_count, [&] {
+    return "rotor " + std::to_string(rotor) + " out of range: the vehicle has " +
+           std::to_string(params_.rotor_count) + " rotors";
+  });
+  require(efficiency >= 0.0 && efficiency <= 1.0, "rotor efficiency must be in [0, 1]");
+  efficiency_[rotor] = efficiency;
 }
 
 void Multirotor::set_state(const MultirotorState& s) {
@@ -163,7 +174,8 @@ void Multirotor::step(double dt_s, const RotorVector& cmd, const Vec3& wind_worl
   wind_world_ = wind_world_mps;
   floor_height_m_ = floor_height_m;
   v_z_step_start_mps_ = state_.v_world.z();
-  const Model m{params_, r_body_, spin_, inertia_inv_, command_, wind_world_, floor_height_m_};
+  const Model m{params_,  r_body_,     spin_,           inertia_inv_,
+                command_, wind_world_, floor_height_m_, efficiency_};
   const X x = pack(state_);
   const X k1 = derivative(m, x);
   const X k2 = derivative(m, x + 0.5 * dt_s * k1);
@@ -193,7 +205,8 @@ void Multirotor::apply_floor(double dt_s) {
       Eigen::AngleAxisd(std::atan2(R_tilted(1, 0), R_tilted(0, 0)), Vec3::UnitZ());
   state_.omega_body.x() = state_.omega_body.y() = 0.0;
   // Coulomb friction brakes sliding with the weight the rotors do not carry.
-  const Model m{params_, r_body_, spin_, inertia_inv_, command_, wind_world_, floor_height_m_};
+  const Model m{params_,  r_body_,     spin_,           inertia_inv_,
+                command_, wind_world_, floor_height_m_, efficiency_};
   const Eigen::Matrix3d R = state_.q_world_body.toRotationMatrix();
   const Loads f = loads(m, state_.p_world, state_.v_world, R, state_.omega_body,
                         state_.rotor_speed_rad_s.data());
@@ -212,7 +225,8 @@ void Multirotor::apply_floor(double dt_s) {
 }
 
 MultirotorOutputs Multirotor::outputs() const {
-  const Model m{params_, r_body_, spin_, inertia_inv_, command_, wind_world_, floor_height_m_};
+  const Model m{params_,  r_body_,     spin_,           inertia_inv_,
+                command_, wind_world_, floor_height_m_, efficiency_};
   const Eigen::Matrix3d R = state_.q_world_body.toRotationMatrix();
   const Loads f = loads(m, state_.p_world, state_.v_world, R, state_.omega_body,
                         state_.rotor_speed_rad_s.data());

@@ -87,6 +87,8 @@ void validate(const ClosedLoopParams& p) {
   validate(p.safety);
   require(p.failsafe_descent_mps > 0.0 && p.failsafe_gain_n_s_per_m > 0.0,
           "ClosedLoopParams.failsafe_descent_mps and failsafe_gain_n_s_per_m must be positive");
+  require(p.failsafe_damping_per_s >= 0.0 && std::isfinite(p.failsafe_damping_per_s),
+          "ClosedLoopParams.failsafe_damping_per_s must be finite and >= 0");
 }
 
 namespace {
@@ -131,12 +133,15 @@ ClosedLoop::ClosedLoop(const World& world, std::vector<Walker> walkers, Dust dus
       localizer_(map, points_map, params.pipeline, seed),
       control_(params.so3, params.rate, params.vehicle, params.control_every),
       tracker_(tracker ? std::move(tracker) : make_stage(desired_map, params_)),
+      map_(map),
       safety_(loop_safety(params)),
       battery_(params.battery),
       t0_s_(desired_map.t_begin()),
       t_s_(desired_map.t_begin()),
       rest_z_map_(params.floor_height_world_m + params.vehicle.rest_height_m -
                   params.map_origin_world_m.z()) {
+  if (params_.sensors.depth.rate_hz > 0.0)
+    depth_rays_body_ = depth_pixel_rays_body(params_.sensors.depth, &depth_axial_);
   const MultirotorState start = start_state(desired_, params_);
   vehicle_.set_state(start);
   if (start.rotor_speed_rad_s[0] == params_.vehicle.min_rotor_speed_rad_s)
@@ -168,8 +173,10 @@ bool ClosedLoop::step() {
   const bool control_tick = steps_ % params_.control_every == 0;
   if (control_tick && phase_ == FlightPhase::kGrounded) watch_takeoff();
   // (1) The controllers and the supervisor see the estimate (and what is made from it) only.
+  if (!faults_.empty()) apply_faults();
   StateEstimate estimate = estimate_map_;
   if (fault_) fault_(t_s_, estimate);
+  if (!faults_.empty()) fault_estimate(estimate);
   if (control_tick) {
     // The supervisor judges the reference this period's controller tracks; a reaction it
     // orders replaces the stage, whose reference is then flown at once.
@@ -185,12 +192,7 @@ bool ClosedLoop::step() {
     out.rotor_speed_cmd_rad_s = idle;
     out.status = finite(estimate) ? ControlStatus::kOk : ControlStatus::kInvalidInput;
   } else if (reaction_ == SafetyAction::kFailsafeLand) {
-    const double vz = std::isfinite(estimate.v_world.z()) ? estimate.v_world.z() : 0.0;
-    const double weight_n = params_.vehicle.mass_kg * params_.vehicle.gravity_mps2;
-    const double thrust_n =
-        weight_n - params_.failsafe_gain_n_s_per_m * (vz + params_.failsafe_descent_mps);
-    out = control_.step_level(estimate, std::clamp(thrust_n, 0.3 * weight_n, 1.2 * weight_n),
-                              params_.dt_s);
+    out = failsafe_command(estimate);
   } else {
     out = control_.step(estimate, reference_, params_.dt_s);
   }
@@ -222,6 +224,7 @@ bool ClosedLoop::step() {
   battery_.step(outputs.electrical_power_w, params_.dt_s);
   SensorMessages messages = sensors_.poll(history_, t_s_);
   if (message_fault_) message_fault_(t_s_, messages);
+  if (!faults_.empty()) stream_faults_.apply(faults_, t_s_, messages);
   note_messages(messages);
   feed(messages);
   estimate_map_ = estimate_from(localizer_, gyro_mean_, t_s_, estimate_map_);
@@ -324,6 +327,13 @@ void ClosedLoop::record(const StateEstimate& estimate, const FlightControlOutput
   r.phase = phase_;
   r.safety_action = params_.supervise ? safety_.status().action : SafetyAction::kNone;
   r.safety_state = params_.supervise ? safety_.status().state : SafetyState::kNominal;
+  if (params_.supervise) {
+    r.safety_demanded = safety_.status().demanded;
+    for (const SafetyCause& c : safety_.status().causes) r.safety_checks |= 1u << int(c.check);
+    r.obstacle_distance_m = obstacle_m_;
+    r.stopping_distance_m = stopping_m_;
+    r.mcl_disagreement_m = disagreement_m_;
+  }
   r.battery_soc = battery_.status().state_of_charge;
   records_.push_back(r);
 }

@@ -3,14 +3,21 @@
 // how its reactions are flown.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <string>
 
+#include "dronument/core/check.hpp"
 #include "dronument/estimation/so3.hpp"
 #include "dronument/loop/closed_loop.hpp"
+#include "dronument/map/distance_field.hpp"
+#include "dronument/sensors/streams.hpp"
+#include "dronument/tracker/horizon_model.hpp"
 
 namespace dronument {
 namespace {
 
 constexpr double kHoldHorizonS = 3600.0;
+constexpr double kFailsafeBrakeMps2 = 3.0;  // the failsafe landing's horizontal braking limit
 
 template <typename Seen>
 StreamInput stream_input(bool present, const Seen& seen) {
@@ -22,13 +29,21 @@ StreamInput stream_input(bool present, const Seen& seen) {
   return in;
 }
 
+// Bit for bit the same values (a NaN, no return, repeats a NaN).
+bool same(const std::vector<double>& a, const std::vector<double>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+}
+
 // Notes a message's values: frozen when they repeat the previous ones exactly (noise makes
-// that impossible for a working sensor), blank when none is finite.
+// that impossible for a working sensor) and hold a finite value, blank when none is finite.
 template <typename Seen>
-void see(Seen& seen, double t_s, const std::vector<float>& values) {
+void see(Seen& seen, double t_s, const std::vector<double>& values) {
   seen.last_s = t_s;
-  seen.frozen = !seen.previous.empty() && values == seen.previous;
-  seen.blank = std::none_of(values.begin(), values.end(), [](float v) { return std::isfinite(v); });
+  seen.frozen =
+      !seen.previous.empty() && same(values, seen.previous) &&
+      std::any_of(values.begin(), values.end(), [](double v) { return std::isfinite(v); });
+  seen.blank =
+      std::none_of(values.begin(), values.end(), [](double v) { return std::isfinite(v); });
   seen.previous = values;
 }
 
@@ -64,7 +79,7 @@ Trajectory descent(double t_s, const Vec3& from, double bottom_z, double speed_m
 void ClosedLoop::note_messages(const SensorMessages& m) {
   const Eigen::Index ns = m.lidar.stamp_s.size();
   if (ns > 0) {
-    std::vector<float> row(size_t(m.lidar.range_m.cols()));
+    std::vector<double> row(size_t(m.lidar.range_m.cols()));
     for (Eigen::Index k = 0; k < m.lidar.range_m.cols(); ++k)
       row[size_t(k)] = m.lidar.range_m(ns - 1, k);
     see(lidar_seen_, m.lidar.stamp_s[ns - 1], row);
@@ -73,23 +88,39 @@ void ClosedLoop::note_messages(const SensorMessages& m) {
     const ImuReadings& imu = m.imu[0];
     const Eigen::Index k = imu.stamp_s.size() - 1;
     see(imu_seen_, imu.stamp_s[k],
-        {float(imu.gyro_rps(k, 0)), float(imu.gyro_rps(k, 1)), float(imu.gyro_rps(k, 2)),
-         float(imu.accel_mps2(k, 0)), float(imu.accel_mps2(k, 1)), float(imu.accel_mps2(k, 2))});
+        {imu.gyro_rps(k, 0), imu.gyro_rps(k, 1), imu.gyro_rps(k, 2), imu.accel_mps2(k, 0),
+         imu.accel_mps2(k, 1), imu.accel_mps2(k, 2)});
   }
   // A rangefinder reads NaN beyond its range (a high vault, the floor below the minimum):
   // normal, so never blank; a repeated finite value is frozen.
   for (auto [readings, seen] : {std::pair{&m.range_down, &down_seen_}, {&m.range_up, &up_seen_}}) {
     const Eigen::Index k = readings->stamp_s.size() - 1;
     if (k < 0) continue;
-    see(*seen, readings->stamp_s[k], {float(readings->range_m[k])});
+    see(*seen, readings->stamp_s[k], {readings->range_m[k]});
     seen->blank = false;
   }
   const Eigen::Index nd = m.depth.stamp_s.size();
   if (nd > 0) {
-    std::vector<float> image(size_t(m.depth.depth_m.cols()));
+    std::vector<double> image(size_t(m.depth.depth_m.cols()));
     for (Eigen::Index k = 0; k < m.depth.depth_m.cols(); ++k)
       image[size_t(k)] = m.depth.depth_m(nd - 1, k);
     see(depth_seen_, m.depth.stamp_s[nd - 1], image);
+    // The frame's points in the map frame, placed with the estimate (never the true pose).
+    const StateEstimate& e = estimate_map_;
+    depth_points_map_.resize(0, 3);
+    if (e.p_world.allFinite() && e.q_world_body.coeffs().allFinite() &&
+        depth_rays_body_.size() == image.size()) {
+      const Mat3 R = e.q_world_body.normalized().toRotationMatrix();
+      const Vec3 o = e.p_world + R * params_.sensors.depth.mount.p_body_m;
+      Eigen::Index n = 0;
+      depth_points_map_.resize(Eigen::Index(image.size()), 3);
+      for (size_t k = 0; k < image.size(); ++k) {
+        if (!std::isfinite(image[k])) continue;
+        const double range = double(image[k]) / depth_axial_[k];  // depth is along the optical axis
+        depth_points_map_.row(n++) = (o + R * depth_rays_body_[k] * range).transpose();
+      }
+      depth_points_map_.conservativeResize(n, 3);
+    }
   }
 }
 
@@ -119,9 +150,17 @@ SafetyInputs ClosedLoop::safety_inputs(const StateEstimate& e) const {
   if (!localizer_.fused().empty()) {
     const FusedEstimate& f = localizer_.fused().back();
     in.position_cov_trace_m2 = f.covariance.topLeftCorner<3, 3>().trace();
-    if (!mcl.empty() && mcl.back().mcl.status == MclStatus::kConverged)
-      in.mcl_fused_disagreement_m = (mcl.back().mcl.pose.p - f.pose.p).head<2>().norm();
   }
+  // The estimate the controllers read against the global localization (carried to now with
+  // the navigator's velocity): a fused state or an estimate gone astray shows here.
+  if (!mcl.empty() && mcl.back().mcl.status == MclStatus::kConverged) {
+    const Vec3 p_mcl = mcl.back().mcl.pose.p + nav.v_world() * std::max(0.0, t_s_ - mcl.back().t_s);
+    in.mcl_fused_disagreement_m = in.estimate_valid ? (p_mcl - e.p_world).head<2>().norm()
+                                                    : std::numeric_limits<double>::quiet_NaN();
+  }
+  for (const FaultDrill& f : faults_)
+    if (f.kind == FaultKind::kCovarianceGrowth && f.active(t_s_))
+      in.position_cov_trace_m2 += f.size * (t_s_ - f.onset_s);
   // Control, from the estimate and the commands.
   // Landing: once the reference presses into the floor and the estimate stands at resting
   // height, the vehicle is down (the touchdown detector confirms it); the flight checks stop.
@@ -149,7 +188,13 @@ SafetyInputs ClosedLoop::safety_inputs(const StateEstimate& e) const {
   const double max_thrust_n =
       params_.vehicle.rotor_count * params_.vehicle.thrust_coefficient_n_per_rad2_s2 *
       params_.vehicle.max_rotor_speed_rad_s * params_.vehicle.max_rotor_speed_rad_s;
-  in.throttle = c.thrust_n / max_thrust_n;
+  // The most loaded motor's share of its maximum thrust (a weak rotor saturates first).
+  const RotorVector& speed = control_.last_rotor_command();
+  const double max_speed = params_.vehicle.max_rotor_speed_rad_s;
+  in.throttle = speed.size() ? speed.cwiseAbs2().maxCoeff() / (max_speed * max_speed)
+                             : c.thrust_n / max_thrust_n;
+  in.obstacle_distance_m = obstacle_distance(e);
+  in.stopping_distance_m = stopping_distance(e);
   in.battery = battery_.status();
   const double floor_map = params_.floor_height_world_m - params_.map_origin_world_m.z();
   in.height_above_ground_m = std::isfinite(floor_map) ? e.p_world.z() - floor_map : e.p_world.z();
@@ -162,12 +207,16 @@ SafetyInputs ClosedLoop::safety_inputs(const StateEstimate& e) const {
 
 bool ClosedLoop::supervise(const StateEstimate& estimate) {
   if (link_up_) last_heartbeat_s_ = t_s_;
-  const SafetyStatus& status = safety_.step(t_s_, safety_inputs(estimate));
+  const SafetyInputs in = safety_inputs(estimate);
+  obstacle_m_ = in.obstacle_distance_m;
+  disagreement_m_ = in.mcl_fused_disagreement_m;
+  stopping_m_ = in.stopping_distance_m;
+  const SafetyStatus& status = safety_.step(t_s_, in);
   pending_command_ = OperatorCommand::kNone;
   switched_ = false;
   touchdown_now_ = false;
   if (status.action == reaction_ || status.action < SafetyAction::kHold) return false;
-  react(status.action);
+  react(status.action, estimate);
   return true;
 }
 
@@ -182,11 +231,11 @@ void ClosedLoop::replace_desired(Trajectory desired) {
   switched_ = true;
 }
 
-// A reaction replaces what the vehicle flies. Hold and terminate hover where the reference is;
+// A reaction replaces what the vehicle flies. Hold and terminate hover where the vehicle is;
 // return flies the desired trajectory flown so far backwards and lands at its start; land
 // descends in place through the floor until the touchdown; a failsafe landing flies level
 // without position feedback; disarm stops the motors.
-void ClosedLoop::react(SafetyAction action) {
+void ClosedLoop::react(SafetyAction action, const StateEstimate& estimate) {
   reaction_ = action;
   const double yaw = reference_.heading_rad;
   const double floor_map = params_.floor_height_world_m - params_.map_origin_world_m.z();
@@ -195,7 +244,9 @@ void ClosedLoop::react(SafetyAction action) {
   switch (action) {
     case SafetyAction::kHold:
     case SafetyAction::kTerminateTrajectory:
-      replace_desired(constant_trajectory(t_s_, reference_.p_world, yaw));
+      // Where the vehicle is (the reference runs ahead of it in motion); the MPC brakes to it.
+      replace_desired(constant_trajectory(
+          t_s_, estimate.p_world.allFinite() ? Vec3(estimate.p_world) : reference_.p_world, yaw));
       break;
     case SafetyAction::kReturnToTakeoff: {
       // The way it came, at the pace it came (known free: it was checked before flight), from
@@ -242,6 +293,139 @@ void ClosedLoop::react(SafetyAction action) {
       break;
     default:
       break;
+  }
+}
+
+double ClosedLoop::stopping_distance(const StateEstimate& e) const {
+  const double speed = e.v_world.head<2>().norm();
+  if (!std::isfinite(speed)) return std::numeric_limits<double>::infinity();
+  // Half the tracker's horizontal deceleration (its jerk limit and the controller's lag make
+  // the braking slower than the box allows), after 0.3 s of reaction (the supervisor's period,
+  // the jerk's rise).
+  const double decel = 0.5 * params_.tracker.horizontal.acceleration;
+  return speed * speed / (2.0 * decel) + speed * 0.3;
+}
+
+// How far the vehicle can fly along its path ahead before its guard touches something: the
+// path is the MPC's predicted positions (a straight line along the velocity for 3 s with the
+// direct stage), walked from the estimate; contact is a mapped surface closer than the guard's
+// radius to a point of the path (the map's distance field), or six or more points of the newest
+// depth frame inside the guard's cylinder there (5 cm narrower, 10 cm taller: a person,
+// anything the map lacks; scattered returns of dust are not six). The distance is the arc
+// length to the first contact. Hovering, or within 0.3 m of resting height (the path is walked
+// down to there: a landing's floor is not an obstacle), nothing is ahead.
+double ClosedLoop::obstacle_distance(const StateEstimate& e) const {
+  const double inf = std::numeric_limits<double>::infinity();
+  if (!e.p_world.allFinite() || e.p_world.z() < rest_z_map_ + 0.3) return inf;
+  std::vector<Vec3> path{e.p_world};
+  const TrackerOutput* mpc = tracker_->last_output();
+  if (mpc && mpc->horizon.rows() > 0) {
+    for (Eigen::Index i = 0; i < mpc->horizon.rows(); ++i)
+      path.emplace_back(mpc->horizon(i, 0), mpc->horizon(i, kChainOrder),
+                        mpc->horizon(i, 2 * kChainOrder));
+  } else if (e.v_world.allFinite()) {
+    for (int i = 1; i <= 30; ++i) path.push_back(e.p_world + 0.1 * i * e.v_world);
+  }
+  const double r = params_.vehicle.guard_radius_m;
+  const double half_height = 0.5 * params_.vehicle.guard_height_m + 0.1;
+  const double side = r - 0.05;
+  const DistanceField& field = map_.distance_field();
+  // The depth points near the path at all (a box around it), once.
+  Vec3 lo = path[0], hi = path[0];
+  for (const Vec3& q : path) lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
+  const Vec3 pad(r, r, half_height);
+  std::vector<Vec3> near;
+  for (Eigen::Index k = 0; k < depth_points_map_.rows(); ++k) {
+    const Vec3 q = depth_points_map_.row(k).transpose();
+    if ((q.array() >= (lo - pad).array()).all() && (q.array() <= (hi + pad).array()).all())
+      near.push_back(q);
+  }
+  constexpr int kDepthPoints = 6;
+  double s = 0.0;
+  for (size_t i = 0; i < path.size(); ++i) {
+    if (path[i].z() < rest_z_map_ + 0.3) break;  // a landing: the floor is where it goes
+    if (i > 0) s += (path[i] - path[i - 1]).norm();
+    if (s < 1e-3 && i > 0) continue;  // not moving: nothing is ahead
+    if (i > 0 && field.lookup(path[i], 0.0f) < r) return s;
+    if (i == 0) continue;
+    int inside = 0;
+    for (const Vec3& q : near) {
+      const Vec3 d = q - path[i];
+      if (std::abs(d.z()) <= half_height && d.head<2>().norm() <= side) ++inside;
+    }
+    if (inside >= kDepthPoints) return s;
+  }
+  return inf;
+}
+
+// A landing without position feedback: level but for the damping of the inertial horizontal
+// velocity, thrust = weight - gain * (v_z + descent). Without a finite velocity it flies level.
+FlightControlOutput ClosedLoop::failsafe_command(const StateEstimate& e) {
+  const double g = params_.vehicle.gravity_mps2, m = params_.vehicle.mass_kg;
+  const double vz = std::isfinite(e.v_world.z()) ? e.v_world.z() : 0.0;
+  double a_z = g - params_.failsafe_gain_n_s_per_m / m * (vz + params_.failsafe_descent_mps);
+  a_z = std::clamp(a_z, 0.3 * g, 1.2 * g);
+  Vec3 a(0.0, 0.0, a_z);
+  if (e.v_world.head<2>().allFinite()) {
+    Eigen::Vector2d damp = -params_.failsafe_damping_per_s * e.v_world.head<2>();
+    if (damp.norm() > kFailsafeBrakeMps2) damp *= kFailsafeBrakeMps2 / damp.norm();
+    a.head<2>() = damp;
+  }
+  const double yaw = e.q_world_body.coeffs().allFinite()
+                         ? yaw_of(e.q_world_body.normalized().toRotationMatrix())
+                         : 0.0;
+  return control_.step_accelerate(e, a, yaw, params_.dt_s);
+}
+
+void ClosedLoop::add_fault(const FaultDrill& fault) {
+  validate(fault);
+  require(fault.kind != FaultKind::kMotorLoss || fault.rotor < params_.vehicle.rotor_count, [&] {
+    return "fault motor_loss: rotor " + std::to_string(fault.rotor) + " but the vehicle has " +
+           std::to_string(params_.vehicle.rotor_count) + " rotors";
+  });
+  faults_.push_back(fault);
+  faults_.back().direction.normalize();
+  fault_started_.push_back(0);
+}
+
+// The battery's extra resistance and the rotors' efficiency follow the active faults; a runaway
+// replaces the desired trajectory once, at its onset.
+void ClosedLoop::apply_faults() {
+  double sag_ohm = 0.0;
+  RotorVector efficiency = RotorVector::Ones(params_.vehicle.rotor_count);
+  for (size_t i = 0; i < faults_.size(); ++i) {
+    const FaultDrill& f = faults_[i];
+    const bool active = f.active(t_s_);
+    if (f.kind == FaultKind::kBatterySag && active) sag_ohm += f.size;
+    if (f.kind == FaultKind::kMotorLoss && active) efficiency[f.rotor] *= 1.0 - f.size;
+    if (f.kind == FaultKind::kReferenceRunaway && active && !fault_started_[i] &&
+        steps_ % params_.control_every == 0 && phase_ == FlightPhase::kFlying) {
+      fault_started_[i] = 1;
+      const double run_s = std::min(f.duration_s, kHoldHorizonS);
+      VecX t(2), yaw(2);
+      t << t_s_, t_s_ + run_s;
+      yaw.setConstant(reference_.heading_rad);
+      Points P(2, 3), V(2, 3), A = Points::Zero(2, 3);
+      P.row(0) = reference_.p_world.transpose();
+      P.row(1) = (reference_.p_world + f.direction * f.size * run_s).transpose();
+      V.row(0) = V.row(1) = (f.direction * f.size).transpose();
+      const double left = mission_left_s_;
+      replace_desired(Trajectory(t, P, V, A, yaw));
+      mission_left_s_ = left;  // a wrong reference is not a reaction: the mission was not left
+    }
+  }
+  if (battery_.fault_resistance_ohm() != sag_ohm) battery_.set_fault_resistance_ohm(sag_ohm);
+  for (int k = 0; k < params_.vehicle.rotor_count; ++k)
+    if (vehicle_.rotor_efficiency()[k] != efficiency[k])
+      vehicle_.set_rotor_efficiency(k, efficiency[k]);
+}
+
+void ClosedLoop::fault_estimate(StateEstimate& e) const {
+  for (const FaultDrill& f : faults_) {
+    if (!f.active(t_s_)) continue;
+    if (f.kind == FaultKind::kEstimateDrift) e.p_world += f.direction * f.size * (t_s_ - f.onset_s);
+    if (f.kind == FaultKind::kEstimateJump) e.p_world += f.direction * f.size;
+    if (f.kind == FaultKind::kEstimateNan) e.p_world.x() = std::numeric_limits<double>::quiet_NaN();
   }
 }
 

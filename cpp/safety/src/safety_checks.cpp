@@ -136,7 +136,7 @@ void SafetySupervisor::check_estimation(double t_s, const SafetyInputs& in,
   const double gap = in.mcl_fused_disagreement_m;
   if (above(gap, p.disagreement_warn_m)) {
     const bool land = above(gap, p.disagreement_land_m);
-    add(out, SafetyCheck::kDisagreement, land ? SafetyAction::kLand : SafetyAction::kWarn,
+    add(out, SafetyCheck::kDisagreement, land ? p.disagreement_action : SafetyAction::kWarn,
         describe("MCL against fused", gap, ">",
                  land ? p.disagreement_land_m : p.disagreement_warn_m, "m"));
   }

@@ -56,6 +56,7 @@ void validate(const SafetyParams& p) {
   require_order(p.covariance_warn_m2, p.covariance_land_m2, "covariance_warn_m2",
                 "covariance_land_m2");
   require_positive(p.disagreement_warn_m, "disagreement_warn_m");
+  require_reaction(p.disagreement_action, "disagreement_action");
   require_positive(p.disagreement_land_m, "disagreement_land_m");
   require_order(p.disagreement_warn_m, p.disagreement_land_m, "disagreement_warn_m",
                 "disagreement_land_m");

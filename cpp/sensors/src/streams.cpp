@@ -179,6 +179,26 @@ ImuSample ImuStream::measure(const BodyState& s) {
   return out;
 }
 
+std::vector<Vec3> depth_pixel_rays_body(const DepthCameraParams& params,
+                                        std::vector<double>* axial) {
+  const Mat3 R_bs = params.mount.R_body_sensor();
+  const double fx = 0.5 * params.width / std::tan(0.5 * params.hfov_rad);
+  const double fy = 0.5 * params.height / std::tan(0.5 * params.vfov_rad);
+  // Pixel rays in the body frame and their length along the optical axis (sensor +x; image u
+  // to the right, -y; v downwards, -z).
+  std::vector<Vec3> rays(size_t(params.width * params.height));
+  if (axial) axial->resize(rays.size());
+  for (int v = 0; v < params.height; ++v) {
+    for (int u = 0; u < params.width; ++u) {
+      const Vec3 ray(1.0, -(u + 0.5 - 0.5 * params.width) / fx,
+                     -(v + 0.5 - 0.5 * params.height) / fy);
+      rays[size_t(v * params.width + u)] = R_bs * ray.normalized();
+      if (axial) (*axial)[size_t(v * params.width + u)] = 1.0 / ray.norm();
+    }
+  }
+  return rays;
+}
+
 DepthCameraStream::DepthCameraStream(const Scene& scene, const DepthCameraParams& params,
                                      double t0_s, double t1_s, uint64_t seed)
     : scene_(scene),
@@ -190,21 +210,7 @@ DepthCameraStream::DepthCameraStream(const Scene& scene, const DepthCameraParams
               params.vfov_rad < M_PI,
           "depth camera: fields of view must lie in (0, pi)");
   require_range(params.min_range_m, params.max_range_m, "depth camera");
-  const Mat3 R_bs = params.mount.R_body_sensor();
-  const double fx = 0.5 * params.width / std::tan(0.5 * params.hfov_rad);
-  const double fy = 0.5 * params.height / std::tan(0.5 * params.vfov_rad);
-  // Pixel rays in the body frame and their length along the optical axis (sensor +x; image u
-  // to the right, -y; v downwards, -z).
-  d_body_.resize(size_t(pixels()));
-  axial_.resize(size_t(pixels()));
-  for (int v = 0; v < params.height; ++v) {
-    for (int u = 0; u < params.width; ++u) {
-      const Vec3 ray(1.0, -(u + 0.5 - 0.5 * params.width) / fx,
-                     -(v + 0.5 - 0.5 * params.height) / fy);
-      d_body_[size_t(v * params.width + u)] = R_bs * ray.normalized();
-      axial_[size_t(v * params.width + u)] = 1.0 / ray.norm();
-    }
-  }
+  d_body_ = depth_pixel_rays_body(params, &axial_);
   d_world_.resize(size_t(pixels()));
   range_.resize(size_t(pixels()));
 }

@@ -21,9 +21,11 @@ from dronument.control.attitude import (
 from dronument.control.loop import (
     ClosedLoop,
     ClosedLoopResult,
+    FaultKind,
     FlightEnd,
     FlightPhase,
     ReferenceStage,
+    SensorStream,
     tracker_for,
 )
 from dronument.control.tracker import (
@@ -42,6 +44,7 @@ __all__ = [
     "ClosedLoop",
     "ClosedLoopResult",
     "ControlStatus",
+    "FaultKind",
     "FlightEnd",
     "FlightPhase",
     "Mixer",
@@ -52,6 +55,7 @@ __all__ = [
     "ReferenceStage",
     "RateController",
     "RateControllerSettings",
+    "SensorStream",
     "So3Controller",
     "So3ControllerSettings",
     "StateEstimate",

@@ -75,6 +75,53 @@ class FlightEnd(enum.IntEnum):
         return self.name.lower()
 
 
+class _Labelled(enum.IntEnum):
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+    @classmethod
+    def labels(cls) -> list[str]:
+        return [m.label for m in cls]
+
+    @classmethod
+    def parse(cls, value: Any) -> Any:
+        """A member from itself or its label; ValueError naming the choices otherwise."""
+        if isinstance(value, cls):
+            return value
+        names = {m.label: m for m in cls}
+        if isinstance(value, str) and value in names:
+            return names[value]
+        raise ValueError(f"unknown {cls.__name__} {value!r}; one of {sorted(names)}")
+
+
+class FaultKind(_Labelled):
+    """Mirrors the C++ ``FaultKind``: what a fault drill breaks, and what its size means."""
+
+    STREAM_LOSS = 0  # the stream's messages stop
+    STREAM_FREEZE = 1  # messages keep coming with the last healthy values
+    STREAM_BLANK = 2  # messages without a valid value (NaN)
+    ESTIMATE_DRIFT = 3  # the estimate walks off at `size` m/s along `direction`
+    ESTIMATE_JUMP = 4  # the estimate jumps `size` m along `direction`
+    ESTIMATE_NAN = 5  # the estimate is not finite
+    COVARIANCE_GROWTH = 6  # the reported position covariance trace grows `size` m^2/s
+    BATTERY_SAG = 7  # `size` ohm of extra internal resistance (a damaged cell)
+    MOTOR_LOSS = 8  # rotor `rotor` loses `size` (0..1) of its thrust
+    REFERENCE_RUNAWAY = 9  # the desired trajectory runs off along `direction` at `size` m/s
+
+
+class SensorStream(_Labelled):
+    """Mirrors the C++ ``SensorStream``."""
+
+    LIDAR = 0
+    IMU = 1
+    RANGE_DOWN = 2
+    RANGE_UP = 3
+    DEPTH = 4
+
+
+STREAM_FAULTS = (FaultKind.STREAM_LOSS, FaultKind.STREAM_FREEZE, FaultKind.STREAM_BLANK)
+
 #: The MPC's limits over the reference limits: a reference `check_reference` accepts stays
 #: within the tracker's boxes, so the tracker follows it rather than clipping it.
 TRACKER_MARGIN = 1.2
@@ -130,6 +177,11 @@ class ClosedLoopResult:
     phase: NDArray[np.int32]  #: FlightPhase values
     safety_action: NDArray[np.int32]  #: the supervisor's SafetyAction per record
     safety_state: NDArray[np.int32]  #: its SafetyState
+    safety_demanded: NDArray[np.int32]  #: the action the active causes demand
+    safety_checks: NDArray[np.int64]  #: bit SafetyCheck set for each active check
+    obstacle_distance_m: FloatArray  #: the obstacle check's distance ahead (inf: none)
+    stopping_distance_m: FloatArray  #: ... and the stopping distance it was held to
+    mcl_disagreement_m: FloatArray  #: the estimate against the converged MCL (m)
     battery_soc: FloatArray  #: the battery's state of charge
     tracker_status: NDArray[np.int32]  #: N x 4 QpStatus values (x, y, z, heading)
     tracker_iterations: NDArray[np.int32]  #: the four QPs' iterations per update
@@ -426,26 +478,61 @@ class ClosedLoop:
         """Cut (False) or restore the operator link's heartbeats."""
         self._loop.set_operator_link(bool(up))
 
+    def inject(
+        self,
+        kind: Union["FaultKind", str],
+        onset_s: float,
+        duration_s: float = math.inf,
+        size: float = 0.0,
+        stream: Union["SensorStream", str, None] = None,
+        direction: ArrayLike = (1.0, 0.0, 0.0),
+        rotor: int = 0,
+    ) -> None:
+        """Schedule a fault over [onset_s, onset_s + duration_s) on the loop's clock; see
+        `FaultKind` for what `size` means per kind. Stream faults name their `stream`; drift,
+        jump and runaway their `direction` (map frame); a motor loss its `rotor`."""
+        kind = FaultKind.parse(kind)
+        drill = _core.FaultDrill()
+        drill.kind = _core.FaultKind.__members__[kind.label]
+        drill.onset_s, drill.duration_s, drill.size = float(onset_s), float(duration_s), float(size)
+        if kind in STREAM_FAULTS:
+            if stream is None:
+                raise ValueError(f"fault {kind.label} needs a stream: one of {SensorStream.labels()}")
+            drill.stream = _core.SensorStream.__members__[SensorStream.parse(stream).label]
+        d = np.asarray(direction, np.float64)
+        if d.shape != (3,) or not np.all(np.isfinite(d)):
+            raise ValueError(f"fault direction must be 3 finite numbers, got {direction!r}")
+        drill.direction = d
+        drill.rotor = int(rotor)
+        self._loop.add_fault(drill)
+
     def cut_streams(self, from_s: float, to_s: float, **streams: bool) -> None:
         """Withhold sensor messages over [from_s, to_s): ``lidar``, ``imu``, ``range_down``,
         ``range_up``, ``depth`` (True for each cut)."""
-        known = {"lidar", "imu", "range_down", "range_up", "depth"}
-        if not set(streams) <= known:
-            raise ValueError(
-                f"unknown streams {sorted(set(streams) - known)}; one of {sorted(known)}"
-            )
-        self._loop.cut_streams(
-            float(from_s), float(to_s), **{k: bool(v) for k, v in streams.items()}
-        )
+        unknown = set(streams) - set(SensorStream.labels())
+        if unknown:
+            raise ValueError(f"unknown streams {sorted(unknown)}; one of {SensorStream.labels()}")
+        if not from_s <= to_s:
+            raise ValueError(f"cut_streams: from_s {from_s} after to_s {to_s}")
+        for name, cut in streams.items():
+            if cut and to_s > from_s:
+                self.inject(FaultKind.STREAM_LOSS, from_s, to_s - from_s, stream=name)
 
     def corrupt_estimate(
         self, from_s: float, to_s: float, offset_m: ArrayLike = (0.0, 0.0, 0.0), nan: bool = False
     ) -> None:
         """Offset (or make NaN) the estimate the controllers and the supervisor read over
         [from_s, to_s): a localization fault."""
-        self._loop.corrupt_estimate(
-            float(from_s), float(to_s), np.asarray(offset_m, np.float64).reshape(3), bool(nan)
-        )
+        offset = np.asarray(offset_m, np.float64).reshape(3)
+        if not from_s <= to_s:
+            raise ValueError(f"corrupt_estimate: from_s {from_s} after to_s {to_s}")
+        if to_s == from_s:
+            return
+        if np.linalg.norm(offset) > 0:
+            size = float(np.linalg.norm(offset))
+            self.inject(FaultKind.ESTIMATE_JUMP, from_s, to_s - from_s, size, direction=offset)
+        if nan:
+            self.inject(FaultKind.ESTIMATE_NAN, from_s, to_s - from_s)
 
     @property
     def ended(self) -> bool:

@@ -50,7 +50,8 @@ class SafetySettings:
     covariance_warn_m2: float = 0.25
     covariance_land_m2: float = 1.0
     disagreement_warn_m: float = 0.5
-    disagreement_land_m: float = 1.5
+    disagreement_land_m: float = 1.0
+    disagreement_action: str = "failsafe_land"  # beyond it the position is not to be trusted
     # Control (muted after a controller or tracker switch).
     position_error_warn_m: float = 0.75
     position_error_land_m: float = 1.5
@@ -75,7 +76,7 @@ class SafetySettings:
     min_height_m: float = -math.inf
     max_height_m: float = math.inf
     geofence_action: str = "land"
-    obstacle_margin_m: float = 1.2
+    obstacle_margin_m: float = 0.3
     obstacle_action: str = "hold"
     # The operator and the escalation.
     operator_link_required: bool = True

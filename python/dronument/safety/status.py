@@ -12,6 +12,17 @@ class _Labelled(enum.IntEnum):
     def label(self) -> str:
         return self.name.lower()
 
+    @classmethod
+    def parse_label(cls, value: object) -> "_Labelled":
+        """The member named `value` (its label, or the member itself); ValueError naming the
+        choices otherwise."""
+        if isinstance(value, cls):
+            return value
+        names = {m.label: m for m in cls}
+        if isinstance(value, str) and value in names:
+            return names[value]
+        raise ValueError(f"unknown {cls.__name__} {value!r}; one of {sorted(names)}")
+
 
 class SafetyAction(_Labelled):
     """Reactions ranked by severity (PX4's ordering): the most severe active cause wins."""

@@ -32,7 +32,12 @@ class FlightControl {
   /// The same step with the SO(3) controller's level, attitude-only command of `thrust_n`
   /// (updated every `control_every` steps) instead of position control.
   FlightControlOutput step_level(const StateEstimate& estimate, double thrust_n, double dt_s);
+  /// The same step with So3Controller::accelerate (a desired specific thrust and heading).
+  FlightControlOutput step_accelerate(const StateEstimate& estimate, const Vec3& a_world_mps2,
+                                      double heading_rad, double dt_s);
   const So3Command& last_command() const { return command_; }
+  /// The mixer's latest rotor speed commands (empty before the first step).
+  const RotorVector& last_rotor_command() const { return rotors_; }
   void reset();
 
  private:
@@ -43,6 +48,7 @@ class FlightControl {
   int control_every_;
   long steps_ = 0;
   So3Command command_;
+  RotorVector rotors_;
   bool saturated_ = false;
 };
 

@@ -63,12 +63,18 @@ class So3Controller {
   /// Level at the estimated heading with `thrust_n` (capped by the throttle limit): the
   /// attitude-only command of a landing without position feedback.
   So3Command level(const StateEstimate& estimate, double thrust_n) const;
+  /// The command for a desired specific thrust `a_world_mps2` (gravity included, world frame)
+  /// at `heading_rad`, within the tilt and throttle limits: what a landing without position
+  /// feedback flies (the estimate's attitude and rates only are read).
+  So3Command accelerate(const StateEstimate& estimate, const Vec3& a_world_mps2,
+                        double heading_rad) const;
   double max_thrust_n() const { return max_thrust_n_; }
 
   /// One update. Never returns a non-finite command: see ControlStatus for the safe ones.
   So3Command update(const StateEstimate& estimate, const TrackingReference& reference) const;
 
  private:
+  So3Command from_acceleration(const StateEstimate& s, const TrackingReference& r, Vec3 a) const;
   So3ControllerParams params_;
   double mass_kg_;
   double gravity_mps2_;

@@ -69,6 +69,10 @@ class Multirotor {
   const RotorVector& rotor_spins() const { return spin_; }
   /// The command that carries the weight far from the floor in still air.
   RotorVector hover_command() const;
+  /// A damaged propeller or a weak motor: rotor `rotor` gives `efficiency` (in [0, 1]) of its
+  /// healthy thrust at the same speed (its drag torque scales with it). 1 heals it.
+  void set_rotor_efficiency(int rotor, double efficiency);
+  const RotorVector& rotor_efficiency() const { return efficiency_; }
 
  private:
   MultirotorParams params_;
@@ -77,6 +81,7 @@ class Multirotor {
   Vec3 inertia_inv_;
   MultirotorState state_;
   RotorVector command_;
+  RotorVector efficiency_;
   Vec3 wind_world_ = Vec3::Zero();
   double floor_height_m_ = -std::numeric_limits<double>::infinity();
   double time_s_ = 0.0;

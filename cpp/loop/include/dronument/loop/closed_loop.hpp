@@ -17,6 +17,7 @@
 #include "dronument/control/flight_control.hpp"
 #include "dronument/dynamics/contact.hpp"
 #include "dronument/dynamics/wind_field.hpp"
+#include "dronument/loop/fault_drill.hpp"
 #include "dronument/loop/mpc_reference.hpp"
 #include "dronument/loop/reference_tracker.hpp"
 #include "dronument/pipeline/localizer.hpp"
@@ -89,6 +90,9 @@ struct ClosedLoopParams {
   /// vertical speed (0 when not finite).
   double failsafe_descent_mps = 0.5;
   double failsafe_gain_n_s_per_m = 50.0;
+  /// ... and the horizontal velocity of the inertial estimate damped at this rate (1/s; the
+  /// desired horizontal acceleration is -rate * v, within 3 m/s^2), the attitude turned to it.
+  double failsafe_damping_per_s = 2.0;
 };
 
 /// Throws std::invalid_argument naming the first field out of range.
@@ -126,6 +130,18 @@ struct ClosedLoopRecord {
   FlightPhase phase = FlightPhase::kFlying;
   SafetyAction safety_action = SafetyAction::kNone;  ///< the supervisor's verdict this period
   SafetyState safety_state = SafetyState::kNominal;
+  /// The most severe action the active causes demand (above `safety_action` while an escalation
+  /// waits) and the active checks, bit `SafetyCheck` set for each.
+  SafetyAction safety_demanded = SafetyAction::kNone;
+  uint32_t safety_checks = 0;
+  /// What the supervisor's obstacle check saw: the nearest surface ahead in the direction of
+  /// horizontal motion (map and depth camera, from the guard's rim; inf when hovering) and the
+  /// stopping distance at the present speed.
+  double obstacle_distance_m = std::numeric_limits<double>::infinity();
+  double stopping_distance_m = 0.0;
+  /// The estimate against the converged global localization (m, floor plan; 0 while MCL has
+  /// not converged).
+  double mcl_disagreement_m = 0.0;
   double battery_soc = 1.0;
 };
 
@@ -184,6 +200,9 @@ class ClosedLoop {
   const Multirotor& vehicle() const { return vehicle_; }  ///< ground truth, for evaluation
   void set_estimate_fault(EstimateFault fault) { fault_ = std::move(fault); }
   void set_message_fault(MessageFault fault) { message_fault_ = std::move(fault); }
+  /// Schedules a fault (validated; a rotor beyond the vehicle's throws).
+  void add_fault(const FaultDrill& fault);
+  const std::vector<FaultDrill>& faults() const { return faults_; }
   /// The operator's command, handed to the supervisor at the next control period.
   void command(OperatorCommand command) { pending_command_ = command; }
   /// Whether the operator link delivers heartbeats (it does unless cut).
@@ -203,8 +222,15 @@ class ClosedLoop {
   SafetyInputs safety_inputs(const StateEstimate& estimate) const;
   /// Steps the supervisor; true when a new reaction replaced the reference stage.
   bool supervise(const StateEstimate& estimate);
-  void react(SafetyAction action);
+  void react(SafetyAction action, const StateEstimate& estimate);
   void replace_desired(Trajectory desired);
+  /// The faults acting on the vehicle, the battery and the desired trajectory at this step.
+  void apply_faults();
+  void fault_estimate(StateEstimate& estimate) const;
+  /// The obstacle check's distance ahead (see ClosedLoopRecord::obstacle_distance_m).
+  double obstacle_distance(const StateEstimate& estimate) const;
+  double stopping_distance(const StateEstimate& estimate) const;
+  FlightControlOutput failsafe_command(const StateEstimate& estimate);
 
   ClosedLoopParams params_;
   Trajectory desired_;
@@ -219,8 +245,15 @@ class ClosedLoop {
   Localizer localizer_;
   FlightControl control_;
   std::unique_ptr<ReferenceTracker> tracker_;
+  const OccupancyMap& map_;
   EstimateFault fault_;
   MessageFault message_fault_;
+  std::vector<FaultDrill> faults_;
+  std::vector<char> fault_started_;  // per fault: its onset has been applied
+  StreamFaults stream_faults_;
+  std::vector<Vec3> depth_rays_body_;  // the depth camera's pixel rays (body frame, unit)
+  std::vector<double> depth_axial_;    // their length along the optical axis per unit range
+  Points depth_points_map_;            // the newest depth frame's points (map frame)
   SafetySupervisor safety_;
   Battery battery_;
   SafetyAction reaction_ = SafetyAction::kNone;
@@ -229,12 +262,14 @@ class ClosedLoop {
   double last_heartbeat_s_ = 0.0;
   bool switched_ = false;  // a controller or reference-stage switch at this control period
   bool touchdown_now_ = false;
+  double obstacle_m_ = std::numeric_limits<double>::infinity(), stopping_m_ = 0.0;
+  double disagreement_m_ = 0.0;
   Vec3 takeoff_map_ = Vec3::Zero();
   // The sensor streams as the supervisor sees them: newest stamp, frozen, blank.
   struct StreamSeen {
     double last_s = -std::numeric_limits<double>::infinity();
     bool frozen = false, blank = false;
-    std::vector<float> previous;
+    std::vector<double> previous;
   };
   StreamSeen lidar_seen_, imu_seen_, down_seen_, up_seen_, depth_seen_;
 

@@ -37,7 +37,10 @@ struct SafetyParams {
   double covariance_warn_m2 = 0.25;                         ///< trace of the position covariance
   double covariance_land_m2 = 1.0;
   double disagreement_warn_m = 0.5;  ///< MCL against the fused state
-  double disagreement_land_m = 1.5;
+  double disagreement_land_m = 1.0;
+  /// Beyond `disagreement_land_m` the position is not to be trusted: a landing without
+  /// position feedback by default.
+  SafetyAction disagreement_action = SafetyAction::kFailsafeLand;
 
   // Control (muted for `mute_after_switch_s` after a controller or tracker switch).
   double position_error_warn_m = 0.75;
@@ -65,7 +68,11 @@ struct SafetyParams {
   double min_height_m = -std::numeric_limits<double>::infinity();  ///< world z limits
   double max_height_m = std::numeric_limits<double>::infinity();
   SafetyAction geofence_action = SafetyAction::kLand;
-  double obstacle_margin_m = 1.2;  ///< bumper: obstacle closer than this plus the stopping distance
+  /// Bumper: an obstacle ahead along the motion (from the guard's rim) closer than this beyond
+  /// the stopping distance. The control manager's 1.2 m is all around; ahead, the tracking
+  /// error and a map voxel are what the stop may overrun (paths planned 5 cm off the surfaces
+  /// pass within 1.2 m of them).
+  double obstacle_margin_m = 0.3;
   SafetyAction obstacle_action = SafetyAction::kHold;
 
   // The operator and the escalation.

@@ -116,6 +116,11 @@ class ImuStream {
 };
 
 /// The front depth camera, one image (width * height depths, row-major) per stamp.
+/// The depth camera's pixel rays in the body frame (unit, row-major from the top-left) and, in
+/// `axial`, each ray's length along the optical axis per unit range.
+std::vector<Vec3> depth_pixel_rays_body(const DepthCameraParams& params,
+                                        std::vector<double>* axial = nullptr);
+
 class DepthCameraStream {
  public:
   DepthCameraStream(const Scene& scene, const DepthCameraParams& params, double t0_s, double t1_s,
