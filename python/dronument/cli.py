@@ -867,5 +867,67 @@ def fly_campaign(
     )
 
 
+@app.command("faults")
+def faults(
+    spec: Optional[Path] = typer.Argument(
+        None, help="Fault spec (YAML); default: the one that ships with the package."
+    ),
+    output: Path = typer.Option(..., "-o", "--output", help="Folder to write the campaign into."),
+    seeds: Optional[int] = typer.Option(None, help="Seeds per scenario (overrides the spec)."),
+    nominal: Optional[int] = typer.Option(None, help="Nominal flights (overrides the spec)."),
+    only: Optional[str] = typer.Option(None, help="Comma-separated scenario names to run."),
+    workers: int = typer.Option(2, help="Local Dask worker processes (0: run here, in order)."),
+    scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address to use instead."),
+) -> None:
+    """Fly a fault campaign in the default church: every scenario of SPEC (a fault, its
+    expected reaction and deadline) with each seed, plus fault-free flights; write
+    DIR/faults.json (one row per run and the summary), DIR/timelines.json, DIR/report.png
+    (state graph, a timeline per scenario) and DIR/state_graph.dot."""
+    from dataclasses import replace as _replace
+
+    from dronument.eval.faults import default_spec_path, load_spec, run_faults, write_faults
+
+    try:
+        path = spec if spec is not None else default_spec_path()
+        plan_ = load_spec(path)
+        if seeds is not None:
+            if seeds < 1:
+                raise ValueError(f"--seeds must be >= 1, got {seeds}")
+            plan_ = _replace(plan_, seeds=seeds)
+        if nominal is not None:
+            if nominal < 0:
+                raise ValueError(f"--nominal must be >= 0, got {nominal}")
+            plan_ = _replace(plan_, nominal_flights=nominal)
+        if only:
+            names = [n.strip() for n in only.split(",") if n.strip()]
+            known = {s.name for s in plan_.scenarios}
+            unknown = sorted(set(names) - known)
+            if unknown:
+                raise ValueError(f"--only: unknown scenarios {unknown}; known: {sorted(known)}")
+            plan_ = _replace(plan_, scenarios=tuple(s for s in plan_.scenarios if s.name in names))
+    except (ValueError, FileNotFoundError) as error:
+        _fail(error)
+    rows = run_faults(plan_, workers=workers, scheduler=scheduler)
+    args = [f"dronument faults {spec} -o {output}" if spec else f"dronument faults -o {output}"]
+    if seeds is not None:
+        args.append(f"--seeds {seeds}")
+    if nominal is not None:
+        args.append(f"--nominal {nominal}")
+    if only:
+        args.append(f"--only {only}")
+    out = write_faults(output, plan_, rows, " ".join(args))
+    s = out["summary"]
+
+    def pct(value: Optional[float]) -> str:
+        return "n/a" if value is None else f"{value:.0%}"
+
+    typer.echo(
+        f"{s['scenarios']} scenarios, {s['runs']} runs: detected {pct(s['detected_share'])}, "
+        f"expected reaction {pct(s['correct_reaction_share'])}, {s['collisions']} collision(s), "
+        f"{s['false_alarms']} false alarm(s) in {s['nominal_runs']} nominal flights, "
+        f"{s['errors']} error(s); written to {output.resolve()}"
+    )
+
+
 if __name__ == "__main__":
     app()

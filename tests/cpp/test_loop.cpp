@@ -375,7 +375,8 @@ TEST(ClosedLoop, ANanEstimateGivesInvalidInputAndAFiniteCommand) {
 }
 
 TEST(ClosedLoop, ACollisionEndsTheFlightAndIsRecorded) {
-  const Room room;
+  Room room;
+  room.params.supervise = false;  // the supervisor would hold before the pillar
   const double rest = room.params.vehicle.rest_height_m;
   const Vec3 o = -kMapOrigin;
   // Straight through the pillar at 1.5 m.
@@ -476,6 +477,133 @@ TEST(ClosedLoopSafety, ALostLidarLandsInPlace) {
   EXPECT_TRUE(loop.end() == FlightEnd::kTouchdown || loop.end() == FlightEnd::kDisarmed);
   EXPECT_TRUE(loop.vehicle().on_floor());
   EXPECT_LT((loop.vehicle().state().p_world - here).head<2>().norm(), 0.3);
+}
+
+// ---- Fault drills ----
+
+TEST(FaultDrills, AreValidatedAndNamed) {
+  FaultDrill f;
+  EXPECT_NO_THROW(validate(f));
+  f.duration_s = 0.0;
+  EXPECT_THROW(validate(f), std::invalid_argument);
+  f = FaultDrill{};
+  f.kind = FaultKind::kEstimateDrift;
+  EXPECT_THROW(validate(f), std::invalid_argument);  // no size
+  f.size = 0.1;
+  f.direction = Vec3::Zero();
+  EXPECT_THROW(validate(f), std::invalid_argument);
+  f = FaultDrill{};
+  f.kind = FaultKind::kMotorLoss;
+  f.size = 1.5;
+  EXPECT_THROW(validate(f), std::invalid_argument);
+  f = FaultDrill{};
+  f.kind = FaultKind::kStreamBlank;
+  f.stream = SensorStream::kImu;
+  EXPECT_THROW(validate(f), std::invalid_argument);
+  EXPECT_STREQ(name(FaultKind::kReferenceRunaway), "reference_runaway");
+  EXPECT_STREQ(name(SensorStream::kRangeDown), "range_down");
+}
+
+SensorMessages one_of_each(double t_s, float value) {
+  SensorMessages m;
+  m.lidar.stamp_s = VecX::Constant(1, t_s);
+  m.lidar.range_m = FloatRows::Constant(1, 4, value);
+  m.range_down.stamp_s = VecX::Constant(1, t_s);
+  m.range_down.range_m = VecX::Constant(1, value);
+  m.imu.resize(2);
+  for (ImuReadings& r : m.imu) {
+    r.stamp_s = VecX::Constant(1, t_s);
+    r.gyro_rps = Points::Constant(1, 3, value);
+    r.accel_mps2 = Points::Constant(1, 3, value);
+  }
+  return m;
+}
+
+// A freeze repeats the last healthy message's values with new stamps, a blank sends NaN, a
+// loss sends nothing; outside the fault's span the messages pass untouched.
+TEST(FaultDrills, StreamFaultsAlterOnlyTheirStreamAndSpan) {
+  std::vector<FaultDrill> faults(3);
+  faults[0].kind = FaultKind::kStreamFreeze, faults[0].stream = SensorStream::kLidar;
+  faults[1].kind = FaultKind::kStreamBlank, faults[1].stream = SensorStream::kRangeDown;
+  faults[2].kind = FaultKind::kStreamLoss, faults[2].stream = SensorStream::kImu;
+  for (FaultDrill& f : faults) f.onset_s = 1.0, f.duration_s = 1.0;
+  StreamFaults streams;
+  SensorMessages m = one_of_each(0.5, 3.0f);
+  streams.apply(faults, 0.5, m);
+  EXPECT_EQ(m.lidar.range_m(0, 2), 3.0f);  // before the onset: untouched
+  m = one_of_each(1.5, 7.0f);
+  streams.apply(faults, 1.5, m);
+  EXPECT_EQ(m.lidar.stamp_s[0], 1.5);
+  EXPECT_EQ(m.lidar.range_m(0, 2), 3.0f);  // frozen at the last healthy scan
+  EXPECT_TRUE(std::isnan(m.range_down.range_m[0]));
+  EXPECT_EQ(m.imu[0].stamp_s.size(), 0);
+  EXPECT_EQ(m.imu[1].stamp_s.size(), 0);
+  m = one_of_each(2.5, 9.0f);
+  streams.apply(faults, 2.5, m);
+  EXPECT_EQ(m.lidar.range_m(0, 2), 9.0f);
+  EXPECT_EQ(m.range_down.range_m[0], 9.0);
+  EXPECT_EQ(m.imu[0].stamp_s.size(), 1);
+}
+
+// Frozen scans (the last one repeated, no-return beams included) are seen at the first repeat:
+// a landing in place.
+TEST(ClosedLoopSafety, AFrozenLidarLandsInPlace) {
+  const Room room;
+  const Trajectory desired = room.flight(6.0);
+  ClosedLoop loop = room.loop(desired);
+  FaultDrill f;
+  f.kind = FaultKind::kStreamFreeze;
+  f.onset_s = 5.0;
+  loop.add_fault(f);
+  loop.run_until(5.0 + 2.0 / room.params.sensors.lidar.rate_hz + 0.02);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kLand);
+  const Vec3 here = loop.vehicle().state().p_world;
+  loop.run_until(30.0);
+  EXPECT_FALSE(loop.collision());
+  EXPECT_TRUE(loop.vehicle().on_floor());
+  EXPECT_LT((loop.vehicle().state().p_world - here).head<2>().norm(), 0.3);
+}
+
+// A reference that runs off towards the pillar: the path ahead (the MPC's horizon) meets the
+// pillar in the map, the supervisor holds where the vehicle is, and it stops short of it.
+TEST(ClosedLoopSafety, ARunawayReferenceIsHeldShortOfThePillar) {
+  const Room room;
+  const Trajectory desired = room.flight(6.0);
+  ClosedLoop loop = room.loop(desired);
+  FaultDrill f;
+  f.kind = FaultKind::kReferenceRunaway;
+  f.onset_s = 14.0;  // hovering at (5, 2, 1.5)
+  f.size = 1.0;
+  f.direction = Vec3(1.3, 1.6, 0.0);
+  loop.add_fault(f);
+  loop.run_until(25.0);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kHold);
+  EXPECT_FALSE(loop.collision());
+  bool obstacle = false;
+  for (const ClosedLoopRecord& r : loop.records())
+    obstacle |= (r.safety_checks >> int(SafetyCheck::kObstacle)) & 1u;
+  EXPECT_TRUE(obstacle);
+  const Vec3 p = loop.vehicle().state().p_world;
+  EXPECT_LT(p.y(), 3.0 - room.params.vehicle.guard_radius_m - 0.3);  // well short of the face
+  EXPECT_LT(loop.vehicle().state().v_world.norm(), 0.1);               // and stands
+}
+
+// A damaged cell: the voltage sags below the healthy model's at once, a landing follows.
+TEST(ClosedLoopSafety, ABatterySagLands) {
+  const Room room;
+  ClosedLoop loop = room.loop(room.flight(6.0));
+  FaultDrill f;
+  f.kind = FaultKind::kBatterySag;
+  f.onset_s = 5.0;
+  f.size = 0.1;
+  loop.add_fault(f);
+  loop.run_until(5.03);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kLand);
+  EXPECT_GT(loop.battery().expected_voltage_v - loop.battery().voltage_v, 1.0);
+  FaultDrill motor;
+  motor.kind = FaultKind::kMotorLoss;
+  motor.rotor = 4;  // a quadrotor has rotors 0..3
+  EXPECT_THROW(loop.add_fault(motor), std::invalid_argument);
 }
 
 TEST(ClosedLoop, RefusesBadSettings) {

@@ -459,12 +459,12 @@ TEST(SafetySupervisor, SafetyAreaHeightLimitsAndObstacles) {
   Flight area;
   area.in.inside_safety_area = false;
   EXPECT_EQ(area.step().action, A::kLand);
-  // Bumper 1.2 m plus a 0.8 m stopping distance.
+  // Bumper 0.3 m plus a 0.8 m stopping distance.
   Flight ob;
   ob.in.stopping_distance_m = 0.8;
-  ob.in.obstacle_distance_m = 2.01;
+  ob.in.obstacle_distance_m = 1.11;
   EXPECT_EQ(ob.step().action, A::kNone);
-  ob.in.obstacle_distance_m = 1.99;
+  ob.in.obstacle_distance_m = 1.09;
   EXPECT_EQ(ob.step().action, A::kHold);
   EXPECT_TRUE(has_cause(ob.supervisor.status(), SafetyCheck::kObstacle));
 }
@@ -473,7 +473,7 @@ TEST(SafetySupervisor, SafetyAreaHeightLimitsAndObstacles) {
 
 TEST(SafetySupervisor, ReactionsLatchAndNeverFallByThemselves) {
   Flight f;
-  f.in.obstacle_distance_m = 0.5;
+  f.in.obstacle_distance_m = 0.2;
   EXPECT_EQ(f.step().action, A::kHold);
   f.in.obstacle_distance_m = 10.0;
   EXPECT_EQ(f.run(10.0).action, A::kHold);

@@ -188,7 +188,7 @@ def test_sensors_mcl_battery_and_obstacles():
     assert status.action == SafetyAction.RETURN_TO_TAKEOFF
     assert status.time_to_return_s == pytest.approx(28.0)
     o = Flight()
-    o.set(obstacle_distance_m=1.9, stopping_distance_m=0.8)
+    o.set(obstacle_distance_m=1.0, stopping_distance_m=0.8)  # bumper 0.3 m + 0.8 m
     assert o.step().action == SafetyAction.HOLD
 
 

@@ -226,6 +226,15 @@ bool ClosedLoop::step() {
   if (message_fault_) message_fault_(t_s_, messages);
   if (!faults_.empty()) stream_faults_.apply(faults_, t_s_, messages);
   note_messages(messages);
+  // A stream seen frozen or blank is not fed to the localizer (its values are not the world).
+  if (lidar_seen_.frozen || lidar_seen_.blank) {
+    messages.lidar.stamp_s.resize(0);
+    messages.lidar.range_m.resize(0, messages.lidar.range_m.cols());
+  }
+  for (auto [readings, seen] :
+       {std::pair{&messages.range_down, &down_seen_}, {&messages.range_up, &up_seen_}}) {
+    if (seen->frozen) readings->stamp_s.resize(0), readings->range_m.resize(0);
+  }
   feed(messages);
   estimate_map_ = estimate_from(localizer_, gyro_mean_, t_s_, estimate_map_);
   return true;

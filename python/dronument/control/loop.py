@@ -497,7 +497,9 @@ class ClosedLoop:
         drill.onset_s, drill.duration_s, drill.size = float(onset_s), float(duration_s), float(size)
         if kind in STREAM_FAULTS:
             if stream is None:
-                raise ValueError(f"fault {kind.label} needs a stream: one of {SensorStream.labels()}")
+                raise ValueError(
+                    f"fault {kind.label} needs a stream: one of {SensorStream.labels()}"
+                )
             drill.stream = _core.SensorStream.__members__[SensorStream.parse(stream).label]
         d = np.asarray(direction, np.float64)
         if d.shape != (3,) or not np.all(np.isfinite(d)):

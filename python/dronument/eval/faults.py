@@ -36,7 +36,7 @@ from __future__ import annotations
 import json
 import logging
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any, Optional, Sequence, Union
@@ -280,9 +280,7 @@ class FaultRun:
     row: dict[str, Any]
 
 
-def fly_scenario(
-    world: World, lmap: LocalizationMap, scenario: Scenario, seed: int
-) -> FaultRun:
+def fly_scenario(world: World, lmap: LocalizationMap, scenario: Scenario, seed: int) -> FaultRun:
     """Fly one scenario with one seed and evaluate it (see the module's doc for the row)."""
     flight = FlightSpec(
         scenario.trial,
@@ -303,7 +301,14 @@ def fly_scenario(
         top = float(reference.p_world[:, 2].max() + lmap.origin_shift_m[2])
         safety = replace(safety, max_height_m=top + float(fault.size))
     loop = ClosedLoop(
-        world, lmap, reference, effects=effects, wind=wind, seed=seed, safety=safety, battery=battery
+        world,
+        lmap,
+        reference,
+        effects=effects,
+        wind=wind,
+        seed=seed,
+        safety=safety,
+        battery=battery,
     )
     end = loop.t_end_s + loop.landing_wait_s()
     if fault is not None:
@@ -319,7 +324,9 @@ def fly_scenario(
                 loop.run(until_s=min(onset + fault.duration_s, end))
                 loop.operator_link(True)
     result = loop.run(until_s=end)
-    return FaultRun(scenario, seed, result, onset, evaluate_run(scenario, seed, result, onset, lmap))
+    return FaultRun(
+        scenario, seed, result, onset, evaluate_run(scenario, seed, result, onset, lmap)
+    )
 
 
 def _arm(loop: ClosedLoop, lmap: LocalizationMap, reference, fault: Fault, onset: float) -> None:
@@ -470,10 +477,30 @@ def _church_map():
     return world, church_survey_map(world)
 
 
-def _run_one(scenario: Scenario, seed: int, maps: Any = None) -> dict[str, Any]:
+def timeline(run: FaultRun, rate_hz: float = 20.0) -> dict[str, Any]:
+    """A run's supervisor state, verdict and true height over time (s after the onset),
+    decimated to `rate_hz`: what the report draws."""
+    r = run.result
+    step = max(1, int(round(1.0 / (rate_hz * max(float(np.median(np.diff(r.t_s))), 1e-3)))))
+    k = np.arange(0, len(r), step)
+    return {
+        "scenario": run.scenario.name,
+        "seed": run.seed,
+        "t_s": np.round(r.t_s[k] - run.onset_t_s, 3).tolist(),
+        "state": r.safety_state[k].astype(int).tolist(),
+        "action": r.safety_action[k].astype(int).tolist(),
+        "height_m": np.round(r.p_true_map[k, 2] - r.rest_z_map, 3).tolist(),
+        "expect": run.scenario.expect,
+    }
+
+
+def _run_one(
+    scenario: Scenario, seed: int, maps: Any = None, keep_timeline: bool = False
+) -> dict[str, Any]:
     world, lmap = maps if maps is not None else _church_map()
     try:
-        return fly_scenario(world, lmap, scenario, seed).row
+        run = fly_scenario(world, lmap, scenario, seed)
+        return {**run.row, "timeline": timeline(run)} if keep_timeline else run.row
     except Exception as error:  # one bad run must not lose the others' results
         return {
             "scenario": scenario.name,
@@ -495,11 +522,18 @@ def run_faults(
     from tqdm.auto import tqdm
 
     runs = spec.runs()
+    # The first run of every scenario keeps its timeline for the report.
+    keep, named = [], set()
+    for s, _ in runs:
+        keep.append(s.name not in named)
+        named.add(s.name)
     if workers == 0 and scheduler is None:
         maps = _church_map()
         return [
-            _run_one(s, seed, maps)
-            for s, seed in tqdm(runs, desc=spec.name, unit="run", disable=not progress)
+            _run_one(s, seed, maps, k)
+            for (s, seed), k in tqdm(
+                list(zip(runs, keep)), desc=spec.name, unit="run", disable=not progress
+            )
         ]
     try:
         from dask.distributed import Client, LocalCluster, as_completed
@@ -522,11 +556,14 @@ def run_faults(
         with Client(cluster if cluster is not None else scheduler) as client:
             maps = client.submit(_church_map, key="faults-church-map")
             futures = {
-                client.submit(_run_one, s, seed, maps, key=f"{spec.name}-{i}"): i
+                client.submit(_run_one, s, seed, maps, keep[i], key=f"{spec.name}-{i}"): i
                 for i, (s, seed) in enumerate(runs)
             }
             for future in tqdm(
-                as_completed(futures), total=len(futures), desc=spec.name, unit="run",
+                as_completed(futures),
+                total=len(futures),
+                desc=spec.name,
+                unit="run",
                 disable=not progress,
             ):
                 rows[futures[future]] = future.result()
@@ -591,18 +628,109 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"{type(value).__name__} is not JSON serializable")
 
 
+def _write_json(path: Path, data: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=_json_default, allow_nan=False) + "\n")
+    tmp.replace(path)
+
+
 def write_faults(
     output: PathLike, spec: FaultSpec, rows: Sequence[dict[str, Any]], command: str = ""
 ) -> dict[str, Any]:
-    """DIR/faults.json ({summary, runs, command}); written whole or not at all."""
+    """DIR/faults.json ({summary, runs, command}), DIR/timelines.json (one run per scenario),
+    DIR/report.png (the state graph, every scenario's timeline, the figures per scenario) and
+    DIR/state_graph.dot; each file written whole or not at all."""
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
-    out = {"summary": summarize(spec, rows), "runs": list(rows), "command": command}
-    path = output / "faults.json"
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(out, indent=1, default=_json_default, allow_nan=False) + "\n")
-    tmp.replace(path)
+    timelines = [r["timeline"] for r in rows if "timeline" in r]
+    runs = [{k: v for k, v in r.items() if k != "timeline"} for r in rows]
+    out = {"summary": summarize(spec, runs), "runs": runs, "command": command}
+    _write_json(output / "faults.json", out)
+    _write_json(output / "timelines.json", timelines)
+    from dronument.safety.graph import write_transition_graph
+
+    write_transition_graph(output / "state_graph.dot")
+    fig = fault_report(out["summary"], timelines)
+    tmp = output / "report.tmp.png"
+    fig.savefig(tmp, dpi=110)
+    tmp.replace(output / "report.png")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
     return out
+
+
+def fault_report(summary: dict[str, Any], timelines: Sequence[dict[str, Any]]) -> Any:
+    """The campaign at a glance: the supervisor's state graph, one timeline per scenario (its
+    state over time from the onset, the true height), and per scenario the share of runs with
+    the expected reaction. Returns the matplotlib figure."""
+    import matplotlib.pyplot as plt
+    from matplotlib.gridspec import GridSpec
+
+    from dronument.safety.graph import draw_transition_graph
+
+    faulty = [t for t in timelines if t["scenario"] != "nominal"]
+    nominal = [t for t in timelines if t["scenario"] == "nominal"]
+    shown = faulty + nominal[:1]
+    cols = 4
+    rows = max(1, math.ceil(len(shown) / cols))
+    fig = plt.figure(figsize=(4.2 * cols + 7, 2.1 * rows + 1.5), constrained_layout=True)
+    grid = GridSpec(rows, cols + 2, figure=fig)
+    draw_transition_graph(fig.add_subplot(grid[: max(1, rows // 2), cols:]))
+    states = list(SafetyState)
+    cmap = plt.get_cmap("RdYlGn_r")
+    for i, t in enumerate(shown):
+        ax = fig.add_subplot(grid[i // cols, i % cols])
+        time = np.asarray(t["t_s"])
+        state = np.asarray(t["state"])
+        ax.step(time, state, where="post", color="black", lw=1.2)
+        for s in np.unique(state):
+            ax.fill_between(
+                time,
+                0,
+                state,
+                where=state == s,
+                step="post",
+                color=cmap(s / (len(states) - 1)),
+                alpha=0.35,
+            )
+        ax.axvline(0.0, color="tab:red", ls="--", lw=1)
+        height = ax.twinx()
+        height.plot(time, t["height_m"], color="tab:blue", lw=0.8, alpha=0.7)
+        height.set_ylim(-0.2, max(3.0, max(t["height_m"], default=0) + 0.2))
+        height.tick_params(labelsize=6, colors="tab:blue")
+        ax.set_yticks(range(len(states)))
+        ax.set_yticklabels([s.label for s in states] if i % cols == 0 else [], fontsize=6)
+        ax.set_ylim(-0.5, len(states) - 0.5)
+        ax.set_xlim(max(time[0], -5.0), time[-1])
+        ax.tick_params(axis="x", labelsize=7)
+        per = summary["per_scenario"].get(t["scenario"], {})
+        share = per.get("correct_reaction_share")
+        verdict = f" {share:.0%} ok" if share is not None else ""
+        ax.set_title(f"{t['scenario']} -> {t['expect']}{verdict}", fontsize=8)
+    bars = fig.add_subplot(grid[max(1, rows // 2) :, cols:]) if rows > 1 else None
+    if bars is not None:
+        names = list(summary["per_scenario"])
+        detected = [summary["per_scenario"][n]["detected_share"] or 0 for n in names]
+        correct = [summary["per_scenario"][n]["correct_reaction_share"] or 0 for n in names]
+        y = np.arange(len(names))
+        bars.barh(y - 0.2, detected, 0.4, label="detected", color="tab:blue")
+        bars.barh(y + 0.2, correct, 0.4, label="expected reaction", color="tab:green")
+        bars.set_yticks(y)
+        bars.set_yticklabels(names, fontsize=7)
+        bars.invert_yaxis()
+        bars.set_xlim(0, 1.05)
+        bars.legend(fontsize=7, loc="lower left")
+        s = summary
+        bars.set_title(
+            f"{s['runs']} fault runs: {s['collisions']} collisions; "
+            f"{s['false_alarms']} false alarms in {s['nominal_runs']} nominal flights",
+            fontsize=8,
+        )
+    fig.suptitle(
+        "Fault campaign: supervisor state from the fault's onset (red dashed), true height (blue)"
+    )
+    return fig
 
 
 def spec_dict(spec: FaultSpec) -> dict[str, Any]:
@@ -612,6 +740,8 @@ def spec_dict(spec: FaultSpec) -> dict[str, Any]:
 
 __all__ = [
     "Fault",
+    "fault_report",
+    "timeline",
     "FaultRun",
     "FaultSpec",
     "Scenario",

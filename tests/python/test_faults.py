@@ -1,0 +1,232 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Fault campaigns: the spec (YAML, its errors), the fault drills in the closed loop and the
+reaction each scenario expects, the rows and the summary, the `dronument faults` command."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from dronument.control.loop import ClosedLoop, FaultKind
+from dronument.eval.faults import (
+    Fault,
+    FaultSpec,
+    Scenario,
+    default_spec_path,
+    fly_scenario,
+    load_spec,
+    spec_from_dict,
+    summarize,
+)
+from dronument.safety.status import SafetyCheck
+
+
+def test_the_default_spec_covers_every_fault_family():
+    spec = load_spec(default_spec_path())
+    assert len(spec.scenarios) >= 15 and spec.seeds >= 20 and spec.nominal_flights >= 100
+    names = [s.name for s in spec.scenarios]
+    assert len(set(names)) == len(names)
+    kinds = {s.fault.kind for s in spec.scenarios}
+    for family in ("stream_loss", "stream_freeze", "stream_blank", "estimate_drift"):
+        assert family in kinds
+    streams = {s.fault.stream for s in spec.scenarios if s.fault.stream}
+    assert streams == {"lidar", "imu", "range_down", "range_up", "depth"}
+    for needed in ("estimate_jump", "covariance_growth", "battery_soc", "battery_sag"):
+        assert needed in kinds
+    for needed in ("geofence", "reference_runaway", "motor_loss", "operator_command", "link_loss"):
+        assert needed in kinds
+    # Every scenario's detection names checks the supervisor has.
+    checks = {c.label for c in SafetyCheck}
+    assert all(set(s.detect) <= checks for s in spec.scenarios)
+    assert len(spec.runs()) == spec.nominal_flights + spec.seeds * len(spec.scenarios)
+
+
+@pytest.mark.parametrize(
+    "data, words",
+    [
+        ({"scenarios": [{"name": "a", "fault": {"kind": "teleport"}}]}, "unknown fault kind"),
+        (
+            {"scenarios": [{"name": "a", "fault": {"kind": "stream_loss"}, "detect": ["x"]}]},
+            "SensorStream",
+        ),
+        (
+            {
+                "scenarios": [
+                    {"name": "a", "fault": {"kind": "battery_sag", "size": 0.1}, "expect": "land"}
+                ]
+            },
+            "needs the checks",
+        ),
+        (
+            {"scenarios": [{"name": "a", "fault": None, "expect": "panic"}]},
+            "expect must be one of",
+        ),
+        ({"scenarios": [{"name": "a", "fault": {"kind": "battery_soc", "size": 2}}]}, "(0, 1]"),
+        ({"scenario": []}, "unknown keys"),
+        ({"scenarios": [{"name": "a"}, {"name": "a"}]}, "twice"),
+        ({"scenarios": [{"name": "a", "fault": {"kind": "estimate_jump", "onset_s": -1}}]}, ">= 0"),
+    ],
+)
+def test_bad_specs_are_refused_with_the_reason(data, words):
+    with pytest.raises(ValueError, match=words.replace("(", r"\(").replace("]", r"\]")):
+        spec_from_dict(data)
+
+
+def test_bad_spec_files_name_the_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match="not found"):
+        load_spec(tmp_path / "none.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("scenarios: [unclosed\n")
+    with pytest.raises(ValueError, match="bad.yaml: not valid YAML"):
+        load_spec(bad)
+    wrong = tmp_path / "wrong.yaml"
+    wrong.write_text("scenarios:\n  - name: x\n    fault: {kind: nope}\n")
+    with pytest.raises(ValueError, match="wrong.yaml: unknown fault kind 'nope'"):
+        load_spec(wrong)
+
+
+def test_injection_is_checked_before_flight(church_world, church_lmap):
+    from dronument.eval.closed_loop import in_map_frame
+    from dronument.sim.trajectory import paper_trial
+
+    reference = in_map_frame(paper_trial(1, church_world), church_lmap)
+    loop = ClosedLoop(church_world, church_lmap, reference, seed=0)
+    with pytest.raises(ValueError, match="FaultKind 'melt'"):
+        loop.inject("melt", 1.0)
+    with pytest.raises(ValueError, match="needs a stream"):
+        loop.inject(FaultKind.STREAM_LOSS, 1.0)
+    with pytest.raises(ValueError, match="direction must be 3 finite"):
+        loop.inject("estimate_drift", 1.0, size=0.1, direction=(1.0, np.nan, 0.0))
+    with pytest.raises(ValueError, match="size must be positive"):
+        loop.inject("reference_runaway", 1.0)
+    with pytest.raises(ValueError, match="rotor 7"):
+        loop.inject("motor_loss", 1.0, size=0.3, rotor=7)
+
+
+@pytest.fixture(scope="module")
+def default_scenarios():
+    return {s.name: s for s in load_spec(default_spec_path()).scenarios}
+
+
+# Each reaction family once (seed 0): detected, the expected reaction in the cycle the
+# supervisor demands it, in time, safe, no collision.
+@pytest.mark.parametrize(
+    "name",
+    [
+        "lidar_freeze",
+        "depth_blackout",
+        "kidnapping",
+        "battery_sag",
+        "reference_into_wall",
+        "operator_link_loss",
+    ],
+)
+def test_a_scenario_gets_its_expected_reaction(church_world, church_lmap, default_scenarios, name):
+    scenario = default_scenarios[name]
+    run = fly_scenario(church_world, church_lmap, scenario, seed=0)
+    row = run.row
+    assert row["detected"] and row["correct"], row
+    assert row["reaction_delay_s"] == pytest.approx(0.0, abs=0.011)
+    assert row["within_deadline"]
+    assert not row["collision"]
+    assert row["min_clearance_m"] > 0.0
+    if scenario.expect in ("land", "failsafe_land"):
+        assert row["end"] in ("touchdown", "disarmed")
+        assert row["landing_error_m"] < 0.3
+    if scenario.expect == "hold":
+        assert row["time_to_safe_s"] is not None
+    if scenario.final:
+        assert row["final_reaction"] == scenario.final
+
+
+def test_a_nominal_flight_has_no_false_alarm_and_the_summary_counts(church_world, church_lmap):
+    nominal = Scenario("nominal", None, trial=2, gust_mps=2.0)
+    row = fly_scenario(church_world, church_lmap, nominal, seed=3).row
+    assert not row["false_alarm"] and not row["collision"] and row["end"] == "touchdown"
+    fault = Scenario(
+        "sag", Fault("battery_sag", onset_s=14.0, size=0.1), "land", ("battery_sag",), 0.5
+    )
+    spec = FaultSpec(scenarios=(fault,), seeds=1, nominal_flights=1)
+    sag = fly_scenario(church_world, church_lmap, fault, seed=0).row
+    summary = summarize(spec, [row, sag])
+    assert summary["nominal_runs"] == 1 and summary["false_alarms"] == 0
+    assert summary["runs"] == 1 and summary["detected_share"] == 1.0
+    assert summary["correct_reaction_share"] == 1.0
+    assert summary["per_scenario"]["sag"]["expected_reaction"] == "land"
+    # The same seed flies the same run.
+    again = fly_scenario(church_world, church_lmap, fault, seed=0).row
+    assert again == sag
+
+
+def test_a_missed_reaction_is_reported_as_such(church_world, church_lmap):
+    # A drift too slow to cross the land threshold within the flight: detected late or not,
+    # never counted as the failsafe landing it expects.
+    slow = Scenario(
+        "creep",
+        Fault("estimate_drift", onset_s=14.0, size=0.01, direction=(1.0, 0.0, 0.0)),
+        "failsafe_land",
+        ("disagreement",),
+        deadline_s=5.0,
+        after_s=8.0,
+    )
+    row = fly_scenario(church_world, church_lmap, slow, seed=0).row
+    assert row["reaction"] != "failsafe_land" and not row["correct"]
+    assert not row["within_deadline"]
+
+
+def test_the_faults_command_writes_the_campaign(tmp_path):
+    from dronument.cli import app
+    from typer.testing import CliRunner
+
+    out = tmp_path / "faults"
+    result = CliRunner().invoke(
+        app,
+        [
+            "faults",
+            "-o",
+            str(out),
+            "--seeds",
+            "1",
+            "--nominal",
+            "1",
+            "--only",
+            "lidar_loss,operator_land",
+            "--workers",
+            "0",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    data = json.loads((out / "faults.json").read_text())
+    fields = {
+        "scenario",
+        "seed",
+        "detected",
+        "detection_latency_s",
+        "reaction",
+        "expected_reaction",
+        "time_to_safe_s",
+        "landing_error_m",
+        "min_clearance_m",
+        "collision",
+    }
+    assert len(data["runs"]) == 3
+    assert all(fields <= set(r) for r in data["runs"])
+    s = data["summary"]
+    for key in (
+        "scenarios",
+        "runs",
+        "detected_share",
+        "correct_reaction_share",
+        "collisions",
+        "false_alarms",
+        "nominal_runs",
+    ):
+        assert key in s
+    assert s["scenarios"] == 2 and s["runs"] == 2 and s["nominal_runs"] == 1
+    assert (out / "report.png").stat().st_size > 10_000
+    assert "digraph" in (out / "state_graph.dot").read_text()
+    timelines = json.loads((out / "timelines.json").read_text())
+    assert {t["scenario"] for t in timelines} == {"lidar_loss", "operator_land", "nominal"}
+    bad = CliRunner().invoke(app, ["faults", "-o", str(out), "--only", "nope"])
+    assert bad.exit_code != 0 and "unknown scenarios" in bad.output
