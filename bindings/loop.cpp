@@ -199,6 +199,20 @@ void define_loop(py::module_& m) {
       .def_property_readonly("phase", &ClosedLoop::phase)
       .def("command", &ClosedLoop::command, py::arg("command"))
       .def("set_operator_link", &ClosedLoop::set_operator_link, py::arg("up"))
+      .def("set_point", &ClosedLoop::set_point, py::arg("p_map"), py::arg("yaw_rad"))
+      .def_property_readonly("flown_set_point",
+                             [](const ClosedLoop& l) { return Vec3(l.flown_set_point()); })
+      .def_property_readonly("set_point_limited", &ClosedLoop::set_point_limited)
+      .def_property_readonly("desired_t_end_s",
+                             [](const ClosedLoop& l) { return l.desired().t_end(); })
+      .def(
+          "filter_set_point",
+          [](const ClosedLoop& l, const Vec3& from, const Vec3& to) {
+            bool limited = false;
+            Vec3 p = l.filter_set_point(from, to, limited);
+            return std::make_pair(p, limited);
+          },
+          py::arg("from_map"), py::arg("to_map"))
       .def_property_readonly("safety_status", &ClosedLoop::safety_status)
       .def_property_readonly("battery", &ClosedLoop::battery)
       .def_property_readonly("reaction", &ClosedLoop::reaction)

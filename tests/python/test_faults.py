@@ -230,3 +230,70 @@ def test_the_faults_command_writes_the_campaign(tmp_path):
     assert {t["scenario"] for t in timelines} == {"lidar_loss", "operator_land", "nominal"}
     bad = CliRunner().invoke(app, ["faults", "-o", str(out), "--only", "nope"])
     assert bad.exit_code != 0 and "unknown scenarios" in bad.output
+
+
+def _trial_loop(world, lmap, seed: int = 0):
+    from dronument.eval.closed_loop import in_map_frame
+    from dronument.sim.trajectory import paper_trial
+
+    return ClosedLoop(world, lmap, in_map_frame(paper_trial(1, world), lmap), seed=seed)
+
+
+def test_manual_mode_flies_the_operators_set_points_and_tags_the_map(church_world, church_lmap):
+    loop = _trial_loop(church_world, church_lmap)
+    loop.run(until_s=12.0)
+    loop.set_point(loop.p_est_map + [0.0, 1.0, 0.0])  # ignored: the mission flies
+    loop.run(until_s=12.1)
+    assert np.isnan(loop.flown_set_point).all()
+    loop.command("takeover")
+    loop.run(until_s=12.2)
+    assert loop.safety_state.label == "operator_control"
+    here = loop.p_est_map.copy()
+    target = here + np.array([0.0, 1.0, -0.3])
+    loop.set_point(target, yaw_rad=0.5)
+    loop.run(until_s=18.0)
+    result = loop.result()
+    np.testing.assert_allclose(loop.flown_set_point, target)
+    np.testing.assert_allclose(result.p_true_map[-1], target, atol=0.15)
+    assert abs(result.yaw_true_rad[-1] - 0.5) < 0.05
+    tag = loop.tag("crack on the pillar", photo="img_0001.jpg")
+    assert tag["label"] == "crack on the pillar" and len(tag["p_est_map"]) == 3
+    assert loop.result().tags == [tag]
+    with pytest.raises(ValueError, match="3 finite numbers"):
+        loop.set_point([1.0, np.nan, 2.0])
+    # Back to the mission: it goes on from where it was left.
+    loop.command("autonomous")
+    end = loop.run()
+    assert end.end.label == "touchdown" and end.collision is None
+
+
+def test_semi_autonomous_set_points_stop_short_of_obstacles(church_world, church_lmap):
+    loop = _trial_loop(church_world, church_lmap, seed=1)
+    loop.run(until_s=12.0)
+    loop.command("semi_autonomous")
+    loop.run(until_s=12.1)
+    here = loop.p_est_map.copy()
+    # Straight at the nearest wall, 20 m away on the floor plan: cut short of it.
+    from dronument.eval.faults import _nearest_wall
+
+    way = _nearest_wall(church_lmap, here)
+    loop.set_point(here + 20.0 * way)
+    loop.run(until_s=25.0)
+    assert loop.set_point_limited
+    flown = loop.flown_set_point
+    hits = church_lmap_octree_hit(church_lmap, here, way)
+    # The flown set-point is short of the wall by the guard's radius and the margin at least.
+    assert np.linalg.norm(flown - here) < hits - 0.45 - 0.3 + 0.06
+    result = loop.result()
+    assert result.collision is None
+    np.testing.assert_allclose(result.p_true_map[-1], flown, atol=0.2)
+    # A set-point clear of everything is flown as asked.
+    p, limited = loop._loop.filter_set_point(here, here + 0.5 * way)
+    assert not limited and np.allclose(p, here + 0.5 * way)
+
+
+def church_lmap_octree_hit(lmap, origin, direction) -> float:
+    from dronument.map.localization_map import octree_of
+
+    hits = octree_of(lmap).cast_rays(origin[None], direction[None], max_range_m=30.0)
+    return float(hits.range_m[0])

@@ -148,6 +148,7 @@ ClosedLoop::ClosedLoop(const World& world, std::vector<Walker> walkers, Dust dus
     phase_ = FlightPhase::kGrounded;
   const Vec3 p_map = start.p_world - params_.map_origin_world_m;
   takeoff_map_ = p_map;
+  mode_seen_ = params_.safety.initial_mode;
   for (StreamSeen* seen : {&lidar_seen_, &imu_seen_, &down_seen_, &up_seen_, &depth_seen_})
     seen->last_s = t0_s_;  // every stream starts with the flight
   const double yaw = yaw_of(start.q_world_body.toRotationMatrix());

@@ -215,9 +215,99 @@ bool ClosedLoop::supervise(const StateEstimate& estimate) {
   pending_command_ = OperatorCommand::kNone;
   switched_ = false;
   touchdown_now_ = false;
-  if (status.action == reaction_ || status.action < SafetyAction::kHold) return false;
+  bool replaced = false;
+  if (status.mode != mode_seen_ && status.action < SafetyAction::kHold)
+    replaced = follow_mode(status.mode, estimate);
+  if (have_set_point_ && status.mode != FlightMode::kAutonomous &&
+      status.action < SafetyAction::kHold && phase_ == FlightPhase::kFlying) {
+    Vec3 target = pending_set_point_;
+    set_point_limited_ = false;
+    if (status.mode == FlightMode::kSemiAutonomous && estimate.p_world.allFinite())
+      target = filter_set_point(estimate.p_world, target, set_point_limited_);
+    flown_set_point_ = target;
+    const double left = mission_left_s_;
+    replace_desired(constant_trajectory(t_s_, target, pending_yaw_));
+    mission_left_s_ = std::isnan(left) ? t_s_ : left;
+    replaced = true;
+  }
+  have_set_point_ = false;
+  if (status.action == reaction_ || status.action < SafetyAction::kHold) return replaced;
   react(status.action, estimate);
   return true;
+}
+
+void ClosedLoop::set_point(const Vec3& p_map, double yaw_rad) {
+  require(p_map.allFinite() && std::isfinite(yaw_rad),
+          "set_point: position and heading must be finite");
+  pending_set_point_ = p_map;
+  pending_yaw_ = yaw_rad;
+  have_set_point_ = true;
+}
+
+// Into an operator's mode: hover where the vehicle is until the operator's set-points; back
+// to the autonomous mode: the mission from where it was left, shifted to now (the tracker
+// brings the vehicle from where it is to the mission's point).
+bool ClosedLoop::follow_mode(FlightMode mode, const StateEstimate& estimate) {
+  const FlightMode was = mode_seen_;
+  mode_seen_ = mode;
+  reaction_ = SafetyAction::kNone;
+  if (mode != FlightMode::kAutonomous) {
+    if (was != FlightMode::kAutonomous && !std::isnan(flown_set_point_.x())) return false;
+    const Vec3 here = estimate.p_world.allFinite() ? Vec3(estimate.p_world) : reference_.p_world;
+    const double left = mission_left_s_;
+    replace_desired(constant_trajectory(t_s_, here, reference_.heading_rad));
+    mission_left_s_ = std::isnan(left) ? t_s_ : left;
+    return true;
+  }
+  if (std::isnan(mission_left_s_)) return false;
+  const double left = mission_left_s_, shift = t_s_ - left;
+  const double end = std::max(mission_.t_end(), left + 0.1);
+  const int n = std::max(int(std::ceil((end - left) / 0.05)), 1) + 1;
+  VecX t(n), yaw(n);
+  Points P(n, 3), V(n, 3), A(n, 3);
+  for (int k = 0; k < n; ++k) {
+    const double tm = std::min(left + 0.05 * k, end);
+    Vec3 p, v, a;
+    mission_.interpolate(tm, p, v, a, yaw[k]);
+    t[k] = left + 0.05 * k + shift;
+    P.row(k) = p.transpose(), V.row(k) = v.transpose(), A.row(k) = a.transpose();
+  }
+  replace_desired(Trajectory(t, P, V, A, yaw));
+  mission_left_s_ = std::nan("");
+  flown_set_point_.setConstant(std::nan(""));
+  return true;
+}
+
+bool ClosedLoop::depth_blocked(const Vec3& q) const {
+  const double r = params_.vehicle.guard_radius_m - 0.05;
+  const double half_height = 0.5 * params_.vehicle.guard_height_m + 0.1;
+  int inside = 0;
+  for (Eigen::Index k = 0; k < depth_points_map_.rows(); ++k) {
+    const Vec3 d = depth_points_map_.row(k).transpose() - q;
+    if (std::abs(d.z()) <= half_height && d.head<2>().norm() <= r && ++inside >= 6) return true;
+  }
+  return false;
+}
+
+Vec3 ClosedLoop::filter_set_point(const Vec3& from, const Vec3& to, bool& limited) const {
+  limited = false;
+  const Vec3 way = to - from;
+  const double length = way.norm();
+  if (!(length > 1e-6)) return to;
+  const Vec3 u = way / length;
+  const double r = params_.vehicle.guard_radius_m, margin = params_.safety.obstacle_margin_m;
+  const DistanceField& field = map_.distance_field();
+  const double here = field.lookup(from, 0.0f);
+  for (double s = 0.05; s <= length + 0.05 - 1e-9; s += 0.05) {
+    const Vec3 q = from + std::min(s, length) * u;
+    const double d = field.lookup(q, 0.0f);
+    // Closing in on a surface (moving away from one the vehicle is near is allowed).
+    if ((d < r + margin && d < here - 0.02) || depth_blocked(q)) {
+      limited = true;
+      return from + std::max(s - margin, 0.0) * u;
+    }
+  }
+  return to;
 }
 
 void ClosedLoop::replace_desired(Trajectory desired) {

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Optional, Union
 
@@ -192,6 +192,7 @@ class ClosedLoopResult:
     end: FlightEnd
     touchdown_t_s: float  #: NaN unless touchdown ended the flight
     rest_z_map: float  #: height of the vehicle at rest on the floor (map frame)
+    tags: list[dict[str, Any]] = field(default_factory=list)  #: `ClosedLoop.tag` entries
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -414,6 +415,7 @@ class ClosedLoop:
             params.safety = safety.native()
         params.battery = battery.native()
         self.reference, self.seed = reference, int(seed)
+        self._tags: list[dict[str, Any]] = []
         self._touchdown_time_s = float(params.touchdown_time_s)
         self.rest_z_map = params.floor_height_world_m + vehicle.rest_height_m - float(shift[2])
         self._world = effects.apply(world)
@@ -473,6 +475,53 @@ class ClosedLoop:
                 raise ValueError(f"unknown operator command {command!r}; one of {sorted(names)}")
             command = names[command]
         self._loop.command(_core.OperatorCommand.__members__[OperatorCommand(command).label])
+
+    def set_point(self, p_map: ArrayLike, yaw_rad: Optional[float] = None) -> None:
+        """The operator's set-point (map frame; heading kept when None), flown from the next
+        control period in manual or semi-autonomous mode (after ``command("takeover")`` or
+        ``command("semi_autonomous")``); ignored in the autonomous mode and while a reaction is
+        enforced. Semi-autonomous set-points are first cut short of obstacles on the way
+        (`flown_set_point`, `set_point_limited`)."""
+        p = np.asarray(p_map, np.float64)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"set_point: p_map must be 3 finite numbers, got {p_map!r}")
+        if yaw_rad is None:
+            yaw_rad = float(self.result_tail("yaw_ref_rad"))
+        if not math.isfinite(yaw_rad):
+            raise ValueError(f"set_point: yaw_rad must be finite, got {yaw_rad}")
+        self._loop.set_point(p, float(yaw_rad))
+
+    def result_tail(self, column: str) -> float:
+        """The newest record's value of `column` (0 before the first record)."""
+        n = int(self._loop.record_count)
+        if n == 0:
+            return 0.0
+        return float(np.asarray(self._loop.records(n - 1)[column])[-1])
+
+    @property
+    def flown_set_point(self) -> FloatArray:
+        """The last set-point flown (map frame; NaN before any)."""
+        return np.asarray(self._loop.flown_set_point)
+
+    @property
+    def set_point_limited(self) -> bool:
+        """Whether the semi-autonomous filter cut the last set-point short."""
+        return bool(self._loop.set_point_limited)
+
+    def tag(self, label: str, **data: Any) -> dict[str, Any]:
+        """Tag this moment with the estimated pose in the map (what a manual flight records
+        for the restorer: a crack, a photo taken); the tags come with the result."""
+        if not isinstance(label, str) or not label:
+            raise ValueError("tag: label must be a non-empty string")
+        entry = {
+            "t_s": self.t_s,
+            "label": label,
+            "p_est_map": self.p_est_map.tolist(),
+            "yaw_est_rad": self.result_tail("yaw_est_rad"),
+            **data,
+        }
+        self._tags.append(entry)
+        return entry
 
     def operator_link(self, up: bool) -> None:
         """Cut (False) or restore the operator link's heartbeats."""
@@ -556,10 +605,14 @@ class ClosedLoop:
         callback: Optional[Callable[["ClosedLoop"], Any]] = None,
         callback_rate_hz: float = 10.0,
     ) -> ClosedLoopResult:
-        """Fly until `until_s` (default: the reference's end, plus `landing_wait_s` when the
-        reference ends on the floor) or until the flight ends; `callback(self)` every
-        1 / `callback_rate_hz` s of flight (a script's hook: plots, progress, commands)."""
-        t_end = self.t_end_s + self.landing_wait_s() if until_s is None else float(until_s)
+        """Fly until `until_s` (default: the reference's end, or a resumed mission's, plus
+        `landing_wait_s` when the reference ends on the floor) or until the flight ends;
+        `callback(self)` every 1 / `callback_rate_hz` s of flight (a script's hook: plots,
+        progress, commands)."""
+        # A resumed mission runs later than planned; a reaction's hold has no end.
+        resumed = float(self._loop.desired_t_end_s)
+        planned = resumed if self.t_end_s < resumed < self.t_end_s + 3600.0 else self.t_end_s
+        t_end = planned + self.landing_wait_s() if until_s is None else float(until_s)
         if not math.isfinite(t_end):
             raise ValueError(f"until_s must be finite, got {until_s}")
         if callback is None:
@@ -595,4 +648,5 @@ class ClosedLoop:
             end=self.end,
             touchdown_t_s=float(self._loop.touchdown_t_s),
             rest_z_map=self.rest_z_map,
+            tags=list(self._tags),
         )

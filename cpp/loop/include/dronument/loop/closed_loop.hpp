@@ -207,6 +207,22 @@ class ClosedLoop {
   void command(OperatorCommand command) { pending_command_ = command; }
   /// Whether the operator link delivers heartbeats (it does unless cut).
   void set_operator_link(bool up) { link_up_ = up; }
+  /// The operator's set-point (map frame, heading), flown from the next control period while
+  /// the supervisor is in manual or semi-autonomous mode and enforces no reaction; ignored
+  /// otherwise. Semi-autonomous: first cut short of what the map or the depth camera shows on
+  /// the straight way there (see `filter_set_point`). A takeover hovers where the vehicle is
+  /// until the first set-point; resuming the autonomous mode flies the mission on from where it
+  /// was left (time-shifted).
+  void set_point(const Vec3& p_map, double yaw_rad);
+  /// The last set-point flown (NaN before any), and whether the filter cut it short.
+  const Vec3& flown_set_point() const { return flown_set_point_; }
+  bool set_point_limited() const { return set_point_limited_; }
+  /// The semi-autonomous filter: walking the straight way from `from` to `to` (5 cm steps),
+  /// the first point where a mapped surface comes within the guard's radius plus
+  /// `obstacle_margin_m` and closer than it is at `from`, or six or more points of the newest depth
+  /// frame lie inside the guard's cylinder; the set-point becomes the last point before it less the
+  /// margin (or `from`). `limited` tells whether it was cut.
+  Vec3 filter_set_point(const Vec3& from, const Vec3& to, bool& limited) const;
   const SafetyStatus& safety_status() const { return safety_.status(); }
   const BatteryStatus& battery() const { return battery_.status(); }
   /// The reaction the loop flies (none while the desired trajectory is flown).
@@ -223,6 +239,9 @@ class ClosedLoop {
   /// Steps the supervisor; true when a new reaction replaced the reference stage.
   bool supervise(const StateEstimate& estimate);
   void react(SafetyAction action, const StateEstimate& estimate);
+  /// The supervisor's mode changed (takeover, resume): what the loop flies follows it.
+  bool follow_mode(FlightMode mode, const StateEstimate& estimate);
+  bool depth_blocked(const Vec3& p_map) const;
   void replace_desired(Trajectory desired);
   /// The faults acting on the vehicle, the battery and the desired trajectory at this step.
   void apply_faults();
@@ -258,6 +277,12 @@ class ClosedLoop {
   Battery battery_;
   SafetyAction reaction_ = SafetyAction::kNone;
   OperatorCommand pending_command_ = OperatorCommand::kNone;
+  bool have_set_point_ = false;
+  Vec3 pending_set_point_ = Vec3::Zero();
+  double pending_yaw_ = 0.0;
+  Vec3 flown_set_point_ = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
+  bool set_point_limited_ = false;
+  FlightMode mode_seen_ = FlightMode::kAutonomous;
   bool link_up_ = true;
   double last_heartbeat_s_ = 0.0;
   bool switched_ = false;  // a controller or reference-stage switch at this control period
