@@ -99,7 +99,8 @@ void define_loop(py::module_& m) {
       .value("covariance_growth", FaultKind::kCovarianceGrowth)
       .value("battery_sag", FaultKind::kBatterySag)
       .value("motor_loss", FaultKind::kMotorLoss)
-      .value("reference_runaway", FaultKind::kReferenceRunaway);
+      .value("reference_runaway", FaultKind::kReferenceRunaway)
+      .value("stream_rate_drop", FaultKind::kStreamRateDrop);
   py::enum_<SensorStream>(m, "SensorStream")
       .value("lidar", SensorStream::kLidar)
       .value("imu", SensorStream::kImu)

@@ -479,6 +479,42 @@ TEST(ClosedLoopSafety, ALostLidarLandsInPlace) {
   EXPECT_LT((loop.vehicle().state().p_world - here).head<2>().norm(), 0.3);
 }
 
+// The operator terminates the trajectory mid-leg: the vehicle stops where it is and hovers.
+TEST(ClosedLoopSafety, ATerminatedTrajectoryHoversWhereTheVehicleStops) {
+  const Room room;
+  const Trajectory desired = room.flight(2.0);
+  ClosedLoop loop = room.loop(desired);
+  loop.run_until(6.5);  // along the leg from (3, 2) to (5, 2)
+  const Vec3 here = loop.estimate_map().p_world;
+  loop.command(OperatorCommand::kTerminateTrajectory);
+  loop.run_until(12.0);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kTerminateTrajectory);
+  EXPECT_EQ(loop.safety_status().state, SafetyState::kTrajectoryTerminated);
+  const Vec3 p = loop.vehicle().state().p_world - kMapOrigin;
+  EXPECT_LT((p - here).norm(), 0.4);             // stopped near where it was
+  EXPECT_LT(p.x(), 5.0 - kMapOrigin.x() - 0.3);  // not at the leg's end
+  EXPECT_LT(loop.vehicle().state().v_world.norm(), 0.1);
+  EXPECT_FALSE(loop.collision());
+}
+
+// Disarm is final: the motors stop at once (the vehicle drops), nothing restarts them.
+TEST(ClosedLoopSafety, ADisarmStopsTheMotorsForGood) {
+  const Room room;
+  const Trajectory desired = room.flight(6.0);
+  ClosedLoop loop = room.loop(desired);
+  loop.run_until(5.0);
+  loop.command(OperatorCommand::kDisarm);
+  loop.run_until(5.02);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kDisarm);
+  loop.command(OperatorCommand::kTakeover);  // refused: disarmed is final
+  loop.run_until(10.0);
+  EXPECT_EQ(loop.safety_status().state, SafetyState::kDisarmed);
+  EXPECT_NE(loop.end(), FlightEnd::kFlying);
+  EXPECT_TRUE(loop.vehicle().on_floor() || loop.collision());
+  const ClosedLoopRecord& last = loop.records().back();
+  EXPECT_EQ(last.rotor_speed_cmd_rad_s.head(4).norm(), 0.0);
+}
+
 // ---- Fault drills ----
 
 TEST(FaultDrills, AreValidatedAndNamed) {
@@ -538,11 +574,45 @@ TEST(FaultDrills, StreamFaultsAlterOnlyTheirStreamAndSpan) {
   EXPECT_TRUE(std::isnan(m.range_down.range_m[0]));
   EXPECT_EQ(m.imu[0].stamp_s.size(), 0);
   EXPECT_EQ(m.imu[1].stamp_s.size(), 0);
+  // A rate drop keeps a share of the messages, spread evenly.
+  std::vector<FaultDrill> drop(1);
+  drop[0].kind = FaultKind::kStreamRateDrop, drop[0].stream = SensorStream::kRangeDown;
+  drop[0].size = 0.25;
+  StreamFaults dropping;
+  int kept = 0;
+  for (int k = 0; k < 40; ++k) {
+    SensorMessages one = one_of_each(0.01 * k, 1.0f);
+    dropping.apply(drop, 0.01 * k, one);
+    kept += int(one.range_down.stamp_s.size());
+    EXPECT_EQ(one.lidar.stamp_s.size(), 1);
+  }
+  EXPECT_EQ(kept, 10);
   m = one_of_each(2.5, 9.0f);
   streams.apply(faults, 2.5, m);
   EXPECT_EQ(m.lidar.range_m(0, 2), 9.0f);
   EXPECT_EQ(m.range_down.range_m[0], 9.0);
   EXPECT_EQ(m.imu[0].stamp_s.size(), 1);
+}
+
+// A lidar delivering a fifth of its scans (4 Hz, gaps within the timeout): the rate measured
+// over the last second falls below the floor (5 Hz), a warning, no reaction.
+TEST(ClosedLoopSafety, ALidarRateDropWarns) {
+  const Room room;
+  ClosedLoop loop = room.loop(room.flight(6.0));
+  FaultDrill f;
+  f.kind = FaultKind::kStreamRateDrop;
+  f.onset_s = 5.0;
+  f.size = 0.2;
+  loop.add_fault(f);
+  loop.run_until(4.9);
+  EXPECT_EQ(loop.safety_status().action, SafetyAction::kNone);
+  loop.run_until(7.0);
+  bool rate = false;
+  for (const ClosedLoopRecord& r : loop.records())
+    rate |= (r.safety_checks >> int(SafetyCheck::kSensorRate)) & 1u;
+  EXPECT_TRUE(rate);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kNone);
+  EXPECT_EQ(loop.safety_status().action, SafetyAction::kWarn);
 }
 
 // Frozen scans (the last one repeated, no-return beams included) are seen at the first repeat:
@@ -585,7 +655,7 @@ TEST(ClosedLoopSafety, ARunawayReferenceIsHeldShortOfThePillar) {
   EXPECT_TRUE(obstacle);
   const Vec3 p = loop.vehicle().state().p_world;
   EXPECT_LT(p.y(), 3.0 - room.params.vehicle.guard_radius_m - 0.3);  // well short of the face
-  EXPECT_LT(loop.vehicle().state().v_world.norm(), 0.1);               // and stands
+  EXPECT_LT(loop.vehicle().state().v_world.norm(), 0.1);             // and stands
 }
 
 // A damaged cell: the voltage sags below the healthy model's at once, a landing follows.

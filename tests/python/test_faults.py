@@ -36,6 +36,7 @@ def test_the_default_spec_covers_every_fault_family():
         assert needed in kinds
     for needed in ("geofence", "reference_runaway", "motor_loss", "operator_command", "link_loss"):
         assert needed in kinds
+    assert {"stream_rate_drop", "person_under"} <= kinds
     # Every scenario's detection names checks the supervisor has.
     checks = {c.label for c in SafetyCheck}
     assert all(set(s.detect) <= checks for s in spec.scenarios)
@@ -120,14 +121,18 @@ def default_scenarios():
         "battery_sag",
         "reference_into_wall",
         "operator_link_loss",
+        "lidar_rate_drop",
+        "person_under",
     ],
 )
 def test_a_scenario_gets_its_expected_reaction(church_world, church_lmap, default_scenarios, name):
     scenario = default_scenarios[name]
     run = fly_scenario(church_world, church_lmap, scenario, seed=0)
     row = run.row
-    assert row["detected"] and row["correct"], row
-    assert row["reaction_delay_s"] == pytest.approx(0.0, abs=0.011)
+    assert row["correct"], row
+    assert row["detected"] or scenario.expect == "none"
+    if scenario.expect != "none":
+        assert row["reaction_delay_s"] == pytest.approx(0.0, abs=0.011)
     assert row["within_deadline"]
     assert not row["collision"]
     assert row["min_clearance_m"] > 0.0
@@ -138,6 +143,8 @@ def test_a_scenario_gets_its_expected_reaction(church_world, church_lmap, defaul
         assert row["time_to_safe_s"] is not None
     if scenario.final:
         assert row["final_reaction"] == scenario.final
+    if scenario.expect == "none":  # a person under the vehicle: it keeps its height
+        assert row["reaction"] in ("none", "warn") and row["height_error_max_m"] < 0.1
 
 
 def test_a_nominal_flight_has_no_false_alarm_and_the_summary_counts(church_world, church_lmap):

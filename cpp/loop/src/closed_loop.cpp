@@ -94,11 +94,14 @@ void validate(const ClosedLoopParams& p) {
 namespace {
 
 // The supervisor's stream timeouts no shorter than 2.5 periods of each stream's rate (a 3 Hz
-// depth camera is not late after 0.2 s).
+// depth camera is not late after 0.2 s) ...
 SafetyParams loop_safety(const ClosedLoopParams& p) {
   SafetyParams s = p.safety;
+  // ... and their rate floors no higher than half each stream's rate (a 3 Hz depth camera is
+  // not slow, a 100 Hz IMU counted over a second may show 99).
   auto widen = [](StreamCheck& check, double rate_hz) {
     if (rate_hz > 0.0) check.timeout_s = std::max(check.timeout_s, 2.5 / rate_hz);
+    if (rate_hz > 0.0) check.min_rate_hz = std::min(check.min_rate_hz, 0.5 * rate_hz);
   };
   widen(s.lidar, p.sensors.lidar.rate_hz);
   widen(s.imu, p.sensors.imu.rate_hz);

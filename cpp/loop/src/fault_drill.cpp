@@ -30,6 +30,8 @@ const char* name(FaultKind kind) {
       return "motor_loss";
     case FaultKind::kReferenceRunaway:
       return "reference_runaway";
+    case FaultKind::kStreamRateDrop:
+      return "stream_rate_drop";
   }
   return "unknown";
 }
@@ -67,6 +69,9 @@ void validate(const FaultDrill& f) {
       require(f.size <= 1.0, who + "size (the thrust fraction lost) must be in [0, 1]");
       require(f.rotor >= 0, who + "rotor must be >= 0");
       break;
+    case FaultKind::kStreamRateDrop:
+      require(f.size > 0.0 && f.size <= 1.0, who + "size (the share kept) must be in (0, 1]");
+      break;
     case FaultKind::kStreamBlank:
       require(f.stream != SensorStream::kImu,
               who + "an IMU does not go blank (use stream_loss or stream_freeze)");
@@ -101,11 +106,70 @@ void StreamFaults::remember(const SensorMessages& m) {
   if (const Eigen::Index n = m.range_up.stamp_s.size(); n > 0) up_ = m.range_up.range_m[n - 1];
 }
 
+// Keeps the messages whose running count crosses a whole multiple of 1 / size (the share kept).
+void StreamFaults::drop_messages(const FaultDrill& f, SensorMessages& m) {
+  const int s = int(f.stream);
+  auto keep = [&](Eigen::Index n) {
+    std::vector<Eigen::Index> kept;
+    for (Eigen::Index k = 0; k < n; ++k) {
+      const long before = long(std::floor(double(delivered_[s]) * f.size));
+      ++delivered_[s];
+      if (long(std::floor(double(delivered_[s]) * f.size)) > before) kept.push_back(k);
+    }
+    return kept;
+  };
+  auto rows = [](auto& matrix, const std::vector<Eigen::Index>& kept) {
+    const auto copy = matrix;
+    matrix.resize(Eigen::Index(kept.size()), copy.cols());
+    for (size_t i = 0; i < kept.size(); ++i) matrix.row(Eigen::Index(i)) = copy.row(kept[i]);
+  };
+  auto entries = [](VecX& v, const std::vector<Eigen::Index>& kept) {
+    const VecX copy = v;
+    v.resize(Eigen::Index(kept.size()));
+    for (size_t i = 0; i < kept.size(); ++i) v[Eigen::Index(i)] = copy[kept[i]];
+  };
+  switch (f.stream) {
+    case SensorStream::kLidar: {
+      const auto kept = keep(m.lidar.stamp_s.size());
+      rows(m.lidar.range_m, kept);
+      entries(m.lidar.stamp_s, kept);
+      break;
+    }
+    case SensorStream::kDepth: {
+      const auto kept = keep(m.depth.stamp_s.size());
+      rows(m.depth.depth_m, kept);
+      entries(m.depth.stamp_s, kept);
+      break;
+    }
+    case SensorStream::kImu: {
+      const auto kept = keep(m.imu.empty() ? 0 : m.imu[0].stamp_s.size());
+      for (ImuReadings& r : m.imu) {
+        rows(r.gyro_rps, kept);
+        rows(r.accel_mps2, kept);
+        entries(r.stamp_s, kept);
+      }
+      break;
+    }
+    case SensorStream::kRangeDown:
+    case SensorStream::kRangeUp: {
+      RangeReadings& r = f.stream == SensorStream::kRangeDown ? m.range_down : m.range_up;
+      const auto kept = keep(r.stamp_s.size());
+      entries(r.range_m, kept);
+      entries(r.stamp_s, kept);
+      break;
+    }
+  }
+}
+
 void StreamFaults::apply(const std::vector<FaultDrill>& faults, double t_s, SensorMessages& m) {
   const float nan_f = std::numeric_limits<float>::quiet_NaN();
   const double nan = std::numeric_limits<double>::quiet_NaN();
   bool touched[5] = {false, false, false, false, false};
   for (const FaultDrill& f : faults) {
+    if (f.kind == FaultKind::kStreamRateDrop && f.active(t_s)) {
+      drop_messages(f, m);
+      continue;
+    }
     if (f.kind != FaultKind::kStreamLoss && f.kind != FaultKind::kStreamFreeze &&
         f.kind != FaultKind::kStreamBlank)
       continue;

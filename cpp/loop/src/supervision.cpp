@@ -19,6 +19,16 @@ namespace {
 constexpr double kHoldHorizonS = 3600.0;
 constexpr double kFailsafeBrakeMps2 = 3.0;  // the failsafe landing's horizontal braking limit
 
+// Keeps a stream's stamps of the last second.
+template <typename Seen>
+void count(Seen& seen, const VecX& stamps) {
+  for (Eigen::Index k = 0; k < stamps.size(); ++k) seen.stamps.push_back(stamps[k]);
+  if (!seen.stamps.empty()) {
+    const double newest = seen.stamps.back();
+    while (seen.stamps.front() <= newest - 1.0) seen.stamps.pop_front();
+  }
+}
+
 template <typename Seen>
 StreamInput stream_input(bool present, const Seen& seen) {
   StreamInput in;
@@ -77,6 +87,11 @@ Trajectory descent(double t_s, const Vec3& from, double bottom_z, double speed_m
 }  // namespace
 
 void ClosedLoop::note_messages(const SensorMessages& m) {
+  count(lidar_seen_, m.lidar.stamp_s);
+  if (!m.imu.empty()) count(imu_seen_, m.imu[0].stamp_s);
+  count(down_seen_, m.range_down.stamp_s);
+  count(up_seen_, m.range_up.stamp_s);
+  count(depth_seen_, m.depth.stamp_s);
   const Eigen::Index ns = m.lidar.stamp_s.size();
   if (ns > 0) {
     std::vector<double> row(size_t(m.lidar.range_m.cols()));
@@ -132,6 +147,11 @@ SafetyInputs ClosedLoop::safety_inputs(const StateEstimate& e) const {
   in.range_down = stream_input(sp.range_down.rate_hz > 0.0, down_seen_);
   in.range_up = stream_input(sp.range_up.rate_hz > 0.0, up_seen_);
   in.depth = stream_input(sp.depth.rate_hz > 0.0, depth_seen_);
+  in.lidar.rate_hz = rate_of(lidar_seen_);
+  in.imu.rate_hz = rate_of(imu_seen_);
+  in.range_down.rate_hz = rate_of(down_seen_);
+  in.range_up.rate_hz = rate_of(up_seen_);
+  in.depth.rate_hz = rate_of(depth_seen_);
   // The estimate: propagated at IMU rate by the navigator, corrected by the fused state.
   const InertialNavigator& nav = localizer_.global().navigator();
   in.estimate_time_s = nav.initialized() ? nav.t_s() : t0_s_;
@@ -384,6 +404,13 @@ void ClosedLoop::react(SafetyAction action, const StateEstimate& estimate) {
     default:
       break;
   }
+}
+
+double ClosedLoop::rate_of(const StreamSeen& seen) const {
+  if (t_s_ - t0_s_ < 1.0) return std::numeric_limits<double>::infinity();
+  size_t n = 0;
+  for (auto it = seen.stamps.rbegin(); it != seen.stamps.rend() && *it > t_s_ - 1.0; ++it) ++n;
+  return double(n);
 }
 
 double ClosedLoop::stopping_distance(const StateEstimate& e) const {

@@ -108,6 +108,7 @@ class FaultKind(_Labelled):
     BATTERY_SAG = 7  # `size` ohm of extra internal resistance (a damaged cell)
     MOTOR_LOSS = 8  # rotor `rotor` loses `size` (0..1) of its thrust
     REFERENCE_RUNAWAY = 9  # the desired trajectory runs off along `direction` at `size` m/s
+    STREAM_RATE_DROP = 10  # the stream delivers only a `size` (0..1) share of its messages
 
 
 class SensorStream(_Labelled):
@@ -120,7 +121,12 @@ class SensorStream(_Labelled):
     DEPTH = 4
 
 
-STREAM_FAULTS = (FaultKind.STREAM_LOSS, FaultKind.STREAM_FREEZE, FaultKind.STREAM_BLANK)
+STREAM_FAULTS = (
+    FaultKind.STREAM_LOSS,
+    FaultKind.STREAM_FREEZE,
+    FaultKind.STREAM_BLANK,
+    FaultKind.STREAM_RATE_DROP,
+)
 
 #: The MPC's limits over the reference limits: a reference `check_reference` accepts stays
 #: within the tracker's boxes, so the tracker follows it rather than clipping it.

@@ -15,12 +15,15 @@ A spec is YAML (the default ships with the package, ``dronument/eval/data/faults
         detect: [sensor_timeout]  # the checks whose firing counts as the detection
         deadline_s: 1.0           # the reaction is enforced by onset + deadline
 
-Fault kinds: those of `FaultKind` (stream_loss, stream_freeze, stream_blank, estimate_drift,
-estimate_jump, estimate_nan, covariance_growth, battery_sag, motor_loss, reference_runaway)
-and four that act on the flight around the loop: ``operator_command`` (the operator sends
+Fault kinds: those of `FaultKind` (stream_loss, stream_freeze, stream_blank, stream_rate_drop,
+estimate_drift, estimate_jump, estimate_nan, covariance_growth, battery_sag, motor_loss,
+reference_runaway)
+and five that act on the flight around the loop: ``operator_command`` (the operator sends
 `command` at the onset), ``link_loss`` (the operator link goes silent), ``battery_soc`` (the
-pack starts at state of charge `size`) and ``geofence`` (the height limit is set `size` m above
-the highest point of the mission and the reference then climbs at 0.5 m/s). A runaway's
+pack starts at state of charge `size`), ``geofence`` (the height limit is set `size` m above
+the highest point of the mission and the reference then climbs at 0.5 m/s) and
+``person_under`` (a person walks down the nave and passes under the vehicle at the onset: the
+down rangefinder sees the head, nothing may react). A runaway's
 `direction` may be ``nearest_wall`` (the nearest mapped surface from where the reference is at
 the onset, on the floor plan) or ``up``; onsets are seconds after the reference's start.
 
@@ -33,6 +36,7 @@ from the mapped surfaces (guard radius off, evaluation only) and collisions."""
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
@@ -55,7 +59,7 @@ PathLike = Union[str, Path]
 FloatArray = NDArray[np.float64]
 
 #: Kinds the runner applies around the loop (the rest are the loop's own `FaultKind`).
-FLIGHT_KINDS = ("operator_command", "link_loss", "battery_soc", "geofence")
+FLIGHT_KINDS = ("operator_command", "link_loss", "battery_soc", "geofence", "person_under")
 #: Reactions a scenario can expect: a SafetyAction label, or the operator taking over.
 REACTIONS = tuple(a.label for a in SafetyAction) + ("takeover",)
 #: Reactions that land where they began (their landing error is reported).
@@ -94,7 +98,7 @@ class Fault:
                 raise ValueError(f"fault {self.kind}: {name} must be a finite number >= 0")
         if not (isinstance(self.duration_s, (int, float)) and self.duration_s > 0):
             raise ValueError(f"fault {self.kind}: duration_s must be positive")
-        if self.kind in ("stream_loss", "stream_freeze", "stream_blank"):
+        if self.kind in ("stream_loss", "stream_freeze", "stream_blank", "stream_rate_drop"):
             SensorStream.parse(self.stream)
         if self.kind == "operator_command":
             OperatorCommand.parse_label(self.command)
@@ -291,6 +295,10 @@ def fly_scenario(world: World, lmap: LocalizationMap, scenario: Scenario, seed: 
     )
     reference, effects, wind = flight.inputs(world, lmap)
     fault = scenario.fault
+    if fault is not None and fault.kind == "person_under":
+        effects = replace(
+            effects, walkers=tuple(effects.walkers) + (_walker_under(reference, lmap, fault),)
+        )
     t0 = float(reference.t_s[0])
     onset = t0 + (fault.onset_s if fault is not None else 0.0)
     safety, battery = SafetySettings(), BatterySettings()
@@ -350,6 +358,17 @@ def _arm(loop: ClosedLoop, lmap: LocalizationMap, reference, fault: Fault, onset
         direction=direction,
         rotor=fault.rotor,
     )
+
+
+def _walker_under(reference, lmap: LocalizationMap, fault: Fault) -> tuple[float, ...]:
+    """A 1.8 m person walking along the nave at 0.6 m/s who passes under the reference's
+    point at the onset (walkers start at their first point at time 0): from that far up the
+    nave, on to 3 m past the point, and back."""
+    speed = 0.6
+    t_on = float(reference.t_s[0]) + fault.onset_s
+    k = min(int(np.searchsorted(reference.t_s, t_on)), len(reference.t_s) - 1)
+    x, y = (reference.p_world[k, :2] + np.asarray(lmap.origin_shift_m)[:2]).tolist()
+    return (x + speed * t_on, y, 0.0, x - 3.0, y, 0.0, speed, 0.25, 1.8)
 
 
 def _first(mask: NDArray[np.bool_]) -> Optional[int]:
@@ -418,10 +437,18 @@ def evaluate_run(
 
     before_down = after & (r.phase != FlightPhase.LANDED)
     row["final_reaction"] = SafetyAction(int(action[before_down].max(initial=0))).label
-    row["correct"] = bool(
-        reaction == scenario.expect
-        and (not scenario.final or row["final_reaction"] == scenario.final)
-    )
+    if scenario.expect == "none":  # nothing may take the vehicle from its mission
+        row["correct"] = reaction in ("none", "warn")
+    else:
+        row["correct"] = bool(
+            reaction == scenario.expect
+            and (not scenario.final or row["final_reaction"] == scenario.final)
+        )
+    # How far the vehicle strayed from its reference between the onset and the reaction.
+    upto = k_react if k_react is not None and reaction not in ("warn", "none") else len(r)
+    span = after & r.tracked & (np.arange(len(r)) < upto)
+    strayed = np.abs(r.p_true_map[span, 2] - r.p_des_reachable_map[span, 2])
+    row["height_error_max_m"] = float(strayed.max()) if span.any() else None
     # Enforced in the cycle the supervisor first demanded it (the threshold crossing's cycle).
     delay = None
     if scenario.expect in REACTIONS[:-1] and scenario.expect != "none":
@@ -433,7 +460,7 @@ def evaluate_run(
     elif scenario.expect == "takeover" and k_react is not None:
         delay = 0.0
     row["reaction_delay_s"] = delay
-    row["within_deadline"] = bool(
+    row["within_deadline"] = scenario.expect == "none" or bool(
         reaction == scenario.expect
         and row["reaction_t_s"] is not None
         and row["reaction_t_s"] <= scenario.deadline_s + 1e-9
@@ -469,12 +496,23 @@ def evaluate_run(
 # --- Campaigns ----------------------------------------------------------------------------
 
 
-def _church_map():
-    from dronument.eval.experiments import church_survey_map
+@functools.lru_cache(maxsize=1)
+def _church() -> World:
     from dronument.sim.world import church
 
-    world = church()
-    return world, church_survey_map(world)
+    return church()
+
+
+def _church_lmap() -> LocalizationMap:
+    """The default church's map from its simulated survey (shipped to the workers; the world
+    itself is made anew in each, it does not pickle)."""
+    from dronument.eval.experiments import church_survey_map
+
+    return church_survey_map(_church())
+
+
+def _church_map() -> tuple[World, LocalizationMap]:
+    return _church(), _church_lmap()
 
 
 def timeline(run: FaultRun, rate_hz: float = 20.0) -> dict[str, Any]:
@@ -495,9 +533,10 @@ def timeline(run: FaultRun, rate_hz: float = 20.0) -> dict[str, Any]:
 
 
 def _run_one(
-    scenario: Scenario, seed: int, maps: Any = None, keep_timeline: bool = False
+    scenario: Scenario, seed: int, lmap: Any = None, keep_timeline: bool = False
 ) -> dict[str, Any]:
-    world, lmap = maps if maps is not None else _church_map()
+    world = _church()
+    lmap = lmap if lmap is not None else _church_lmap()
     try:
         run = fly_scenario(world, lmap, scenario, seed)
         return {**run.row, "timeline": timeline(run)} if keep_timeline else run.row
@@ -528,9 +567,9 @@ def run_faults(
         keep.append(s.name not in named)
         named.add(s.name)
     if workers == 0 and scheduler is None:
-        maps = _church_map()
+        lmap = _church_lmap()
         return [
-            _run_one(s, seed, maps, k)
+            _run_one(s, seed, lmap, k)
             for (s, seed), k in tqdm(
                 list(zip(runs, keep)), desc=spec.name, unit="run", disable=not progress
             )
@@ -554,9 +593,9 @@ def run_faults(
     rows: list[Optional[dict[str, Any]]] = [None] * len(runs)
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
-            maps = client.submit(_church_map, key="faults-church-map")
+            lmap = client.submit(_church_lmap, key="faults-church-map")
             futures = {
-                client.submit(_run_one, s, seed, maps, keep[i], key=f"{spec.name}-{i}"): i
+                client.submit(_run_one, s, seed, lmap, keep[i], key=f"{spec.name}-{i}"): i
                 for i, (s, seed) in enumerate(runs)
             }
             for future in tqdm(
@@ -593,13 +632,14 @@ def summarize(spec: FaultSpec, rows: Sequence[dict[str, Any]]) -> dict[str, Any]
         per[s.name] = {
             "runs": len(group),
             "expected_reaction": s.expect,
-            "detected_share": share(group, "detected"),
+            "detected_share": share(group, "detected") if s.expect != "none" else None,
             "correct_reaction_share": share(group, "correct"),
             "within_deadline_share": share(group, "within_deadline"),
             "detection_latency_max_s": worst(group, "detection_latency_s"),
             "reaction_delay_max_s": worst(group, "reaction_delay_s"),
             "time_to_safe_max_s": worst(group, "time_to_safe_s"),
             "landing_error_max_m": worst(group, "landing_error_m"),
+            "height_error_max_m": worst(group, "height_error_max_m"),
             "min_clearance_m": min((r["min_clearance_m"] for r in group), default=None),
             "collisions": sum(r["collision"] for r in group),
             "reactions": sorted({r["reaction"] for r in group}),

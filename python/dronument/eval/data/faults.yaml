@@ -114,3 +114,11 @@ scenarios:
     deadline_s: 1.5
     final: return_to_takeoff
     after_s: 60.0
+  - name: lidar_rate_drop
+    fault: {kind: stream_rate_drop, stream: lidar, onset_s: 14, size: 0.2}
+    expect: warn
+    detect: [sensor_rate]
+    deadline_s: 1.5
+  - name: person_under
+    fault: {kind: person_under, onset_s: 14}
+    expect: none

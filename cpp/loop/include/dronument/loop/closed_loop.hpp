@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -295,8 +296,11 @@ class ClosedLoop {
     double last_s = -std::numeric_limits<double>::infinity();
     bool frozen = false, blank = false;
     std::vector<double> previous;
+    std::deque<double> stamps;  // of the last second, for the measured rate
   };
   StreamSeen lidar_seen_, imu_seen_, down_seen_, up_seen_, depth_seen_;
+  /// Messages per second of a stream over the last second (inf during the flight's first).
+  double rate_of(const StreamSeen& seen) const;
 
   double t0_s_, t_s_;
   long steps_ = 0;

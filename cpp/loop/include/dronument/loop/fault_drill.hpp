@@ -26,6 +26,7 @@ enum class FaultKind : int {
   /// The desired trajectory turns into a straight run along `direction` at `size` m/s from
   /// where the reference is (a planner's or an operator's wrong set-point)
   kReferenceRunaway = 9,
+  kStreamRateDrop = 10,  ///< the stream delivers only a `size` (0..1) share of its messages
 };
 
 enum class SensorStream : int { kLidar = 0, kImu = 1, kRangeDown = 2, kRangeUp = 3, kDepth = 4 };
@@ -60,9 +61,11 @@ class StreamFaults {
  private:
   std::vector<float> lidar_, depth_;
   std::vector<Vec3> gyro_, accel_;
+  long delivered_[5] = {0, 0, 0, 0, 0};  // messages seen per stream during rate drops
   double down_ = std::numeric_limits<double>::quiet_NaN();
   double up_ = std::numeric_limits<double>::quiet_NaN();
   void remember(const SensorMessages& messages);
+  void drop_messages(const FaultDrill& fault, SensorMessages& messages);
 };
 
 }  // namespace dronument
