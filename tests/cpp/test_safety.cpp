@@ -5,7 +5,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <map>
 #include <random>
 #include <set>
 #include <stdexcept>
@@ -726,6 +728,71 @@ TEST(SafetyTransitions, TableAndGraph) {
   const std::string dot = safety_transitions_dot();
   EXPECT_EQ(dot.rfind("digraph safety {", 0), 0u);
   for (S s : all) EXPECT_NE(dot.find(std::string("\"") + name(s) + "\""), std::string::npos);
+}
+
+// Every listed transition is taken: a flight brought into the edge's source state, then one
+// stimulus (an operator command, an automatic cause or a cause clearing, each on a fresh
+// flight), and the first change of state is the edge's target for at least one of them.
+TEST(SafetyTransitions, EveryListedTransitionIsTaken) {
+  using Stimulus = std::function<void(Flight&)>;
+  auto reach = [](S s, Flight& f) {
+    f.run(1.0);  // settled, the escalation spacing passed
+    const std::map<S, C> by_command = {{S::kHold, C::kHold},
+                                       {S::kTrajectoryTerminated, C::kTerminateTrajectory},
+                                       {S::kReturning, C::kReturnToTakeoff},
+                                       {S::kLanding, C::kLand},
+                                       {S::kFailsafeLanding, C::kFailsafeLand},
+                                       {S::kOperatorControl, C::kTakeover},
+                                       {S::kDisarmed, C::kDisarm}};
+    if (s == S::kWarning) {
+      f.in.position_error_m = 1.0;
+      f.step();
+    } else if (by_command.count(s)) {
+      f.command(by_command.at(s));
+    }
+    f.run(3.0);  // past the escalation spacing
+  };
+  std::vector<Stimulus> stimuli;
+  for (int c = int(C::kTakeover); c <= int(C::kEscalate); ++c)
+    stimuli.push_back([c](Flight& f) { f.in.command = C(c); });
+  stimuli.push_back([](Flight& f) { f.in.position_error_m = 1.0; });  // warn
+  stimuli.push_back([](Flight& f) { f.in.position_error_m = 0.0; });  // a warning clears
+  stimuli.push_back([](Flight& f) {  // resumed with a warning active
+    f.in.position_error_m = 1.0;
+    f.in.command = C::kAutonomous;
+  });
+  stimuli.push_back([](Flight& f) { f.in.obstacle_distance_m = 0.0; });      // hold
+  stimuli.push_back([](Flight& f) { f.lidar_live = false; });                // land
+  stimuli.push_back([](Flight& f) { f.estimate_live = false; });             // failsafe landing
+  stimuli.push_back([](Flight& f) { f.in.tilt_error_rad = 0.5; });           // disarm
+  stimuli.push_back([](Flight& f) { f.in.touchdown = true; });               // disarm
+  stimuli.push_back([](Flight& f) { f.link_live = false; });                 // hold, then return
+  stimuli.push_back([](Flight& f) { f.in.battery.state_of_charge = 0.1; });  // land
+  stimuli.push_back([](Flight& f) {
+    f.in.battery.remaining_time_s = 10.0;  // too little left to return or to land
+  });
+  std::vector<std::string> missed;
+  for (const SafetyTransition& edge : safety_transitions()) {
+    bool taken = false;
+    for (size_t i = 0; i < stimuli.size() && !taken; ++i) {
+      Flight f;
+      reach(edge.from, f);
+      if (f.supervisor.state() != edge.from) continue;
+      stimuli[i](f);
+      for (int n = 0; n < 1000; ++n) {
+        const S state = f.step().state;
+        if (state != edge.from) {
+          taken = state == edge.to;
+          break;
+        }
+      }
+    }
+    if (!taken) missed.push_back(std::string(name(edge.from)) + " -> " + name(edge.to));
+  }
+  std::string list;
+  for (const std::string& m : missed) list += m + "; ";
+  EXPECT_TRUE(missed.empty()) << missed.size() << " of " << safety_transitions().size()
+                              << " transitions not taken: " << list;
 }
 
 // Seeded random faults and commands: every transition taken is listed (checked by Flight), a
