@@ -12,12 +12,13 @@ PY_TOOLS := "scikit-build-core>=0.10" "pybind11>=2.12" "cmake>=3.18" ninja
 SOURCES := $(shell find cpp bindings python -type f -not -path '*/__pycache__/*') CMakeLists.txt pyproject.toml
 CPP_TEST_SOURCES := $(shell find tests/cpp -type f)
 
-.PHONY: help setup demo test lint test-cpp test-python bench format clean
+.PHONY: help setup demo test lint test-cpp test-python bench campaigns format clean
 
 help:
 	@echo "make demo   set up, then run the demo on the default church (output in out/demo)"
 	@echo "make test   set up, then lint and run the C++ (ctest) and Python (pytest) tests"
 	@echo "make bench  set up, then run the benchmarks into bench/results.json"
+	@echo "make campaigns  set up, then fly the closed-loop and fault campaigns into bench/"
 
 $(STAMPS)/debian: Makefile
 	@mkdir -p $(STAMPS)
@@ -76,6 +77,11 @@ BENCH_BASELINES := rotorpy==3.0.0 osqp==1.1.3
 bench: setup
 	$(PY) -m pip install -q $(BENCH_BASELINES)
 	$(PY) bench/run.py --output bench/results.json
+
+# The closed-loop flights and the fault campaign (about 5 and 12 minutes on 2 cores).
+campaigns: setup
+	$(VENV)/bin/dronument fly-campaign -o bench/closed_loop --flights 100 --gust-flights 30
+	$(VENV)/bin/dronument faults -o bench/faults
 
 format: $(STAMPS)/venv
 	$(VENV)/bin/ruff format $(PY_DIRS)

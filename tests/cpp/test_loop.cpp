@@ -658,6 +658,31 @@ TEST(ClosedLoopSafety, ARunawayReferenceIsHeldShortOfThePillar) {
   EXPECT_LT(loop.vehicle().state().v_world.norm(), 0.1);             // and stands
 }
 
+// A screen stands in the leg that the map does not know: the depth camera sees it on the
+// path ahead and the supervisor holds short of it (without the supervisor the leg hits it).
+TEST(ClosedLoopSafety, AnUnmappedObstacleSeenByTheDepthCameraIsHeldShortOf) {
+  const Room room;
+  std::vector<Primitive> p = room.world.primitives();
+  const Vec3 lo(4.0, 1.6, 0.0), hi(4.3, 2.4, 3.0);
+  p.push_back(Primitive::make_box(lo, hi, "screen"));
+  const World cluttered(p, "room with a screen");
+  const Trajectory desired = room.flight(2.0);
+  ClosedLoopParams seeing = room.params;
+  seeing.sensors.depth.rate_hz = 3.0;  // the front depth camera at its default rate
+  ClosedLoop loop(cluttered, {}, Dust{}, room.map, room.points, desired, seeing, 7);
+  loop.run_until(12.0);
+  EXPECT_FALSE(loop.collision());
+  EXPECT_EQ(loop.reaction(), SafetyAction::kHold);
+  const Vec3 at = loop.vehicle().state().p_world;
+  EXPECT_LT(at.x(), lo.x() - room.params.vehicle.guard_radius_m);
+  ClosedLoopParams blind = seeing;
+  blind.supervise = false;
+  ClosedLoop unguarded(cluttered, {}, Dust{}, room.map, room.points, desired, blind, 7);
+  unguarded.run_until(12.0);
+  ASSERT_TRUE(unguarded.collision());
+  EXPECT_EQ(unguarded.collision()->label, "screen");
+}
+
 // A damaged cell: the voltage sags below the healthy model's at once, a landing follows.
 TEST(ClosedLoopSafety, ABatterySagLands) {
   const Room room;

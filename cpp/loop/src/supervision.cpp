@@ -129,8 +129,22 @@ void ClosedLoop::note_messages(const SensorMessages& m) {
       const Vec3 o = e.p_world + R * params_.sensors.depth.mount.p_body_m;
       Eigen::Index n = 0;
       depth_points_map_.resize(Eigen::Index(image.size()), 3);
+      // A pixel counts when two of its four neighbours see the same surface (within 5 % of its
+      // depth): a surface covers neighbouring pixels, a dust return or speckle stands alone.
+      const int width = params_.sensors.depth.width, height = params_.sensors.depth.height;
+      auto similar = [&](int u, int v, double depth) {
+        if (u < 0 || v < 0 || u >= width || v >= height) return false;
+        const double other = image[size_t(v * width + u)];
+        return std::isfinite(other) && std::abs(other - depth) <= 0.05 * depth;
+      };
       for (size_t k = 0; k < image.size(); ++k) {
         if (!std::isfinite(image[k])) continue;
+        const int u = int(k) % width, v = int(k) / width;
+        const double depth = image[k];
+        if (int(similar(u - 1, v, depth)) + int(similar(u + 1, v, depth)) +
+                int(similar(u, v - 1, depth)) + int(similar(u, v + 1, depth)) <
+            2)
+          continue;
         const double range = double(image[k]) / depth_axial_[k];  // depth is along the optical axis
         depth_points_map_.row(n++) = (o + R * depth_rays_body_[k] * range).transpose();
       }

@@ -110,7 +110,9 @@ SensorMessages SensorSuite::poll(const Source& source, double t_now_s) {
   }
   for (Eigen::Index k = 0; k < imu_n; ++k, ++imu_next_) {
     const double t = imu_clock_.stamp(imu_next_);
-    const BodyState state = imu_state_at(source, t, 1.0 / params_.imu.rate_hz);
+    const double previous =
+        imu_next_ > 0 ? imu_clock_.stamp(imu_next_ - 1) : t - 1.0 / params_.imu.rate_hz;
+    const BodyState state = imu_state_at(source, previous, t);
     for (size_t i = 0; i < imus_.size(); ++i) {
       const ImuSample s = imus_[i].measure(state);
       ImuReadings& r = out.imu[i];

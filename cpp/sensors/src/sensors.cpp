@@ -64,7 +64,9 @@ std::vector<ImuReadings> simulate_imus(const Trajectory& trajectory, const ImuPa
     r.accel_bias_mps2.resize(n, 3);
   }
   for (Eigen::Index k = 0; k < n; ++k) {
-    const BodyState state = imu_state_at(trajectory, clock.stamp(k), 1.0 / params.rate_hz);
+    const double t = clock.stamp(k);
+    const BodyState state =
+        imu_state_at(trajectory, k > 0 ? clock.stamp(k - 1) : t - 1.0 / params.rate_hz, t);
     for (size_t i = 0; i < seeds.size(); ++i) {
       const ImuSample s = streams[i].measure(state);
       ImuReadings& r = out[i];

@@ -11,7 +11,6 @@ becomes a NaN command: the status says what happened and the command is a finite
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -21,21 +20,18 @@ from numpy.typing import ArrayLike
 
 from dronument import _core
 from dronument.core.arrays import FloatArray, positive
+from dronument.core.enums import LabelledEnum
 from dronument.core.settings import build_settings, to_native
 from dronument.sim.dynamics import MultirotorSettings
 
 
-class ControlStatus(enum.IntEnum):
+class ControlStatus(LabelledEnum):
     """Mirrors the C++ ``ControlStatus``: anything but OK comes with a safe command (hover
     thrust, level at the estimated heading) for the safety supervisor to act on."""
 
     OK = 0
     UNREACHABLE_TILT = 1  # the desired force points at or below the horizon
     INVALID_INPUT = 2  # a NaN or infinite value in the estimate or the reference
-
-    @property
-    def label(self) -> str:
-        return self.name.lower()
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,6 @@ never reaches the controllers. The same seed gives identical records."""
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -24,6 +23,7 @@ from dronument.control.attitude import (
 )
 from dronument.control.references import ReferenceLimits, check_reference
 from dronument.control.tracker import AxisLimits, QpStatus, TrackerSettings
+from dronument.core.enums import LabelledEnum
 from dronument.localization.settings import LocalizerSettings, PipelineSettings, TargetSettings
 from dronument.localization.status import FusedStatus
 from dronument.map.localization_map import LocalizationMap, octree_of
@@ -37,19 +37,15 @@ from dronument.sim.world import World
 FloatArray = NDArray[np.float64]
 
 
-class ReferenceStage(enum.IntEnum):
+class ReferenceStage(LabelledEnum):
     """Mirrors the C++ ``ReferenceStage``: what turns the desired trajectory into the
     controller's reference."""
 
     MPC = 0  # the MPC tracker (the paper's architecture)
     DIRECT = 1  # the desired trajectory itself
 
-    @property
-    def label(self) -> str:
-        return self.name.lower()
 
-
-class FlightPhase(enum.IntEnum):
+class FlightPhase(LabelledEnum):
     """Mirrors the C++ ``FlightPhase``: on the floor before takeoff (motors idling, controller
     off), flying, or landed (touchdown detected, motors stopped)."""
 
@@ -57,12 +53,8 @@ class FlightPhase(enum.IntEnum):
     FLYING = 1
     LANDED = 2
 
-    @property
-    def label(self) -> str:
-        return self.name.lower()
 
-
-class FlightEnd(enum.IntEnum):
+class FlightEnd(LabelledEnum):
     """Mirrors the C++ ``FlightEnd``: how a closed-loop flight ended."""
 
     FLYING = 0  # not ended (the reference's end reached, or stopped by the caller)
@@ -70,32 +62,8 @@ class FlightEnd(enum.IntEnum):
     TOUCHDOWN = 2  # touchdown detected on a landing reference; motors stopped
     DISARMED = 3  # the supervisor stopped the motors and the vehicle lies on the floor
 
-    @property
-    def label(self) -> str:
-        return self.name.lower()
 
-
-class _Labelled(enum.IntEnum):
-    @property
-    def label(self) -> str:
-        return self.name.lower()
-
-    @classmethod
-    def labels(cls) -> list[str]:
-        return [m.label for m in cls]
-
-    @classmethod
-    def parse(cls, value: Any) -> Any:
-        """A member from itself or its label; ValueError naming the choices otherwise."""
-        if isinstance(value, cls):
-            return value
-        names = {m.label: m for m in cls}
-        if isinstance(value, str) and value in names:
-            return names[value]
-        raise ValueError(f"unknown {cls.__name__} {value!r}; one of {sorted(names)}")
-
-
-class FaultKind(_Labelled):
+class FaultKind(LabelledEnum):
     """Mirrors the C++ ``FaultKind``: what a fault drill breaks, and what its size means."""
 
     STREAM_LOSS = 0  # the stream's messages stop
@@ -111,7 +79,7 @@ class FaultKind(_Labelled):
     STREAM_RATE_DROP = 10  # the stream delivers only a `size` (0..1) share of its messages
 
 
-class SensorStream(_Labelled):
+class SensorStream(LabelledEnum):
     """Mirrors the C++ ``SensorStream``."""
 
     LIDAR = 0

@@ -11,7 +11,6 @@ reference and the state are 4 x 4 (row = axis, column = position, velocity, acce
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,10 +19,11 @@ from numpy.typing import ArrayLike
 
 from dronument import _core
 from dronument.core.arrays import FloatArray
+from dronument.core.enums import LabelledEnum
 from dronument.core.settings import build_settings, to_native
 
 
-class QpStatus(enum.IntEnum):
+class QpStatus(LabelledEnum):
     """One axis' QP: every box met, softened (the least excess flown), the iteration cap hit, or
     infeasible (a hard QP's report)."""
 
@@ -31,10 +31,6 @@ class QpStatus(enum.IntEnum):
     SOFTENED = 1
     MAX_ITERATIONS = 2
     INFEASIBLE = 3
-
-    @property
-    def label(self) -> str:
-        return self.name.lower()
 
 
 @dataclass(frozen=True)

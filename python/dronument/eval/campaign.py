@@ -325,6 +325,21 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
             )
 
 
+def local_cluster(workers: int) -> Any:
+    """A local Dask cluster of `workers` single-threaded processes, quiet (no dashboards, only
+    errors logged): what the campaigns run on unless given a scheduler."""
+    from dask.distributed import LocalCluster
+
+    return LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        worker_dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+
+
 def run_campaign(
     spec: CampaignSpec,
     scheduler: Optional[str] = None,
@@ -335,23 +350,13 @@ def run_campaign(
     """Run every job of `spec` on a Dask cluster: a local one of `workers` single-threaded
     processes, or the scheduler at `scheduler`. Rows come back in job order."""
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, as_completed
     except ImportError:
         raise ImportError("campaigns need Dask: pip install 'dask[distributed]'") from None
     if scheduler is None and workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
     jobs = spec.jobs()
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            worker_dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
-    else:
-        cluster = None
+    cluster = local_cluster(workers) if scheduler is None else None
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
             maps = {w: client.submit(world_map, w, key=f"map-world-{w}") for w in spec.worlds}

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import functools
 import json
-import logging
 import math
 from dataclasses import asdict, dataclass, replace
 from importlib import resources
@@ -101,7 +100,7 @@ class Fault:
         if self.kind in ("stream_loss", "stream_freeze", "stream_blank", "stream_rate_drop"):
             SensorStream.parse(self.stream)
         if self.kind == "operator_command":
-            OperatorCommand.parse_label(self.command)
+            OperatorCommand.parse(self.command)
         if self.kind == "battery_soc" and not 0 < self.size <= 1:
             raise ValueError("fault battery_soc: size is the starting state of charge, in (0, 1]")
         if isinstance(self.direction, str):
@@ -408,7 +407,7 @@ def evaluate_run(
     # Detection: a `detect` check firing at or after the onset.
     mask = 0
     for check in scenario.detect:
-        mask |= 1 << int(SafetyCheck.parse_label(check))
+        mask |= 1 << int(SafetyCheck.parse(check))
     fired = (r.safety_checks & mask) != 0
     if "operator_command" in scenario.detect:  # a takeover shows as the state, not a cause
         fired |= r.safety_state == SafetyState.OPERATOR_CONTROL
@@ -452,7 +451,7 @@ def evaluate_run(
     # Enforced in the cycle the supervisor first demanded it (the threshold crossing's cycle).
     delay = None
     if scenario.expect in REACTIONS[:-1] and scenario.expect != "none":
-        expected = SafetyAction.parse_label(scenario.expect)
+        expected = SafetyAction.parse(scenario.expect)
         k_demand = _first(after & (r.safety_demanded >= expected))
         k_enforce = _first(after & (action == expected))
         if k_demand is not None and k_enforce is not None:
@@ -575,21 +574,14 @@ def run_faults(
             )
         ]
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, as_completed
     except ImportError:
         raise ImportError("fault campaigns need Dask: pip install 'dask[distributed]'") from None
-    cluster = None
-    if scheduler is None:
-        if workers < 0:
-            raise ValueError(f"workers must be >= 0, got {workers}")
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            worker_dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
+    from dronument.eval.campaign import local_cluster
+
+    if scheduler is None and workers < 0:
+        raise ValueError(f"workers must be >= 0, got {workers}")
+    cluster = local_cluster(workers) if scheduler is None else None
     rows: list[Optional[dict[str, Any]]] = [None] * len(runs)
     try:
         with Client(cluster if cluster is not None else scheduler) as client:

@@ -4,27 +4,10 @@
 
 from __future__ import annotations
 
-import enum
+from dronument.core.enums import LabelledEnum
 
 
-class _Labelled(enum.IntEnum):
-    @property
-    def label(self) -> str:
-        return self.name.lower()
-
-    @classmethod
-    def parse_label(cls, value: object) -> "_Labelled":
-        """The member named `value` (its label, or the member itself); ValueError naming the
-        choices otherwise."""
-        if isinstance(value, cls):
-            return value
-        names = {m.label: m for m in cls}
-        if isinstance(value, str) and value in names:
-            return names[value]
-        raise ValueError(f"unknown {cls.__name__} {value!r}; one of {sorted(names)}")
-
-
-class SafetyAction(_Labelled):
+class SafetyAction(LabelledEnum):
     """Reactions ranked by severity (PX4's ordering): the most severe active cause wins."""
 
     NONE = 0
@@ -37,7 +20,7 @@ class SafetyAction(_Labelled):
     DISARM = 7  # motors off; final
 
 
-class FlightMode(_Labelled):
+class FlightMode(LabelledEnum):
     """Who steers: the operator's set-points, the operator filtered against obstacles, or a
     mission."""
 
@@ -46,7 +29,7 @@ class FlightMode(_Labelled):
     AUTONOMOUS = 2
 
 
-class SafetyState(_Labelled):
+class SafetyState(LabelledEnum):
     NOMINAL = 0
     WARNING = 1
     HOLD = 2
@@ -58,7 +41,7 @@ class SafetyState(_Labelled):
     DISARMED = 8
 
 
-class SafetyCheck(_Labelled):
+class SafetyCheck(LabelledEnum):
     """The rule behind a cause."""
 
     SENSOR_TIMEOUT = 0
@@ -90,7 +73,7 @@ class SafetyCheck(_Labelled):
     SENSOR_BLANK = 26  # a message without valid values (depth-camera blackout)
 
 
-class MclHealth(_Labelled):
+class MclHealth(LabelledEnum):
     """The global localization as the supervisor sees it (converged, searching, lost)."""
 
     OK = 0
@@ -98,7 +81,7 @@ class MclHealth(_Labelled):
     LOST = 2
 
 
-class OperatorCommand(_Labelled):
+class OperatorCommand(LabelledEnum):
     """What the operator can send, at most one per step (see :class:`SafetySupervisor` for the
     priority policy)."""
 
@@ -115,13 +98,13 @@ class OperatorCommand(_Labelled):
     ESCALATE = 10
 
 
-class CommandResult(_Labelled):
+class CommandResult(LabelledEnum):
     NONE = 0
     ACCEPTED = 1
     REFUSED = 2
 
 
-class ClearCondition(_Labelled):
+class ClearCondition(LabelledEnum):
     """How an enforced action ends."""
 
     CAUSE_CLEARS = 0

@@ -82,15 +82,18 @@ struct ImuSample {
 };
 
 /// The body's state at `t_s` as an IMU reads it: the instantaneous specific force plus the
-/// velocity changes of impulses (touchdown, floor friction) within the sample period, spread
-/// over the period, as an integrating (delta-velocity) accelerometer feels them; a source
-/// without impulses (a prescribed trajectory, flight in the air) reads as at(). `Source`:
-/// anything with `at(t)` and `impulse_dv_world(t0, t1)` (Trajectory, StateHistory).
+/// velocity changes of impulses (touchdown, floor friction) since the previous reading at
+/// `previous_s`, spread over that period, as an integrating (delta-velocity) accelerometer
+/// feels them; a source without impulses (a prescribed trajectory, flight in the air) reads as
+/// at(). Consecutive readings pass the same stamp as one's end and the next one's start, so an
+/// impulse counts once. `Source`: anything with `at(t)` and `impulse_dv_world(t0, t1)`
+/// (Trajectory, StateHistory).
 template <typename Source>
-BodyState imu_state_at(const Source& source, double t_s, double period_s) {
+BodyState imu_state_at(const Source& source, double previous_s, double t_s) {
   BodyState s = source.at(t_s);
-  const Vec3 dv = source.impulse_dv_world(t_s - period_s, t_s);
-  if (!dv.isZero(0.0)) s.specific_force_body += s.R_world_body.transpose() * (dv / period_s);
+  const Vec3 dv = source.impulse_dv_world(previous_s, t_s);
+  if (!dv.isZero(0.0) && t_s > previous_s)
+    s.specific_force_body += s.R_world_body.transpose() * (dv / (t_s - previous_s));
   return s;
 }
 
