@@ -683,6 +683,26 @@ TEST(ClosedLoopSafety, AnUnmappedObstacleSeenByTheDepthCameraIsHeldShortOf) {
   EXPECT_EQ(unguarded.collision()->label, "screen");
 }
 
+// The estimate jumps 4.5 m towards a wall (a false relocalization): the ICP fixes and MCL
+// disagree with it, and it stands outside the map's free space; a failsafe landing follows.
+TEST(ClosedLoopSafety, AnEstimateJumpOutOfTheFreeSpaceIsCaught) {
+  const Room room;
+  ClosedLoop loop = room.loop(room.flight(6.0));
+  FaultDrill f;
+  f.kind = FaultKind::kEstimateJump;
+  f.onset_s = 6.0;  // hovering at (3, 2, 1.5)
+  f.size = 4.5;
+  f.direction = Vec3::UnitY();
+  loop.add_fault(f);
+  loop.run_until(6.05);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kFailsafeLand);
+  uint32_t seen = 0;
+  for (const ClosedLoopRecord& r : loop.records()) seen |= r.safety_checks;
+  for (SafetyCheck c : {SafetyCheck::kSafetyArea, SafetyCheck::kInnovation,
+                        SafetyCheck::kDisagreement, SafetyCheck::kPositionError})
+    EXPECT_TRUE((seen >> int(c)) & 1u) << name(c);
+}
+
 // A damaged cell: the voltage sags below the healthy model's at once, a landing follows.
 TEST(ClosedLoopSafety, ABatterySagLands) {
   const Room room;

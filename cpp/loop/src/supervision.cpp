@@ -192,6 +192,24 @@ SafetyInputs ClosedLoop::safety_inputs(const StateEstimate& e) const {
     in.mcl_fused_disagreement_m = in.estimate_valid ? (p_mcl - e.p_world).head<2>().norm()
                                                     : std::numeric_limits<double>::quiet_NaN();
   }
+  // The innovation: the newest accepted ICP fix (within 0.5 s, carried to now with the
+  // navigator's velocity) against the estimate the controllers read.
+  for (auto it = localizer_.local().rbegin(); it != localizer_.local().rend(); ++it) {
+    if (it->status != LocalStatus::kOk) continue;
+    if (t_s_ - it->t_s <= 0.5 && in.estimate_valid) {
+      const Eigen::Vector2d p_icp =
+          it->pose.head<2>() + nav.v_world().head<2>() * std::max(0.0, t_s_ - it->t_s);
+      in.innovation_m = (p_icp - e.p_world.head<2>()).norm();
+      in.innovation_heading_rad =
+          wrap_angle(it->pose[2] - yaw_of(e.q_world_body.normalized().toRotationMatrix()));
+    }
+    break;
+  }
+  // The safety area: the map's known free space.
+  if (in.estimate_valid) {
+    const Points here = e.p_world.transpose();
+    in.inside_safety_area = map_.occupancy(here)[0] == 0;
+  }
   for (const FaultDrill& f : faults_)
     if (f.kind == FaultKind::kCovarianceGrowth && f.active(t_s_))
       in.position_cov_trace_m2 += f.size * (t_s_ - f.onset_s);

@@ -57,7 +57,7 @@ scenarios:
   - name: kidnapping
     fault: {kind: estimate_jump, onset_s: 14, size: 2.0, direction: [1.0, 1.0, 0.0]}
     expect: failsafe_land
-    detect: [disagreement, position_error]
+    detect: [disagreement, position_error, innovation, safety_area]
     deadline_s: 0.5
   - name: covariance_growth
     fault: {kind: covariance_growth, onset_s: 14, size: 0.5}
