@@ -70,7 +70,12 @@ def read_cloud(path: PathLike) -> Cloud:
         )
     if path.stat().st_size == 0:
         raise ValueError(f"'{path}' is empty")
-    cloud = reader(path)
+    try:
+        cloud = reader(path)
+    except ValueError as error:  # a check deep in a reader (Cloud's own) may not name the file
+        if str(path) in str(error):
+            raise
+        raise ValueError(f"'{path}': {error}") from None
     finite = np.isfinite(cloud.points).all(axis=1)
     if not finite.any():
         raise ValueError(f"'{path}' holds no finite points ({len(cloud)} read, all NaN or inf)")

@@ -16,6 +16,9 @@ from typing import Any, Iterator, Optional, Union
 import numpy as np
 
 from dronument.io.flight import Flight
+from dronument.io.mcap import check_mcap
+from dronument.io.ros1bag import MAGIC as ROS1_MAGIC
+from dronument.io.ros1bag import Ros1Bag
 
 PathLike = Union[str, Path]
 TOPICS = {
@@ -254,44 +257,102 @@ def read_flight(
     if unknown:
         raise ValueError(f"unknown stream name(s) {unknown}; streams: {sorted(TOPICS)}")
     names = {**TOPICS, **(topics or {})}
-    from rosbags.highlevel import AnyReader
-
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no flight log at '{path}'")
+    reader = _open_bag(path)
+    try:
+        streams, imu_topics = _read_streams(reader, path, names, require)
+    finally:
+        reader.close()
+    try:
+        return _assemble(streams, imu_topics, names)
+    except (ValueError, TypeError, AttributeError, IndexError, KeyError, OverflowError) as error:
+        raise ValueError(
+            f"'{path}' holds messages that do not make a flight: {type(error).__name__}: {error}"
+        ) from None
+
+
+#: What a bag's own reader may raise for a damaged file (rosbags' ReaderError is an Exception).
+_BAG_ERRORS = (Exception,)
+
+
+def _open_bag(path: Path) -> Any:
+    """A reader over the bag: ROS 1 .bag files through :class:`Ros1Bag`, ROS 2 bag folders (MCAP
+    or SQLite) through rosbags, after their MCAP files are checked."""
+    if path.is_file():
+        with open(path, "rb") as f:
+            magic = f.read(len(ROS1_MAGIC))
+        if magic == ROS1_MAGIC:
+            return Ros1Bag(path)
+    for mcap in sorted(path.glob("*.mcap")) if path.is_dir() else [path]:
+        if mcap.suffix == ".mcap":
+            check_mcap(mcap)
+    from rosbags.highlevel import AnyReader
+
     try:
         reader = AnyReader([path], default_typestore=_typestore())
         reader.open()
-    except Exception as error:
-        raise ValueError(f"'{path}' is not a readable ROS bag: {error}") from None
-    try:
-        available = {c.topic: c for c in reader.connections}
-        imu_topics = sorted(
-            t
-            for t in available
-            if t.startswith(names["imu"]) and available[t].msgtype.endswith("Imu")
+    except MemoryError:
+        raise
+    except _BAG_ERRORS as error:
+        raise ValueError(
+            f"'{path}' is not a readable ROS bag: {type(error).__name__}: {error}"
+        ) from None
+    return reader
+
+
+def _read_streams(
+    reader: Any, path: Path, names: dict[str, str], require: tuple[str, ...]
+) -> tuple[dict[str, list[Any]], list[str]]:
+    """The deserialized messages of every stream a flight is made of, per topic."""
+    available = {c.topic: c for c in reader.connections}
+    imu_topics = sorted(
+        t for t in available if t.startswith(names["imu"]) and available[t].msgtype.endswith("Imu")
+    )
+    present = {k for k in ("scan", "range_down", "range_up", "truth") if names[k] in available}
+    if imu_topics:
+        present.add("imu")
+    missing = [k for k in require if k not in present]
+    if missing:
+        raise ValueError(
+            f"'{path}' lacks the stream(s) {missing} (topics "
+            f"{[names.get(k, k) for k in missing]}); it has {sorted(available)}"
         )
-        present = {k for k in ("scan", "range_down", "range_up", "truth") if names[k] in available}
-        if imu_topics:
-            present.add("imu")
-        missing = [k for k in require if k not in present]
-        if missing:
-            raise ValueError(
-                f"'{path}' lacks the stream(s) {missing} (topics "
-                f"{[names.get(k, k) for k in missing]}); it has {sorted(available)}"
-            )
-        wanted = {
-            names[k] for k in present | {"meta", "depth"} if k != "imu" and names[k] in available
-        } | set(imu_topics)
-        streams: dict[str, list[Any]] = {names[k]: [] for k in TOPICS if k != "imu"}
-        streams.update({t: [] for t in wanted})
+    wanted = {
+        names[k] for k in present | {"meta", "depth"} if k != "imu" and names[k] in available
+    } | set(imu_topics)
+    streams: dict[str, list[Any]] = {names[k]: [] for k in TOPICS if k != "imu"}
+    streams.update({t: [] for t in wanted})
+    try:
         for connection, _, raw in reader.messages(
             connections=[c for c in reader.connections if c.topic in wanted]
         ):
             streams[connection.topic].append(reader.deserialize(raw, connection.msgtype))
-    finally:
-        reader.close()
-    return _assemble(streams, imu_topics, names)
+    except MemoryError:
+        raise
+    except ValueError as error:
+        if str(path) in str(error):
+            raise
+        raise ValueError(f"'{path}' has a damaged message: {error}") from None
+    except _BAG_ERRORS as error:
+        raise ValueError(
+            f"'{path}' has a damaged message or record: {type(error).__name__}: {error}"
+        ) from None
+    return streams, imu_topics
+
+
+def _meta(messages: list[Any]) -> dict[str, Any]:
+    """The flight's metadata from the first message of the meta topic (JSON in a String)."""
+    if not messages:
+        return {"simulated": False}
+    try:
+        meta = json.loads(messages[0].data)
+    except (json.JSONDecodeError, RecursionError) as error:
+        raise ValueError(f"the {TOPICS['meta']} message is not JSON: {error}") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"the {TOPICS['meta']} message holds a {type(meta).__name__}, not a dict")
+    return meta
 
 
 def _rows(values: list, width: int, dtype=np.float64) -> np.ndarray:
@@ -306,11 +367,7 @@ def _assemble(
     streams: dict[str, list[Any]], imu_topics: list[str], names: dict[str, str]
 ) -> Flight:
     scans = streams.get(names["scan"], [])
-    meta = (
-        json.loads(streams[names["meta"]][0].data)
-        if streams.get(names["meta"])
-        else {"simulated": False}
-    )
+    meta = _meta(streams.get(names["meta"], []))
 
     def ranges(key):
         msgs = streams.get(names[key], [])

@@ -36,6 +36,10 @@ def _header(raw: bytes, path: Path) -> tuple[dict[str, list[str]], int]:
         if not line or line.startswith("#"):
             continue
         key, *values = line.split()
+        if not values:
+            raise ValueError(
+                f"'{path}' has an invalid PCD header: the line '{key[:20]}' has no value"
+            )
         header[key.upper()] = values
         if key.upper() == "DATA":
             return header, pos
@@ -43,39 +47,62 @@ def _header(raw: bytes, path: Path) -> tuple[dict[str, list[str]], int]:
             raise ValueError(f"'{path}' is not a PCD file: unexpected header line '{line[:40]}'")
 
 
+MAX_COUNT = 4096  #: the most values one PCD field may hold per point
+LZF_MAX_RATIO = 150  #: LZF turns a byte of input into at most ~132 bytes of output
+FIELDS_USED = ("x", "y", "z", "intensity", "rgb")
+
+
 def _dtype(header: dict[str, list[str]], path: Path) -> np.dtype:
     try:
         fields, sizes, types = header["FIELDS"], [int(s) for s in header["SIZE"]], header["TYPE"]
         counts = [int(c) for c in header.get("COUNT", ["1"] * len(fields))]
-        parts = []
-        for name, size, kind, count in zip(fields, sizes, types, counts):
-            base = _TYPES[(kind.upper(), size)]
-            parts.append((name, base) if count == 1 else (name, base, (count,)))
-        return np.dtype(parts)
-    except (KeyError, ValueError) as error:
+    except KeyError as error:
+        raise ValueError(f"'{path}' has an invalid PCD header: no {error} line") from None
+    except ValueError as error:
         raise ValueError(f"'{path}' has an invalid PCD header: {error}") from None
+    if not (len(fields) == len(sizes) == len(types) == len(counts)) or not fields:
+        raise ValueError(
+            f"'{path}' has an invalid PCD header: FIELDS, SIZE, TYPE and COUNT give "
+            f"{len(fields)}, {len(sizes)}, {len(types)} and {len(counts)} entries"
+        )
+    parts, seen = [], set()
+    for i, (name, size, kind, count) in enumerate(zip(fields, sizes, types, counts)):
+        base = _TYPES.get((kind.upper(), size))
+        if base is None:
+            raise ValueError(f"'{path}' has an invalid PCD header: no type {kind} of size {size}")
+        if not 1 <= count <= MAX_COUNT or (name in FIELDS_USED and count != 1):
+            raise ValueError(
+                f"'{path}' has an invalid PCD header: field {name} has COUNT {count} (1 .. "
+                f"{MAX_COUNT}; 1 for {', '.join(FIELDS_USED)})"
+            )
+        name = f"_padding{i}" if name == "_" else name  # PCL names every padding field '_'
+        if name in seen:
+            raise ValueError(f"'{path}' has an invalid PCD header: field {name} appears twice")
+        seen.add(name)
+        parts.append((name, base) if count == 1 else (name, base, (count,)))
+    return np.dtype(parts)
+
+
+def _count(header: dict[str, list[str]], path: Path) -> int:
+    """The point count: POINTS, else WIDTH x HEIGHT."""
+
+    def number(key: str, default: str) -> int:
+        value = (header.get(key) or [default])[0]
+        if not value.isdigit():
+            raise ValueError(f"'{path}' has an invalid PCD header: {key} '{value[:20]}'")
+        return int(value)
+
+    return number("POINTS", "0") or number("WIDTH", "0") * number("HEIGHT", "1")
 
 
 def read(path: Path) -> Cloud:
     raw = path.read_bytes()
     header, pos = _header(raw, path)
     dtype = _dtype(header, path)
-    n = int(header.get("POINTS", [0])[0]) or int(header.get("WIDTH", [0])[0]) * int(
-        header.get("HEIGHT", [1])[0]
-    )
+    n = _count(header, path)
     kind = header["DATA"][0].lower()
     if kind == "ascii":
-        rows = raw[pos:].decode("ascii", errors="replace").split()
-        flat = len(dtype.names) if all(dtype[f].shape == () for f in dtype.names) else None
-        if flat is None:
-            raise ValueError(f"'{path}': ascii PCD with array fields is not supported")
-        try:
-            table = np.array(rows, dtype=np.float64).reshape(-1, flat)
-        except ValueError:
-            raise ValueError(f"'{path}': ascii PCD data is truncated or not numeric") from None
-        if len(table) < n:
-            raise ValueError(f"'{path}' is truncated: {len(table)} of {n} points")
-        data = {name: table[:n, i] for i, name in enumerate(dtype.names)}
+        data = _read_ascii(raw, pos, dtype, n, path)
     elif kind == "binary":
         if len(raw) - pos < n * dtype.itemsize:
             raise ValueError(
@@ -86,7 +113,7 @@ def read(path: Path) -> Cloud:
     elif kind == "binary_compressed":
         data = _read_compressed(raw, pos, dtype, n, path)
     else:
-        raise ValueError(f"'{path}': unknown PCD DATA kind '{kind}'")
+        raise ValueError(f"'{path}': unknown PCD DATA kind '{kind[:20]}'")
     missing = {"x", "y", "z"} - set(data)
     if missing:
         raise ValueError(f"'{path}' has no {'/'.join(sorted(missing))} field")
@@ -101,6 +128,19 @@ def read(path: Path) -> Cloud:
     return Cloud(points=points, intensity=intensity, colour=colour, source=str(path))
 
 
+def _read_ascii(raw: bytes, pos: int, dtype: np.dtype, n: int, path: Path) -> dict:
+    if any(dtype[f].shape != () for f in dtype.names):
+        raise ValueError(f"'{path}': ascii PCD with array fields is not supported")
+    rows = raw[pos:].decode("ascii", errors="replace").split()
+    try:
+        table = np.array(rows, dtype=np.float64).reshape(-1, len(dtype.names))
+    except ValueError:
+        raise ValueError(f"'{path}': ascii PCD data is truncated or not numeric") from None
+    if len(table) < n:
+        raise ValueError(f"'{path}' is truncated: {len(table)} of {n} points")
+    return {name: table[:n, i] for i, name in enumerate(dtype.names)}
+
+
 def _read_compressed(raw: bytes, pos: int, dtype: np.dtype, n: int, path: Path) -> dict:
     from dronument import _core
 
@@ -112,6 +152,11 @@ def _read_compressed(raw: bytes, pos: int, dtype: np.dtype, n: int, path: Path) 
         raise ValueError(f"'{path}' is truncated: {len(body)} of {compressed} compressed bytes")
     if uncompressed != n * dtype.itemsize:
         raise ValueError(f"'{path}': compressed size {uncompressed} does not match {n} points")
+    if uncompressed > LZF_MAX_RATIO * compressed + 64:
+        raise ValueError(
+            f"'{path}' is corrupt: {compressed} LZF bytes cannot hold the {uncompressed} bytes "
+            f"its block declares (at most {LZF_MAX_RATIO} : 1)"
+        )
     try:
         plain = _core.lzf_decompress(body, uncompressed)
     except RuntimeError as error:

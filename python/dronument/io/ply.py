@@ -35,27 +35,10 @@ def read(path: Path) -> Cloud:
     if not raw.startswith(b"ply"):
         raise ValueError(f"'{path}' is not a PLY file (no 'ply' magic)")
     end = raw.find(b"end_header")
-    if end < 0:
-        raise ValueError(f"'{path}' is not a PLY file: no end_header")
-    body = raw.index(b"\n", end) + 1
-    fmt, elements = None, []  # elements: (name, count, [(prop, type)])
-    for line in raw[:end].decode("ascii", errors="replace").splitlines()[1:]:
-        words = line.split()
-        if not words or words[0] in ("comment", "obj_info"):
-            continue
-        if words[0] == "format":
-            fmt = words[1]
-        elif words[0] == "element":
-            elements.append((words[1], int(words[2]), []))
-        elif words[0] == "property" and elements:
-            if words[1] == "list":
-                elements[-1][2].append((words[-1], "list"))
-            else:
-                if words[1] not in _TYPES:
-                    raise ValueError(f"'{path}': unknown PLY property type '{words[1]}'")
-                elements[-1][2].append((words[2], words[1]))
-    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
-        raise ValueError(f"'{path}': unknown PLY format '{fmt}'")
+    body = raw.find(b"\n", end) + 1
+    if end < 0 or body == 0:
+        raise ValueError(f"'{path}' is not a PLY file: no end_header line")
+    fmt, elements = _header(raw[:end].decode("ascii", errors="replace"), path)
     offset = body
     for name, count, props in elements:
         if name == "vertex":
@@ -65,13 +48,59 @@ def read(path: Path) -> Cloud:
                 f"'{path}': elements before 'vertex' must be fixed-size binary to be skipped"
             )
         offset += count * sum(np.dtype(_TYPES[t]).itemsize for _, t in props)
+        if offset > len(raw):
+            raise ValueError(
+                f"'{path}' is truncated: the element '{name}' of {count} entries before the "
+                f"vertices runs past the end of the file ({len(raw)} bytes)"
+            )
     raise ValueError(f"'{path}' has no vertex element")
+
+
+def _header(text: str, path: Path) -> tuple[str, list[tuple[str, int, list[tuple[str, str]]]]]:
+    """The format and the elements (name, count, [(property, type)]) of a PLY header."""
+    fmt, elements = None, []
+    for number, line in enumerate(text.splitlines()[1:], start=2):
+        words = line.split()
+        if not words or words[0] in ("comment", "obj_info"):
+            continue
+        where = f"'{path}', header line {number} '{line.strip()[:40]}'"
+        if words[0] == "format":
+            if len(words) < 2:
+                raise ValueError(f"{where}: the format line names no format")
+            fmt = words[1]
+        elif words[0] == "element":
+            if len(words) != 3 or not words[2].isdigit():
+                raise ValueError(f"{where}: expected 'element <name> <count>'")
+            elements.append((words[1], int(words[2]), []))
+        elif words[0] == "property" and elements:
+            elements[-1][2].append(_property(words, where))
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        raise ValueError(f"'{path}': unknown PLY format '{fmt}'")
+    for name, _, props in elements:
+        names = [n for n, _ in props]
+        if len(set(names)) != len(names):
+            raise ValueError(f"'{path}': the element '{name}' repeats a property name")
+    return fmt, elements
+
+
+def _property(words: list[str], where: str) -> tuple[str, str]:
+    if len(words) >= 2 and words[1] == "list":
+        if len(words) != 5:
+            raise ValueError(f"{where}: expected 'property list <count type> <type> <name>'")
+        return words[-1], "list"
+    if len(words) != 3:
+        raise ValueError(f"{where}: expected 'property <type> <name>'")
+    if words[1] not in _TYPES:
+        raise ValueError(f"{where}: unknown PLY property type '{words[1]}'")
+    return words[2], words[1]
 
 
 def _vertices(raw: bytes, offset: int, fmt: str, count: int, props, path: Path) -> Cloud:
     if any(t == "list" for _, t in props):
         raise ValueError(f"'{path}': list properties in the vertex element are not supported")
     names = [n for n, _ in props]
+    if count == 0 or not names:
+        raise ValueError(f"'{path}' has no vertices (an empty vertex element)")
     if fmt == "ascii":
         lines = raw[offset:].decode("ascii", errors="replace").split("\n")
         try:
@@ -109,6 +138,12 @@ def _vertices(raw: bytes, offset: int, fmt: str, count: int, props, path: Path) 
         origins = _station_origins(path)
         if len(origins):  # indices mean something only with the scanner positions beside them
             station = np.asarray(data["station"], np.int32)
+            if station.min(initial=-1) < -1 or station.max(initial=-1) >= len(origins):
+                raise ValueError(
+                    f"'{path}': station indices {station.min()} .. {station.max()} do not all "
+                    f"name one of the {len(origins)} scanner positions in its .stations.json "
+                    "(-1 for none)"
+                )
     return Cloud(
         points=points,
         intensity=intensity,
@@ -129,7 +164,7 @@ def _station_origins(path: Path) -> np.ndarray:
         return np.asarray(json.loads(sidecar.read_text())["station_origins_m"], np.float64).reshape(
             -1, 3
         )
-    except (ValueError, KeyError, TypeError) as error:
+    except (ValueError, KeyError, TypeError, RecursionError) as error:
         raise ValueError(
             f"'{sidecar}' is not a stations file (station_origins_m: K x 3): {error}"
         ) from None

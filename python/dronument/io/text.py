@@ -10,7 +10,7 @@ import numpy as np
 
 from dronument.io.cloud import Cloud
 
-_TOKEN = r"[-+]?((\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|nan|inf)"
+_TOKEN = r"[-+]?((\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?|nan|inf)"
 _NUMBER = re.compile(rf"^[\s,;]*{_TOKEN}([\s,;]+{_TOKEN})*[\s,;]*$", re.IGNORECASE)
 
 
