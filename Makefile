@@ -12,12 +12,13 @@ PY_TOOLS := "scikit-build-core>=0.10" "pybind11>=2.12" "cmake>=3.18" ninja
 SOURCES := $(shell find cpp bindings python -type f -not -path '*/__pycache__/*') CMakeLists.txt pyproject.toml
 CPP_TEST_SOURCES := $(shell find tests/cpp -type f)
 
-.PHONY: help setup demo test lint test-cpp test-python bench format clean
+.PHONY: help setup demo test lint test-cpp test-python bench fuzz format clean
 
 help:
 	@echo "make demo   set up, then run the demo on the default church (output in out/demo)"
 	@echo "make test   set up, then lint and run the C++ (ctest) and Python (pytest) tests"
 	@echo "make bench  set up, then run the benchmarks into bench/results.json"
+	@echo "make fuzz   set up, then fuzz every reader for FUZZ_SECONDS each (default 60)"
 
 $(STAMPS)/debian: Makefile
 	@mkdir -p $(STAMPS)
@@ -62,7 +63,7 @@ test-python: setup
 	$(PY) -m pytest
 
 CPP_FILES = $$(find cpp bindings tests/cpp -name '*.hpp' -o -name '*.cpp')
-PY_DIRS := python tests examples bench notebooks
+PY_DIRS := python tests examples bench notebooks fuzz
 
 lint: $(STAMPS)/venv
 	$(VENV)/bin/ruff check $(PY_DIRS)
@@ -76,6 +77,15 @@ BENCH_BASELINES := rotorpy==3.0.0 osqp==1.1.3
 bench: setup
 	$(PY) -m pip install -q $(BENCH_BASELINES)
 	$(PY) bench/run.py --output bench/results.json
+
+FUZZ_SECONDS ?= 60
+FUZZ_TARGETS ?=
+FUZZ_SEED ?= 0
+
+# Seeded mutation fuzzing of every reader (see fuzz/README.md); failing inputs land in
+# fuzz/regressions/, which the tests replay. FUZZ_TARGETS=bt,dmap picks targets.
+fuzz: setup
+	$(PY) fuzz/run.py --seconds $(FUZZ_SECONDS) --seed $(FUZZ_SEED) $(if $(FUZZ_TARGETS),--targets $(FUZZ_TARGETS))
 
 format: $(STAMPS)/venv
 	$(VENV)/bin/ruff format $(PY_DIRS)

@@ -127,7 +127,11 @@ def test_a_large_pruned_leaf_is_not_expanded_into_a_cloud(tmp_path):
 @pytest.mark.parametrize(
     "name, content, message",
     [
-        ("n.pcd", b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS\nDATA\n", "POINTS' has no value"),
+        (
+            "n.pcd",
+            b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS\nDATA\n",
+            "POINTS' has no value",
+        ),
         ("c.pcd", b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F\nPOINTS 1\nDATA ascii\n1 2 3", "entries"),
         (
             "z.pcd",

@@ -4,13 +4,17 @@
 The public header block is checked here before laspy reads the file, so that its counts cannot
 make laspy allocate or loop beyond what the file holds: the point data must start inside the
 file after the header and its variable-length records, the points of a LAS file must fit in it,
-and a LAZ file may declare at most LAZ_MAX_POINTS_PER_BYTE points per byte of point data.
+and a LAZ file may declare at most LAZ_MAX_POINTS_PER_BYTE points per byte of point data, needs a
+laszip record whose items make up the point record and a chunk table inside the file. LAZ is
+decompressed by lazrs' sequential decompressor: the parallel one sizes its buffers from the
+chunk table's entries, which a damaged file can make terabytes large (the process aborts).
 """
 
 from __future__ import annotations
 
 import struct
 from pathlib import Path
+from typing import BinaryIO, Optional
 
 import numpy as np
 
@@ -23,9 +27,15 @@ EVLR_HEADER_BYTES = 60
 LAZ_MAX_POINTS_PER_BYTE = 200
 
 
-def _check_header(raw: bytes, size: int, path: Path) -> None:
-    """Check the counts and offsets of a LAS/LAZ public header block (`raw`, its first bytes)
-    against the file's size."""
+LASZIP_USER_ID = b"laszip encoded"
+LASZIP_RECORD_ID = 22204
+
+
+def _check_header(f: BinaryIO, size: int, path: Path) -> None:
+    """Check the counts and offsets of a LAS/LAZ file against its size: the public header
+    block, the variable-length records before the point data, the extended ones after it and,
+    for LAZ, the laszip record and the chunk table."""
+    raw = f.read(375)
     if len(raw) < HEADER_MIN_BYTES or not raw.startswith(b"LASF"):
         raise ValueError(
             f"'{path}' is not a readable LAS/LAZ file: no LASF header block ({size} bytes)"
@@ -40,31 +50,103 @@ def _check_header(raw: bytes, size: int, path: Path) -> None:
             f"'{path}' is not a readable LAS/LAZ file: header of {header_size} bytes, point data "
             f"at byte {point_offset}, file of {size} bytes"
         )
-    if vlrs * VLR_HEADER_BYTES > point_offset - header_size:
-        raise ValueError(
-            f"'{path}' is not a readable LAS/LAZ file: {vlrs} variable-length records cannot "
-            f"fit in the {point_offset - header_size} bytes before the point data"
-        )
+    laszip = _check_vlrs(f, header_size, point_offset, vlrs, path)
     count = legacy_count
     if (major, minor) == (1, 4) and header_size >= 375 and len(raw) >= 255:
         evlr_start, evlrs, count_64 = struct.unpack_from("<QIQ", raw, 235)
         count = count_64 or legacy_count
-        if evlrs and evlr_start + evlrs * EVLR_HEADER_BYTES > size:
-            raise ValueError(
-                f"'{path}' is not a readable LAS/LAZ file: {evlrs} extended variable-length "
-                f"records at byte {evlr_start} run past the end of the file ({size} bytes)"
-            )
+        if evlrs:
+            _check_evlrs(f, evlr_start, evlrs, size, path)
     data_bytes = size - point_offset
     compressed = bool(point_format & 0xC0) or path.suffix.lower() == ".laz"
-    if compressed and count > LAZ_MAX_POINTS_PER_BYTE * data_bytes:
-        raise ValueError(
-            f"'{path}' is not a readable LAZ file: {count} points declared for {data_bytes} bytes "
-            f"of compressed point data (at most {LAZ_MAX_POINTS_PER_BYTE} per byte)"
-        )
-    if not compressed and count * record_length > data_bytes:
+    if compressed:
+        if count > LAZ_MAX_POINTS_PER_BYTE * data_bytes:
+            raise ValueError(
+                f"'{path}' is not a readable LAZ file: {count} points declared for {data_bytes} "
+                f"bytes of compressed point data (at most {LAZ_MAX_POINTS_PER_BYTE} per byte)"
+            )
+        if laszip is None:
+            raise ValueError(f"'{path}' is compressed but has no laszip record")
+        _check_laszip(laszip, record_length, f, point_offset, size, path)
+    elif count * record_length > data_bytes:
         raise ValueError(
             f"'{path}' is truncated: {count} points of {record_length} bytes declared, "
             f"{data_bytes} bytes of point data"
+        )
+
+
+def _check_vlrs(f: BinaryIO, start: int, end: int, count: int, path: Path) -> Optional[bytes]:
+    """Walk the variable-length records between the header and the point data; returns the
+    laszip record's data if there is one."""
+    pos, laszip = start, None
+    for i in range(count):
+        f.seek(pos)
+        head = f.read(VLR_HEADER_BYTES)
+        length = struct.unpack_from("<H", head, 20)[0] if len(head) == VLR_HEADER_BYTES else 0
+        if len(head) < VLR_HEADER_BYTES or pos + VLR_HEADER_BYTES + length > end:
+            raise ValueError(
+                f"'{path}' is not a readable LAS/LAZ file: variable-length record {i} of "
+                f"{count} runs past the start of the point data (byte {end})"
+            )
+        if head[2:18].rstrip(b"\0") == LASZIP_USER_ID and head[18:20] == b"\xbc\x56":
+            laszip = f.read(length)
+        pos += VLR_HEADER_BYTES + length
+    return laszip
+
+
+def _check_evlrs(f: BinaryIO, pos: int, count: int, size: int, path: Path) -> None:
+    """Walk the extended variable-length records after the point data."""
+    for i in range(count):
+        head = b""
+        if pos + EVLR_HEADER_BYTES <= size:
+            f.seek(pos)
+            head = f.read(EVLR_HEADER_BYTES)
+        length = struct.unpack_from("<Q", head, 20)[0] if len(head) == EVLR_HEADER_BYTES else 0
+        if len(head) < EVLR_HEADER_BYTES or pos + EVLR_HEADER_BYTES + length > size:
+            raise ValueError(
+                f"'{path}' is not a readable LAS/LAZ file: extended variable-length record {i} "
+                f"of {count} at byte {pos} runs past the end of the file ({size} bytes)"
+            )
+        pos += EVLR_HEADER_BYTES + length
+
+
+def _check_laszip(
+    record: bytes, record_length: int, f: BinaryIO, point_offset: int, size: int, path: Path
+) -> None:
+    """The laszip record (compressor, chunk size, items) and the chunk table it points to."""
+    bad = f"'{path}' is not a readable LAZ file: its laszip record"
+    if len(record) < 34:
+        raise ValueError(f"{bad} is {len(record)} bytes long")
+    compressor, _, _, _, _, _, chunk_size = struct.unpack_from("<HHBBHII", record, 0)
+    (items,) = struct.unpack_from("<H", record, 32)
+    if len(record) != 34 + 6 * items or items == 0:
+        raise ValueError(f"{bad} declares {items} items in {len(record)} bytes")
+    sizes = [struct.unpack_from("<HHH", record, 34 + 6 * i) for i in range(items)]
+    if compressor not in (1, 2, 3) or chunk_size == 0:
+        raise ValueError(f"{bad} has compressor {compressor} and chunk size {chunk_size}")
+    if sum(item_size for _, item_size, _ in sizes) != record_length:
+        raise ValueError(
+            f"{bad}'s items do not add up to the point record of {record_length} bytes"
+        )
+    f.seek(point_offset)
+    head = f.read(8)
+    if len(head) < 8:
+        raise ValueError(f"'{path}' is truncated: no LAZ chunk table offset")
+    (table,) = struct.unpack("<q", head)
+    if table == -1 or compressor != 2:
+        return
+    entry = b""
+    if point_offset + 8 <= table <= size - 8:
+        f.seek(table)
+        entry = f.read(8)
+    if len(entry) < 8:
+        raise ValueError(
+            f"'{path}' is not a readable LAZ file: its chunk table at {table} is not in the file"
+        )
+    _, chunks = struct.unpack("<II", entry)
+    if chunks > size - point_offset:
+        raise ValueError(
+            f"'{path}' is not a readable LAZ file: {chunks} chunks in {size - point_offset} bytes"
         )
 
 
@@ -74,19 +156,21 @@ def read(path: Path) -> Cloud:
     except ImportError as error:  # pragma: no cover - laspy is a dependency
         raise ImportError("reading LAS/LAZ needs laspy: pip install 'laspy[lazrs]'") from error
     with open(path, "rb") as f:
-        _check_header(f.read(375), path.stat().st_size, path)
+        _check_header(f, path.stat().st_size, path)
     try:
-        las = laspy.read(str(path))
+        las = laspy.read(str(path), laz_backend=laspy.LazBackend.Lazrs)  # see _check_header
         points = np.stack([np.asarray(las.x), np.asarray(las.y), np.asarray(las.z)], axis=1)
         names = set(las.point_format.dimension_names)
         intensity = np.asarray(las.intensity, np.float32) if "intensity" in names else None
         rgb = None
         if {"red", "green", "blue"} <= names:
             rgb = np.stack([np.asarray(las.red), np.asarray(las.green), np.asarray(las.blue)], 1)
-    except MemoryError:
+    except (MemoryError, KeyboardInterrupt, SystemExit):
         raise
-    except Exception as error:  # laspy and lazrs raise many types for a damaged file
-        raise ValueError(f"'{path}' is not a readable LAS/LAZ file: {error}") from None
+    except BaseException as error:  # laspy raises many types; lazrs panics (BaseException)
+        raise ValueError(
+            f"'{path}' is not a readable LAS/LAZ file: {type(error).__name__}: {error}"
+        ) from None
     colour = None
     if rgb is not None:
         colour = (rgb >> 8).astype(np.uint8) if rgb.max(initial=0) > 255 else rgb.astype(np.uint8)

@@ -12,7 +12,7 @@ from pathlib import Path
 MAGIC = b"\x89MCAP0\r\n"
 MAX_CHUNK_BYTES = 1 << 30  #: the largest uncompressed chunk accepted
 MAX_CHUNK_RATIO = 1000  #: zstd and lz4 chunks of real messages shrink far less than this
-_CHUNK, _CHUNK_INDEX, _FOOTER = 0x06, 0x08, 0x02
+_CHUNK, _MESSAGE_INDEX, _CHUNK_INDEX, _FOOTER, _SUMMARY_OFFSET = 0x06, 0x07, 0x08, 0x02, 0x0E
 
 
 def _string(content: bytes, pos: int, where: str) -> tuple[str, int]:
@@ -51,12 +51,16 @@ def _chunk(content: bytes, where: str) -> None:
     _sizes(compression, records, uncompressed, where)
 
 
-def _chunk_index(content: bytes, size: int, where: str) -> None:
+def _chunk_index(content: bytes, records: dict[int, int], where: str) -> None:
     if len(content) < 36:
         raise ValueError(f"{where}: a chunk index record is cut off")
     start, length, offsets = struct.unpack_from("<QQI", content, 16)
-    if start + length > size:
-        raise ValueError(f"{where}: a chunk index points past the end of the file")
+    if records.get(start) != _CHUNK or offsets % 10 or 36 + offsets > len(content):
+        raise ValueError(f"{where}: a chunk index does not point at a chunk record")
+    for i in range(offsets // 10):
+        (_, offset) = struct.unpack_from("<HQ", content, 36 + 10 * i)
+        if records.get(offset) != _MESSAGE_INDEX:
+            raise ValueError(f"{where}: a chunk index does not point at a message index")
     pos = 36 + offsets + 8
     compression, pos = _string(content, pos, where)
     if pos + 16 > len(content):
@@ -68,10 +72,13 @@ def _chunk_index(content: bytes, size: int, where: str) -> None:
 
 
 def check_mcap(path: Path) -> None:
-    """Raise ValueError naming the file and the record if its structure is damaged."""
+    """Raise ValueError naming the file and the record if its structure is damaged: a record
+    past the end, a chunk that inflates too far, an index or footer that points anywhere but at
+    the start of a record of the right kind."""
     data = path.read_bytes()
     if not data.startswith(MAGIC):
         raise ValueError(f"'{path}' is not an MCAP file (no MCAP magic)")
+    records: dict[int, int] = {}  # start -> opcode
     pos, size = len(MAGIC), len(data)
     while True:
         where = f"'{path}', record at byte {pos}"
@@ -80,15 +87,24 @@ def check_mcap(path: Path) -> None:
         opcode, length = data[pos], struct.unpack_from("<Q", data, pos + 1)[0]
         if pos + 9 + length > size:
             raise ValueError(f"{where}: a record of {length} bytes runs past the end ({size})")
+        records[pos] = opcode
         content = data[pos + 9 : pos + 9 + length]
         if opcode == _CHUNK:
             _chunk(content, where)
         elif opcode == _CHUNK_INDEX:
-            _chunk_index(content, size, where)
+            _chunk_index(content, records, where)
         elif opcode == _FOOTER:
-            if length < 16 or max(struct.unpack_from("<QQ", content)) > size:
-                raise ValueError(f"{where}: the footer points past the end of the file")
+            _footer(content, records, where)
             if data[pos + 9 + length :] != MAGIC:
                 raise ValueError(f"'{path}' does not end with the MCAP magic after its footer")
             return
         pos += 9 + length
+
+
+def _footer(content: bytes, records: dict[int, int], where: str) -> None:
+    if len(content) < 16:
+        raise ValueError(f"{where}: the footer record is cut off")
+    summary, summary_offsets = struct.unpack_from("<QQ", content)
+    for offset in (summary, summary_offsets):
+        if offset and offset not in records:
+            raise ValueError(f"{where}: the footer points at byte {offset}, not at a record")

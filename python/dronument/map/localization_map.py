@@ -228,7 +228,8 @@ def _meta(raw: bytes, path: Path) -> dict[str, Any]:
 
 def _number(obj: dict[str, Any], key: str, path: Path, positive: bool = False) -> float:
     value = obj.get(key)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if not (number and abs(value) < 1e300):  # also NaN, inf and integers beyond any float
         raise ValueError(f"'{path}': meta.json's {key} must be a finite number, got {value!r}")
     if positive and value <= 0:
         raise ValueError(f"'{path}': meta.json's {key} must be positive, got {value!r}")
@@ -258,8 +259,12 @@ def _read_npy(
             else np.lib.format.read_array_header_2_0
         )
         shape, fortran, stored = reader(stream, max_header_size=_NPY_HEADER_BYTES)
-    except (ValueError, SyntaxError, TypeError, EOFError) as error:
-        raise ValueError(f"'{path}': member {name} is not a .npy array: {error}") from None
+    except (MemoryError, KeyboardInterrupt):
+        raise
+    except Exception as error:  # NumPy's header parser tokenizes and evaluates the header text
+        raise ValueError(
+            f"'{path}': member {name} is not a .npy array: {type(error).__name__}: {error}"
+        ) from None
     width = (3,) if ndim == 2 else ()
     expected = f"{dtype} of shape (N{', 3' if ndim == 2 else ''})"
     if stored != dtype or fortran or len(shape) != ndim or tuple(shape[1:]) != width:
