@@ -199,6 +199,48 @@ def bags(out: dict[str, Path]) -> None:
         shutil.copy(folder / "metadata.yaml", HERE / "corpus" / "bag2_metadata.yaml")
 
 
+def crafted_regressions() -> None:
+    """Inputs crafted to fail the readers as they were (a crash, a memory blow-up, an error that
+    did not name the problem), kept beside the fuzzer's findings in fuzz/regressions/."""
+    import io
+    import zipfile
+
+    found = HERE / "regressions"
+    bt = b"# Octomap OcTree binary file\nid OcTree\n"
+    crafted = {
+        # OctoMap reads `size` from the res line; 0xFF nodes then recurse until the stack ends.
+        "bt/crafted-size-on-res-line.bt": bt + b"res 0.1 size 100\ndata\n" + b"\xff" * 200_000,
+        # One occupied leaf just below the root: 8^15 voxel centres.
+        "bt/crafted-large-leaf.bt": bt + b"size 2\nres 0.1\ndata\n\x02\x00",
+        "bt/crafted-size-without-value.bt": bt + b"size\nres 0.1\ndata\n\x02\x00",
+        # A chain of single children 40 levels deep.
+        "ot/crafted-deep.ot": b"# Octomap OcTree file\nid OcTree\nsize 41\nres 0.1\ndata\n"
+        + (b"\0\0\0\0\x01" * 40)
+        + b"\0\0\0\0\0",
+        "pcd_ascii/crafted-points-without-value.pcd": b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\n"
+        b"TYPE F F F\nPOINTS\nDATA ascii\n1 2 3\n",
+        "ply_binary/crafted-count-past-file.ply": b"ply\nformat binary_little_endian 1.0\n"
+        b"element vertex 4000000000\nproperty double x\nproperty double y\nproperty double z\n"
+        b"end_header\n" + b"\0" * 48,
+    }
+    seed = (HERE / "corpus" / "dmap" / "writer.dmap").read_bytes()
+    with zipfile.ZipFile(io.BytesIO(seed)) as z:
+        members = {info.filename: z.read(info) for info in z.infolist()}
+    huge = members["points.npy"].replace(b"(10, 3)", b"(4000000000000, 3)")
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, body in members.items():
+            z.writestr(name, huge if name == "points.npy" else body)
+    crafted["dmap/crafted-npy-30-tib.dmap"] = out.getvalue()
+    bomb = bytearray(seed)  # points.npy declaring 4 GiB uncompressed in the central directory
+    central = bomb.rfind(b"PK\x01\x02", 0, bomb.rfind(b"points.npy"))
+    struct.pack_into("<I", bomb, central + 24, 0xFFFFFFF0)
+    crafted["dmap/crafted-declared-4-gib.dmap"] = bytes(bomb)
+    for name, data in crafted.items():
+        (found / name).parent.mkdir(parents=True, exist_ok=True)
+        (found / name).write_bytes(data)
+
+
 def main() -> None:
     out = {name: HERE / "corpus" / name for name in TARGETS}
     for folder in out.values():
@@ -206,6 +248,7 @@ def main() -> None:
         folder.mkdir(parents=True)
     for make in (clouds, las, e57, octrees, dmap, trajectories, bags):
         make(out)
+    crafted_regressions()
     total = sum(f.stat().st_size for f in (HERE / "corpus").rglob("*") if f.is_file())
     print(f"corpus: {sum(1 for _ in (HERE / 'corpus').rglob('*.*'))} files, {total} bytes")
 
