@@ -4,8 +4,10 @@
 :mod:`dronument.io.carmen`).
 
 Every survey-cloud reader returns a :class:`dronument.io.cloud.Cloud` in float64, drops
-non-finite points and raises FileNotFoundError for a missing file and ValueError for an
-unreadable one.
+non-finite points and raises FileNotFoundError for a missing file and ValueError naming the file
+and the problem for an unreadable one. Sizes and counts a file states (PLY and PCD element
+counts, LAS point counts and records, octree node streams, bag records and chunks) are checked
+against the file's length before anything is allocated from them.
 """
 
 from __future__ import annotations

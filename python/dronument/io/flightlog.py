@@ -273,7 +273,8 @@ def read_flight(
         ) from None
 
 
-#: What a bag's own reader may raise for a damaged file (rosbags' ReaderError is an Exception).
+#: What rosbags may raise for a damaged bag: its ReaderError and whatever its parsers meet
+#: (struct.error, KeyError, UnicodeDecodeError, JSON and YAML errors, OverflowError, ...).
 _BAG_ERRORS = (Exception,)
 
 
