@@ -94,6 +94,7 @@ def las(out: dict[str, Path]) -> None:
     data14 = laspy.LasData(header14)
     data14.x, data14.y, data14.z = cloud.points[:5].T
     data14.write(out["las"] / "v14.las")
+    data14.write(out["laz"] / "v14.laz")  # layered chunks (compressor 3)
 
 
 def e57(out: dict[str, Path]) -> None:

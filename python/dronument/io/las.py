@@ -133,8 +133,11 @@ def _check_laszip(
     if len(head) < 8:
         raise ValueError(f"'{path}' is truncated: no LAZ chunk table offset")
     (table,) = struct.unpack("<q", head)
-    if table == -1 or compressor != 2:
+    if compressor == 1:  # point-wise compression: no chunks, no chunk table
         return
+    if table == -1 and size >= 8:  # written while streaming: the offset ends the file
+        f.seek(size - 8)
+        (table,) = struct.unpack("<q", f.read(8))
     entry = b""
     if point_offset + 8 <= table <= size - 8:
         f.seek(table)
