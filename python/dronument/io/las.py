@@ -12,7 +12,11 @@ chunk table's entries, which a damaged file can make terabytes large (the proces
 
 from __future__ import annotations
 
+import signal
 import struct
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 from typing import BinaryIO, Optional
 
@@ -27,14 +31,17 @@ EVLR_HEADER_BYTES = 60
 LAZ_MAX_POINTS_PER_BYTE = 200
 
 
+LAZ_CHILD_SLACK_BYTES = 512 << 20  #: memory for laspy's own work in the child
+LAZ_CHILD_TIMEOUT_S = 600
 LASZIP_USER_ID = b"laszip encoded"
 LASZIP_RECORD_ID = 22204
 
 
-def _check_header(f: BinaryIO, size: int, path: Path) -> None:
+def _check_header(f: BinaryIO, size: int, path: Path) -> tuple[int, int, bool]:
     """Check the counts and offsets of a LAS/LAZ file against its size: the public header
     block, the variable-length records before the point data, the extended ones after it and,
-    for LAZ, the laszip record and the chunk table."""
+    for LAZ, the laszip record and the chunk table. Returns the point count, the point record
+    length and whether the points are LAZ of layered compression."""
     raw = f.read(375)
     if len(raw) < HEADER_MIN_BYTES or not raw.startswith(b"LASF"):
         raise ValueError(
@@ -67,12 +74,14 @@ def _check_header(f: BinaryIO, size: int, path: Path) -> None:
             )
         if laszip is None:
             raise ValueError(f"'{path}' is compressed but has no laszip record")
-        _check_laszip(laszip, record_length, f, point_offset, size, path)
-    elif count * record_length > data_bytes:
+        layered = _check_laszip(laszip, record_length, f, point_offset, size, path)
+        return count, record_length, layered
+    if count * record_length > data_bytes:
         raise ValueError(
             f"'{path}' is truncated: {count} points of {record_length} bytes declared, "
             f"{data_bytes} bytes of point data"
         )
+    return count, record_length, False
 
 
 def _check_vlrs(f: BinaryIO, start: int, end: int, count: int, path: Path) -> Optional[bytes]:
@@ -112,8 +121,9 @@ def _check_evlrs(f: BinaryIO, pos: int, count: int, size: int, path: Path) -> No
 
 def _check_laszip(
     record: bytes, record_length: int, f: BinaryIO, point_offset: int, size: int, path: Path
-) -> None:
-    """The laszip record (compressor, chunk size, items) and the chunk table it points to."""
+) -> bool:
+    """The laszip record (compressor, chunk size, items) and the chunk table it points to; True
+    for layered compression (compressor 3)."""
     bad = f"'{path}' is not a readable LAZ file: its laszip record"
     if len(record) < 34:
         raise ValueError(f"{bad} is {len(record)} bytes long")
@@ -134,7 +144,7 @@ def _check_laszip(
         raise ValueError(f"'{path}' is truncated: no LAZ chunk table offset")
     (table,) = struct.unpack("<q", head)
     if compressor == 1:  # point-wise compression: no chunks, no chunk table
-        return
+        return False
     if table == -1 and size >= 8:  # written while streaming: the offset ends the file
         f.seek(size - 8)
         (table,) = struct.unpack("<q", f.read(8))
@@ -151,32 +161,96 @@ def _check_laszip(
         raise ValueError(
             f"'{path}' is not a readable LAZ file: {chunks} chunks in {size - point_offset} bytes"
         )
+    return compressor == 3
 
 
-def read(path: Path) -> Cloud:
-    try:
-        import laspy
-    except ImportError as error:  # pragma: no cover - laspy is a dependency
-        raise ImportError("reading LAS/LAZ needs laspy: pip install 'laspy[lazrs]'") from error
-    with open(path, "rb") as f:
-        _check_header(f, path.stat().st_size, path)
+def _arrays(path: Path) -> dict[str, np.ndarray]:
+    """x y z (N x 3), intensity and rgb (N x 3) where the point format has them, through laspy."""
+    import laspy
+
     try:
         las = laspy.read(str(path), laz_backend=laspy.LazBackend.Lazrs)  # see _check_header
-        points = np.stack([np.asarray(las.x), np.asarray(las.y), np.asarray(las.z)], axis=1)
+        out = {"points": np.stack([np.asarray(las.x), np.asarray(las.y), np.asarray(las.z)], 1)}
         names = set(las.point_format.dimension_names)
-        intensity = np.asarray(las.intensity, np.float32) if "intensity" in names else None
-        rgb = None
+        if "intensity" in names:
+            out["intensity"] = np.asarray(las.intensity, np.float32)
         if {"red", "green", "blue"} <= names:
-            rgb = np.stack([np.asarray(las.red), np.asarray(las.green), np.asarray(las.blue)], 1)
+            out["rgb"] = np.stack([np.asarray(las[c]) for c in ("red", "green", "blue")], 1)
     except (MemoryError, KeyboardInterrupt, SystemExit):
         raise
     except BaseException as error:  # laspy raises many types; lazrs panics (BaseException)
         raise ValueError(
             f"'{path}' is not a readable LAS/LAZ file: {type(error).__name__}: {error}"
         ) from None
-    colour = None
+    return out
+
+
+def _vm_bytes() -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmSize:"):
+            return int(line.split()[1]) * 1024
+    return 0
+
+
+def _child_main() -> None:
+    """In a child process: read argv[1] into the .npz argv[2] under an address-space limit of
+    argv[3] bytes above what the imports hold; a readable error on stderr and exit 2 if not."""
+    import resource
+
+    path, out, extra = Path(sys.argv[1]), sys.argv[2], int(sys.argv[3])
+    import laspy  # noqa: F401  (before the limit)
+
+    limit = _vm_bytes() + extra
+    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    try:
+        np.savez(out, **_arrays(path))
+    except (ValueError, MemoryError) as error:
+        sys.stderr.write(f"{type(error).__name__}: {error}")
+        sys.exit(2)
+
+
+def _arrays_in_child(path: Path, point_bytes: int) -> dict[str, np.ndarray]:
+    """_arrays in a child process: lazrs' layered decompressor (point formats 6 - 10) sizes its
+    buffers from the layer sizes each chunk states and aborts the process when one cannot be
+    allocated, so it runs under a memory limit of a few times the points' own size."""
+    with tempfile.TemporaryDirectory(prefix="dronument-laz-") as scratch:
+        out = Path(scratch) / "points.npz"
+        extra = 6 * point_bytes + LAZ_CHILD_SLACK_BYTES
+        code = "from dronument.io.las import _child_main; _child_main()"
+        try:
+            done = subprocess.run(
+                [sys.executable, "-c", code, str(path), str(out), str(extra)],
+                capture_output=True,
+                text=True,
+                timeout=LAZ_CHILD_TIMEOUT_S,
+            )
+        except subprocess.TimeoutExpired:
+            raise ValueError(
+                f"'{path}': decompressing its points took over {LAZ_CHILD_TIMEOUT_S} s"
+            ) from None
+        if done.returncode != 0:
+            said = done.stderr.strip().splitlines()[-1:] or [f"exit status {done.returncode}"]
+            if done.returncode < 0:
+                said = [f"the decompressor died ({signal.Signals(-done.returncode).name})"]
+            raise ValueError(f"'{path}' is not a readable LAZ file: {said[0][:300]}")
+        with np.load(out, allow_pickle=False) as arrays:
+            return {name: arrays[name] for name in arrays.files}
+
+
+def read(path: Path) -> Cloud:
+    try:
+        import laspy  # noqa: F401
+    except ImportError as error:  # pragma: no cover - laspy is a dependency
+        raise ImportError("reading LAS/LAZ needs laspy: pip install 'laspy[lazrs]'") from error
+    with open(path, "rb") as f:
+        count, record_length, layered = _check_header(f, path.stat().st_size, path)
+    arrays = _arrays_in_child(path, count * record_length) if layered else _arrays(path)
+    colour, rgb = None, arrays.get("rgb")
     if rgb is not None:
         colour = (rgb >> 8).astype(np.uint8) if rgb.max(initial=0) > 255 else rgb.astype(np.uint8)
     return Cloud(
-        points=points.astype(np.float64), intensity=intensity, colour=colour, source=str(path)
+        points=arrays["points"].astype(np.float64),
+        intensity=arrays.get("intensity"),
+        colour=colour,
+        source=str(path),
     )
