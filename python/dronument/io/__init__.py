@@ -4,8 +4,10 @@
 :mod:`dronument.io.carmen`).
 
 Every survey-cloud reader returns a :class:`dronument.io.cloud.Cloud` in float64, drops
-non-finite points and raises FileNotFoundError for a missing file and ValueError for an
-unreadable one.
+non-finite points and raises FileNotFoundError for a missing file and ValueError naming the file
+and the problem for an unreadable one. Sizes and counts a file states (PLY and PCD element
+counts, LAS point counts and records, octree node streams, bag records and chunks) are checked
+against the file's length before anything is allocated from them.
 """
 
 from __future__ import annotations
@@ -70,7 +72,12 @@ def read_cloud(path: PathLike) -> Cloud:
         )
     if path.stat().st_size == 0:
         raise ValueError(f"'{path}' is empty")
-    cloud = reader(path)
+    try:
+        cloud = reader(path)
+    except ValueError as error:  # a check deep in a reader (Cloud's own) may not name the file
+        if str(path) in str(error):
+            raise
+        raise ValueError(f"'{path}': {error}") from None
     finite = np.isfinite(cloud.points).all(axis=1)
     if not finite.any():
         raise ValueError(f"'{path}' holds no finite points ({len(cloud)} read, all NaN or inf)")
