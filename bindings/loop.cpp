@@ -204,6 +204,8 @@ void define_loop(py::module_& m) {
       .def_property_readonly("flown_set_point",
                              [](const ClosedLoop& l) { return Vec3(l.flown_set_point()); })
       .def_property_readonly("set_point_limited", &ClosedLoop::set_point_limited)
+      .def_property_readonly("landing_spot_map",
+                             [](const ClosedLoop& l) { return Vec3(l.landing_spot_map()); })
       .def_property_readonly("desired_t_end_s",
                              [](const ClosedLoop& l) { return l.desired().t_end(); })
       .def(

@@ -189,6 +189,7 @@ void Multirotor::step(double dt_s, const RotorVector& cmd, const Vec3& wind_worl
 void Multirotor::apply_floor(double dt_s) {
   touchdown_speed_mps_ = 0.0;
   floor_dv_world_mps_.setZero();
+  floor_dtheta_body_rad_.setZero();
   const double rest_z = floor_height_m_ + params_.rest_height_m;
   if (!std::isfinite(floor_height_m_) || state_.p_world.z() > rest_z) {
     on_floor_ = false;
@@ -203,6 +204,8 @@ void Multirotor::apply_floor(double dt_s) {
   const Eigen::Matrix3d R_tilted = state_.q_world_body.toRotationMatrix();
   state_.q_world_body =
       Eigen::AngleAxisd(std::atan2(R_tilted(1, 0), R_tilted(0, 0)), Vec3::UnitZ());
+  const Eigen::AngleAxisd leveled(R_tilted.transpose() * state_.q_world_body.toRotationMatrix());
+  floor_dtheta_body_rad_ = leveled.angle() * leveled.axis();
   state_.omega_body.x() = state_.omega_body.y() = 0.0;
   // Coulomb friction brakes sliding with the weight the rotors do not carry.
   const Model m{params_,  r_body_,     spin_,           inertia_inv_,

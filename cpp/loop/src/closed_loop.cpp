@@ -168,7 +168,8 @@ MultirotorOutputs ClosedLoop::append_state() {
   const MultirotorState& s = vehicle_.state();
   const MultirotorOutputs out = vehicle_.outputs();
   history_.append(t_s_, s.p_world, s.v_world, out.a_world_mps2, s.q_world_body, s.omega_body,
-                  out.specific_force_body_mps2, vehicle_.floor_dv_world_mps());
+                  out.specific_force_body_mps2, vehicle_.floor_dv_world_mps(),
+                  vehicle_.floor_dtheta_body_rad());
   return out;
 }
 

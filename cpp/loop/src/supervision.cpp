@@ -84,7 +84,83 @@ Trajectory descent(double t_s, const Vec3& from, double bottom_z, double speed_m
   return Trajectory(t, P, V, A, yaw_rad);
 }
 
+// Over to `spot` at the present height (0.5 m/s, at rest at both ends), 0.5 s of hover, then
+// straight down at `speed_mps` to `bottom_z` and holding there (as `descent`).
+Trajectory landing_path(double t_s, const Vec3& from, const Vec3& spot, double bottom_z,
+                        double speed_mps, double yaw) {
+  const Vec3 over(spot.x(), spot.y(), from.z());
+  const double way = (over - from).norm();
+  if (way < 0.05) return descent(t_s, from, bottom_z, speed_mps, yaw);
+  const double move_s = std::max(way / 0.5, 0.1);
+  const int n = std::max(int(std::ceil(move_s / 0.05)), 1);
+  const double drop = std::max(over.z() - bottom_z, 0.0);
+  const double down_s = std::max(drop / speed_mps, 0.01);
+  const int m = std::max(int(std::ceil(down_s / 0.05)), 1);
+  // n + 1 samples across, then m + 1 down (the first 0.5 s after arriving), then the hold.
+  VecX t(n + m + 3), yaw_rad = VecX::Constant(n + m + 3, yaw);
+  Points P(n + m + 3, 3), V = Points::Zero(n + m + 3, 3), A = Points::Zero(n + m + 3, 3);
+  for (int k = 0; k <= n; ++k) {
+    const double s = double(k) / n;
+    t[k] = t_s + s * move_s;
+    P.row(k) = (from + s * s * (3.0 - 2.0 * s) * (over - from)).transpose();
+    V.row(k) = (6.0 * s * (1.0 - s) / move_s * (over - from)).transpose();
+  }
+  const double t_down = t_s + move_s + 0.5;
+  for (int k = 0; k <= m; ++k) {
+    const double s = double(k) / m;
+    t[n + 1 + k] = t_down + s * down_s;
+    P.row(n + 1 + k) = (over - Vec3(0.0, 0.0, drop * s)).transpose();
+    if (k < m) V(n + 1 + k, 2) = -drop / down_s;
+  }
+  t[n + m + 2] = t[n + m + 1] + kHoldHorizonS;
+  P.row(n + m + 2) = P.row(n + m + 1);
+  return Trajectory(t, P, V, A, yaw_rad);
+}
+
 }  // namespace
+
+// Whether the guard's column from `p`'s height down to the floor holds nothing the map knows
+// to be occupied or does not know (rim and half-rim samples every 10 cm).
+bool ClosedLoop::column_clear(const Vec3& p) const {
+  const double floor_map = std::isfinite(params_.floor_height_world_m)
+                               ? params_.floor_height_world_m - params_.map_origin_world_m.z()
+                               : rest_z_map_ - params_.vehicle.rest_height_m;
+  const double r = params_.vehicle.guard_radius_m;
+  std::vector<Vec3> q;
+  for (double z = floor_map + 0.12; z <= p.z() + 1e-9; z += 0.1) {
+    q.emplace_back(p.x(), p.y(), z);
+    for (int a = 0; a < 16; ++a) {
+      const double th = 2.0 * M_PI * a / 16.0;
+      q.emplace_back(p.x() + r * std::cos(th), p.y() + r * std::sin(th), z);
+      if (a % 2 == 0)
+        q.emplace_back(p.x() + 0.5 * r * std::cos(th), p.y() + 0.5 * r * std::sin(th), z);
+    }
+  }
+  if (q.empty()) return true;
+  const OccupancyVector occupancy =
+      map_.occupancy(Eigen::Map<const Points>(q.data()->data(), Eigen::Index(q.size()), 3));
+  return (occupancy.array() == 0).all();
+}
+
+// The landing spot for a landing that begins at `from`: `from` itself when its column is clear,
+// else the nearest clear spot within 2 m (rings of 16 every 0.2 m) reachable straight across at
+// the present height with the guard clear of the map's surfaces; `from` when there is none.
+Vec3 ClosedLoop::landing_spot(const Vec3& from) const {
+  if (column_clear(from)) return from;
+  const DistanceField& field = map_.distance_field();
+  const double r = params_.vehicle.guard_radius_m;
+  for (double ring = 0.2; ring <= 2.0 + 1e-9; ring += 0.2) {
+    for (int a = 0; a < 16; ++a) {
+      const double th = 2.0 * M_PI * a / 16.0;
+      const Vec3 spot = from + ring * Vec3(std::cos(th), std::sin(th), 0.0);
+      bool way = true;
+      for (double s = 0.0; s <= ring && way; s += 0.05)
+        way = field.lookup(from + s * Vec3(std::cos(th), std::sin(th), 0.0), 0.0f) >= r;
+      if (way && column_clear(spot)) return spot;
+    }
+  }
+  return from;
+}
 
 void ClosedLoop::note_messages(const SensorMessages& m) {
   count(lidar_seen_, m.lidar.stamp_s);
@@ -423,10 +499,18 @@ void ClosedLoop::react(SafetyAction action, const StateEstimate& estimate) {
       replace_desired(Trajectory(t, P, V, A, yaw_rad));
       break;
     }
-    case SafetyAction::kLand:
+    case SafetyAction::kLand: {
+      // Down where the map knows the guard's column to be clear, the nearest such spot else.
+      const Vec3 from = estimate.p_world.allFinite() ? Vec3(estimate.p_world) : reference_.p_world;
+      landing_spot_map_ = landing_spot(from);
+      replace_desired(landing_path(t_s_, from, landing_spot_map_, bottom, land_speed, yaw));
+      airborne_ = true;
+      break;
+    }
     case SafetyAction::kFailsafeLand:
       // (The failsafe landing's descent is the record's desired path and the touchdown's cue;
       // the controller flies it level, without position feedback.)
+      landing_spot_map_ = reference_.p_world;
       replace_desired(descent(t_s_, reference_.p_world, bottom, land_speed, yaw));
       airborne_ = true;
       break;

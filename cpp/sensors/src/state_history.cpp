@@ -23,11 +23,12 @@ StateHistory::StateHistory(double horizon_s) : horizon_s_(horizon_s) {
 
 void StateHistory::append(double t_s, const Vec3& p_world, const Vec3& v_world, const Vec3& a_world,
                           const Eigen::Quaterniond& q_world_body, const Vec3& omega_body,
-                          const Vec3& specific_force_body, const Vec3& impulse_dv_world) {
+                          const Vec3& specific_force_body, const Vec3& impulse_dv_world,
+                          const Vec3& impulse_dtheta_body) {
   require(std::isfinite(t_s), "StateHistory: t_s must be finite");
   require(finite(p_world) && finite(v_world) && finite(a_world) && finite(omega_body) &&
               finite(specific_force_body) && finite(q_world_body.coeffs()) &&
-              finite(impulse_dv_world),
+              finite(impulse_dv_world) && finite(impulse_dtheta_body),
           [&] {
             return "StateHistory: non-finite state (NaN or inf) at t_s = " + std::to_string(t_s);
           });
@@ -37,7 +38,7 @@ void StateHistory::append(double t_s, const Vec3& p_world, const Vec3& v_world, 
            std::to_string(samples_.back().t_s) + " s)";
   });
   samples_.push_back(Sample{t_s, p_world, v_world, a_world, q_world_body.normalized(), omega_body,
-                            specific_force_body, impulse_dv_world});
+                            specific_force_body, impulse_dv_world, impulse_dtheta_body});
   // Keep the newest sample at or before t_s - horizon_s, so the whole horizon interpolates.
   while (samples_.size() > 2 && samples_[1].t_s <= t_s - horizon_s_) {
     samples_.pop_front();
@@ -55,6 +56,13 @@ Vec3 StateHistory::impulse_dv_world(double t0_s, double t1_s) const {
   for (auto it = samples_.rbegin(); it != samples_.rend() && it->t_s > t0_s; ++it)
     if (it->t_s <= t1_s) dv += it->impulse_dv_world;
   return dv;
+}
+
+Vec3 StateHistory::impulse_dtheta_body(double t0_s, double t1_s) const {
+  Vec3 dtheta = Vec3::Zero();
+  for (auto it = samples_.rbegin(); it != samples_.rend() && it->t_s > t0_s; ++it)
+    if (it->t_s <= t1_s) dtheta += it->impulse_dtheta_body;
+  return dtheta;
 }
 
 double StateHistory::t_begin() const {

@@ -478,6 +478,13 @@ class ClosedLoop:
         return np.asarray(self._loop.flown_set_point)
 
     @property
+    def landing_spot_map(self) -> FloatArray:
+        """Where the supervisor's landing goes down (map frame; NaN before one): under the
+        vehicle when the map knows the column there to be clear for the guard, else the nearest
+        clear spot within 2 m; a failsafe landing's is where it began."""
+        return np.asarray(self._loop.landing_spot_map)
+
+    @property
     def set_point_limited(self) -> bool:
         """Whether the semi-autonomous filter cut the last set-point short."""
         return bool(self._loop.set_point_limited)

@@ -31,7 +31,9 @@ Each run gives a row: detected, detection latency (the first firing of a `detect
 the onset), the reaction and the expected one, the delay from the supervisor demanding the
 expected reaction to enforcing it (0 within the 10 ms cycle), the time to safe (touchdown for
 landings and returns, the vehicle at rest for holds), the landing error of in-place landings
-(true position at the reaction against the touchdown), the least clearance of the true path
+(touchdown against the true position at the reaction, or against the clear spot a controlled
+landing moved to when the map shows furniture under the vehicle; the move is
+`landing_moved_m`), the least clearance of the true path
 from the mapped surfaces (guard radius off, evaluation only) and collisions."""
 
 from __future__ import annotations
@@ -331,9 +333,8 @@ def fly_scenario(world: World, lmap: LocalizationMap, scenario: Scenario, seed: 
                 loop.run(until_s=min(onset + fault.duration_s, end))
                 loop.operator_link(True)
     result = loop.run(until_s=end)
-    return FaultRun(
-        scenario, seed, result, onset, evaluate_run(scenario, seed, result, onset, lmap)
-    )
+    row = evaluate_run(scenario, seed, result, onset, lmap, loop.landing_spot_map)
+    return FaultRun(scenario, seed, result, onset, row)
 
 
 def _arm(loop: ClosedLoop, lmap: LocalizationMap, reference, fault: Fault, onset: float) -> None:
@@ -389,9 +390,15 @@ def clearance_m(lmap: LocalizationMap, p_map: FloatArray, guard_radius_m: float)
 
 
 def evaluate_run(
-    scenario: Scenario, seed: int, r: ClosedLoopResult, onset_t_s: float, lmap: LocalizationMap
+    scenario: Scenario,
+    seed: int,
+    r: ClosedLoopResult,
+    onset_t_s: float,
+    lmap: LocalizationMap,
+    landing_spot_map: Optional[FloatArray] = None,
 ) -> dict[str, Any]:
-    """The row of one run (see the module's doc)."""
+    """The row of one run (see the module's doc). `landing_spot_map`: where the loop's
+    landing went down (the spot under the vehicle, or the nearest clear one)."""
     from dronument.sim.dynamics import MultirotorSettings
 
     after = r.t_s >= onset_t_s - 1e-9
@@ -478,10 +485,17 @@ def evaluate_run(
     elif k_react is not None:
         safe = 0.0
     row["time_to_safe_s"] = safe
-    landing = None
+    landing, moved = None, None
     if reaction in IN_PLACE and k_react is not None and r.end.label in ("touchdown", "disarmed"):
-        landing = float(np.linalg.norm(r.p_true_map[-1, :2] - r.p_true_map[k_react, :2]))
+        # Against the spot the landing chose (under the vehicle when clear); the move to a
+        # clear spot is its own figure.
+        spot = r.p_true_map[k_react, :2]
+        if landing_spot_map is not None and np.all(np.isfinite(landing_spot_map)):
+            moved = float(np.linalg.norm(np.asarray(landing_spot_map)[:2] - spot))
+            spot = np.asarray(landing_spot_map)[:2] if moved > 0.05 else spot
+        landing = float(np.linalg.norm(r.p_true_map[-1, :2] - spot))
     row["landing_error_m"] = landing
+    row["landing_moved_m"] = moved
     guard = MultirotorSettings().guard_radius_m
     aloft = r.p_true_map[:, 2] > r.rest_z_map + 0.5
     clear = clearance_m(lmap, r.p_true_map[aloft], guard) if aloft.any() else np.array([np.inf])
@@ -631,6 +645,7 @@ def summarize(spec: FaultSpec, rows: Sequence[dict[str, Any]]) -> dict[str, Any]
             "reaction_delay_max_s": worst(group, "reaction_delay_s"),
             "time_to_safe_max_s": worst(group, "time_to_safe_s"),
             "landing_error_max_m": worst(group, "landing_error_m"),
+            "landing_moved_max_m": worst(group, "landing_moved_m"),
             "height_error_max_m": worst(group, "height_error_max_m"),
             "min_clearance_m": min((r["min_clearance_m"] for r in group), default=None),
             "collisions": sum(r["collision"] for r in group),

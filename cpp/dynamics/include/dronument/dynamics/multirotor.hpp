@@ -63,6 +63,9 @@ class Multirotor {
   /// not show (world frame): the descent speed stopped at touchdown, the friction's braking;
   /// an accelerometer feels it all the same.
   const Vec3& floor_dv_world_mps() const { return floor_dv_world_mps_; }
+  /// The rotation the floor imposed in the last step (a rotation vector in the body frame
+  /// before it): the legs set a tilted airframe level, which gyros feel all the same.
+  const Vec3& floor_dtheta_body_rad() const { return floor_dtheta_body_rad_; }
 
   int rotor_count() const { return params_.rotor_count; }
   const RotorPositions& rotor_positions_body() const { return r_body_; }
@@ -88,6 +91,7 @@ class Multirotor {
   bool on_floor_ = false;
   double touchdown_speed_mps_ = 0.0;
   Vec3 floor_dv_world_mps_ = Vec3::Zero();
+  Vec3 floor_dtheta_body_rad_ = Vec3::Zero();
   double v_z_step_start_mps_ = 0.0;
 
   void apply_floor(double dt_s);

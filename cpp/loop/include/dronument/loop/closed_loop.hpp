@@ -218,6 +218,10 @@ class ClosedLoop {
   /// The last set-point flown (NaN before any), and whether the filter cut it short.
   const Vec3& flown_set_point() const { return flown_set_point_; }
   bool set_point_limited() const { return set_point_limited_; }
+  /// Where the supervisor's landing goes down (map frame; NaN before one): under the vehicle
+  /// when the map knows the guard's column there to be clear, else the nearest clear spot
+  /// within 2 m; a failsafe landing's is where it began.
+  const Vec3& landing_spot_map() const { return landing_spot_map_; }
   /// The semi-autonomous filter: walking the straight way from `from` to `to` (5 cm steps),
   /// the first point where a mapped surface comes within the guard's radius plus
   /// `obstacle_margin_m` and closer than it is at `from`, or six or more points of the newest depth
@@ -243,6 +247,8 @@ class ClosedLoop {
   /// The supervisor's mode changed (takeover, resume): what the loop flies follows it.
   bool follow_mode(FlightMode mode, const StateEstimate& estimate);
   bool depth_blocked(const Vec3& p_map) const;
+  bool column_clear(const Vec3& p_map) const;
+  Vec3 landing_spot(const Vec3& from_map) const;
   void replace_desired(Trajectory desired);
   /// The faults acting on the vehicle, the battery and the desired trajectory at this step.
   void apply_faults();
@@ -283,6 +289,7 @@ class ClosedLoop {
   double pending_yaw_ = 0.0;
   Vec3 flown_set_point_ = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
   bool set_point_limited_ = false;
+  Vec3 landing_spot_map_ = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
   FlightMode mode_seen_ = FlightMode::kAutonomous;
   bool link_up_ = true;
   double last_heartbeat_s_ = 0.0;

@@ -22,10 +22,12 @@ class StateHistory {
   /// `specific_force_body` is what an ideal accelerometer at the body origin reads, m/s^2. Throws
   /// if time does not increase or a value is not finite.
   /// `impulse_dv_world`: a velocity change in the step ending at `t_s` that the acceleration
-  /// does not carry (a touchdown on the floor), for the accelerometers.
+  /// does not carry (a touchdown on the floor), for the accelerometers; `impulse_dtheta_body`
+  /// the same for the attitude (the legs levelling the airframe), for the gyros.
   void append(double t_s, const Vec3& p_world, const Vec3& v_world, const Vec3& a_world,
               const Eigen::Quaterniond& q_world_body, const Vec3& omega_body,
-              const Vec3& specific_force_body, const Vec3& impulse_dv_world = Vec3::Zero());
+              const Vec3& specific_force_body, const Vec3& impulse_dv_world = Vec3::Zero(),
+              const Vec3& impulse_dtheta_body = Vec3::Zero());
   /// The same from a full state (`R_world_body` a rotation).
   void append(const BodyState& state);
 
@@ -44,13 +46,15 @@ class StateHistory {
   BodyState pose_at(double t_s) const;
   /// The sum of the impulses' velocity changes of the samples in (t0_s, t1_s].
   Vec3 impulse_dv_world(double t0_s, double t1_s) const;
+  /// The attitude impulses' rotation vectors summed over (t0_s, t1_s] (body frame).
+  Vec3 impulse_dtheta_body(double t0_s, double t1_s) const;
 
  private:
   struct Sample {
     double t_s;
     Vec3 p_world, v_world, a_world;
     Eigen::Quaterniond q_world_body;
-    Vec3 omega_body, specific_force_body, impulse_dv_world;
+    Vec3 omega_body, specific_force_body, impulse_dv_world, impulse_dtheta_body;
   };
   // The sample index i and weight w with t between samples i and i + 1 (w = 0 with one sample).
   void locate(double t_s, size_t& i, double& w) const;

@@ -86,14 +86,17 @@ struct ImuSample {
 /// `previous_s`, spread over that period, as an integrating (delta-velocity) accelerometer
 /// feels them; a source without impulses (a prescribed trajectory, flight in the air) reads as
 /// at(). Consecutive readings pass the same stamp as one's end and the next one's start, so an
-/// impulse counts once. `Source`: anything with `at(t)` and `impulse_dv_world(t0, t1)`
-/// (Trajectory, StateHistory).
+/// impulse counts once; so do the attitude impulses (the legs levelling the airframe) for the
+/// gyros. `Source`: anything with `at(t)`, `impulse_dv_world(t0, t1)` and
+/// `impulse_dtheta_body(t0, t1)` (Trajectory, StateHistory).
 template <typename Source>
 BodyState imu_state_at(const Source& source, double previous_s, double t_s) {
   BodyState s = source.at(t_s);
   const Vec3 dv = source.impulse_dv_world(previous_s, t_s);
   if (!dv.isZero(0.0) && t_s > previous_s)
     s.specific_force_body += s.R_world_body.transpose() * (dv / (t_s - previous_s));
+  const Vec3 dtheta = source.impulse_dtheta_body(previous_s, t_s);
+  if (!dtheta.isZero(0.0) && t_s > previous_s) s.omega_body += dtheta / (t_s - previous_s);
   return s;
 }
 

@@ -44,6 +44,7 @@ class Trajectory {
   BodyState pose_at(double t_s) const;
   /// Velocity changes by impulses in (t0_s, t1_s]: none, a prescribed trajectory is smooth.
   Vec3 impulse_dv_world(double /*t0_s*/, double /*t1_s*/) const { return Vec3::Zero(); }
+  Vec3 impulse_dtheta_body(double /*t0_s*/, double /*t1_s*/) const { return Vec3::Zero(); }
   /// Attitude for acceleration `a_world` and heading `yaw_rad`.
   static Mat3 attitude(const Vec3& a_world, double yaw_rad);
   /// The samples interpolated at `t_s` (clamped to the span): position, velocity,
