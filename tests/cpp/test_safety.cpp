@@ -388,7 +388,7 @@ TEST(SafetySupervisor, SensorTimeoutFrozenAndRate) {
 
   Flight g;
   g.in.imu.frozen = true;
-  EXPECT_EQ(g.step().action, A::kFailsafeLand);
+  EXPECT_EQ(g.step().action, A::kLand);
   Flight h;
   h.in.depth.frozen = true;  // depth-camera frozen frames: stop
   EXPECT_EQ(h.step().action, A::kHold);

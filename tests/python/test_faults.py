@@ -304,3 +304,21 @@ def church_lmap_octree_hit(lmap, origin, direction) -> float:
 
     hits = octree_of(lmap).cast_rays(origin[None], direction[None], max_range_m=30.0)
     return float(hits.range_m[0])
+
+
+def test_a_landing_over_the_pews_moves_to_a_clear_spot(church_world, church_lmap):
+    loop = _trial_loop(church_world, church_lmap, seed=2)
+    loop.run(until_s=12.0)
+    loop.command("takeover")
+    loop.run(until_s=12.1)
+    here = loop.p_est_map.copy()
+    over_pews = here + np.array([0.0, 1.6, 0.0])
+    loop.set_point(over_pews)
+    loop.run(until_s=20.0)
+    loop.command("land")
+    result = loop.run(until_s=40.0)
+    spot = loop.landing_spot_map
+    assert np.all(np.isfinite(spot))
+    assert np.linalg.norm(spot[:2] - over_pews[:2]) > 0.2  # moved off the pews
+    assert result.end.label == "touchdown" and result.collision is None
+    np.testing.assert_allclose(result.p_true_map[-1, :2], spot[:2], atol=0.3)

@@ -35,7 +35,7 @@ class SafetySettings:
     configurable checks, the escalation spacing and the operator link."""
 
     lidar: StreamCheckSettings = StreamCheckSettings(0.3, 5.0, "land", "warn")
-    imu: StreamCheckSettings = StreamCheckSettings(0.05, 100.0, "failsafe_land", "warn")
+    imu: StreamCheckSettings = StreamCheckSettings(0.05, 100.0, "land", "warn")
     range_down: StreamCheckSettings = StreamCheckSettings(0.2, 25.0, "warn", "warn")
     range_up: StreamCheckSettings = StreamCheckSettings(0.2, 25.0, "warn", "warn")
     depth: StreamCheckSettings = StreamCheckSettings(0.2, 15.0, "hold", "warn")

@@ -20,12 +20,12 @@ scenarios:
     deadline_s: 0.5
   - name: imu_dropout
     fault: {kind: stream_loss, stream: imu, onset_s: 14, duration_s: 0.08}
-    expect: failsafe_land
+    expect: land
     detect: [sensor_timeout]
     deadline_s: 0.2
   - name: imu_freeze
     fault: {kind: stream_freeze, stream: imu, onset_s: 14, duration_s: 0.08}
-    expect: failsafe_land
+    expect: land
     detect: [sensor_frozen]
     deadline_s: 0.1
   - name: range_down_loss

@@ -21,7 +21,10 @@ struct StreamCheck {
 struct SafetyParams {
   // Sensors (lidar 10 Hz, IMU 200 Hz, rangefinders 50 Hz, depth camera 30 Hz).
   StreamCheck lidar{0.3, 5.0, SafetyAction::kLand, SafetyAction::kWarn};
-  StreamCheck imu{0.05, 100.0, SafetyAction::kFailsafeLand, SafetyAction::kWarn};
+  /// The IMUs give the attitude as well as the navigation: while they are silent nothing flies
+  /// well; once they are back, position is as good as before, so a landing with it (a longer
+  /// silence ages the estimate past `estimate_timeout_s`, a failsafe landing).
+  StreamCheck imu{0.05, 100.0, SafetyAction::kLand, SafetyAction::kWarn};
   StreamCheck range_down{0.2, 25.0, SafetyAction::kWarn, SafetyAction::kWarn};
   StreamCheck range_up{0.2, 25.0, SafetyAction::kWarn, SafetyAction::kWarn};
   StreamCheck depth{0.2, 15.0, SafetyAction::kHold, SafetyAction::kWarn};
