@@ -119,13 +119,14 @@ Trajectory landing_path(double t_s, const Vec3& from, const Vec3& spot, double b
 
 }  // namespace
 
-// Whether the guard's column from `p`'s height down to the floor holds nothing the map knows
-// to be occupied or does not know (rim and half-rim samples every 10 cm).
+// Whether the guard's column (15 cm wider) from `p`'s height down to the floor holds nothing
+// the map knows to be occupied or does not know (rim and half-rim samples every 10 cm).
 bool ClosedLoop::column_clear(const Vec3& p) const {
   const double floor_map = std::isfinite(params_.floor_height_world_m)
                                ? params_.floor_height_world_m - params_.map_origin_world_m.z()
                                : rest_z_map_ - params_.vehicle.rest_height_m;
-  const double r = params_.vehicle.guard_radius_m;
+  // The guard and 15 cm for the tracking error of a vehicle that may be damaged.
+  const double r = params_.vehicle.guard_radius_m + 0.15;
   std::vector<Vec3> q;
   for (double z = floor_map + 0.12; z <= p.z() + 1e-9; z += 0.1) {
     q.emplace_back(p.x(), p.y(), z);
@@ -500,10 +501,11 @@ void ClosedLoop::react(SafetyAction action, const StateEstimate& estimate) {
       break;
     }
     case SafetyAction::kLand: {
-      // Down where the map knows the guard's column to be clear, the nearest such spot else.
-      const Vec3 from = estimate.p_world.allFinite() ? Vec3(estimate.p_world) : reference_.p_world;
-      landing_spot_map_ = landing_spot(from);
-      replace_desired(landing_path(t_s_, from, landing_spot_map_, bottom, land_speed, yaw));
+      // Down from the reference (on the way planned clear, where the vehicle is held) where the
+      // map knows the guard's column to be clear, the nearest such spot else.
+      landing_spot_map_ = landing_spot(reference_.p_world);
+      replace_desired(
+          landing_path(t_s_, reference_.p_world, landing_spot_map_, bottom, land_speed, yaw));
       airborne_ = true;
       break;
     }

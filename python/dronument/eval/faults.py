@@ -490,7 +490,8 @@ def evaluate_run(
         # Against the spot the landing chose (under the vehicle when clear); the move to a
         # clear spot is its own figure.
         spot = r.p_true_map[k_react, :2]
-        if landing_spot_map is not None and np.all(np.isfinite(landing_spot_map)):
+        chosen = reaction == "land" and landing_spot_map is not None
+        if chosen and np.all(np.isfinite(landing_spot_map)):
             moved = float(np.linalg.norm(np.asarray(landing_spot_map)[:2] - spot))
             spot = np.asarray(landing_spot_map)[:2] if moved > 0.05 else spot
         landing = float(np.linalg.norm(r.p_true_map[-1, :2] - spot))

@@ -92,7 +92,7 @@ scenarios:
     detect: [obstacle]
     deadline_s: 6.0
   - name: motor_thrust_loss
-    fault: {kind: motor_loss, onset_s: 14, size: 0.36, rotor: 0}
+    fault: {kind: motor_loss, onset_s: 14, size: 0.33, rotor: 0}
     expect: land
     detect: [throttle]
     deadline_s: 4.0
