@@ -19,6 +19,14 @@ namespace {
 constexpr double kHoldHorizonS = 3600.0;
 constexpr double kFailsafeBrakeMps2 = 3.0;  // the failsafe landing's horizontal braking limit
 
+// The newest message of a row-per-message stream (a scan, a depth image) as doubles.
+std::vector<double> last_row(const FloatRows& rows) {
+  const Eigen::Index last = rows.rows() - 1;
+  std::vector<double> out(size_t(rows.cols()));
+  for (Eigen::Index k = 0; k < rows.cols(); ++k) out[size_t(k)] = rows(last, k);
+  return out;
+}
+
 // Keeps a stream's stamps of the last second.
 template <typename Seen>
 void count(Seen& seen, const VecX& stamps) {
@@ -170,12 +178,7 @@ void ClosedLoop::note_messages(const SensorMessages& m) {
   count(up_seen_, m.range_up.stamp_s);
   count(depth_seen_, m.depth.stamp_s);
   const Eigen::Index ns = m.lidar.stamp_s.size();
-  if (ns > 0) {
-    std::vector<double> row(size_t(m.lidar.range_m.cols()));
-    for (Eigen::Index k = 0; k < m.lidar.range_m.cols(); ++k)
-      row[size_t(k)] = m.lidar.range_m(ns - 1, k);
-    see(lidar_seen_, m.lidar.stamp_s[ns - 1], row);
-  }
+  if (ns > 0) see(lidar_seen_, m.lidar.stamp_s[ns - 1], last_row(m.lidar.range_m));
   if (!m.imu.empty() && m.imu[0].stamp_s.size() > 0) {
     const ImuReadings& imu = m.imu[0];
     const Eigen::Index k = imu.stamp_s.size() - 1;
@@ -193,9 +196,7 @@ void ClosedLoop::note_messages(const SensorMessages& m) {
   }
   const Eigen::Index nd = m.depth.stamp_s.size();
   if (nd > 0) {
-    std::vector<double> image(size_t(m.depth.depth_m.cols()));
-    for (Eigen::Index k = 0; k < m.depth.depth_m.cols(); ++k)
-      image[size_t(k)] = m.depth.depth_m(nd - 1, k);
+    const std::vector<double> image = last_row(m.depth.depth_m);
     see(depth_seen_, m.depth.stamp_s[nd - 1], image);
     // The frame's points in the map frame, placed with the estimate (never the true pose).
     const StateEstimate& e = estimate_map_;

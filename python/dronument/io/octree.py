@@ -118,11 +118,22 @@ def _quote(raw: bytes) -> str:
     return raw[:40].decode("latin-1").strip()
 
 
+def _leaf_done(pending: list[int]) -> bool:
+    """One node read where no children open: count it off its level, close the levels it
+    completes; True once the whole tree is read."""
+    while pending:
+        pending[-1] -= 1
+        if pending[-1]:
+            return False
+        pending.pop()
+    return True
+
+
 def _walk_binary(data: bytes, pos: int, path: Path) -> tuple[int, int]:
     """(nodes, occupied finest voxels) of a .bt node stream: two bytes per inner node, in
     depth-first order, each child's 2-bit code saying free leaf, occupied leaf or inner node."""
-    nodes, occupied, depth = 1, 0, 0
-    pending: list[int] = []  # inner children still to read, per open level
+    nodes, occupied = 1, 0
+    pending: list[int] = []  # inner children still to read, per open level (its depth)
     size = len(data)
     while True:
         if pos + 2 > size:
@@ -131,6 +142,7 @@ def _walk_binary(data: bytes, pos: int, path: Path) -> tuple[int, int]:
         pos += 2
         inner = _BT_INNER[lo] + _BT_INNER[hi]
         nodes += _BT_CHILDREN[lo] + _BT_CHILDREN[hi]
+        depth = len(pending)
         occupied += (_BT_OCCUPIED[lo] + _BT_OCCUPIED[hi]) << (3 * (TREE_DEPTH - depth - 1))
         if inner:
             if depth + 1 >= TREE_DEPTH:
@@ -139,29 +151,23 @@ def _walk_binary(data: bytes, pos: int, path: Path) -> tuple[int, int]:
                     f"{TREE_DEPTH} levels"
                 )
             pending.append(inner)
-            depth += 1
             continue
-        while pending:
-            pending[-1] -= 1
-            if pending[-1]:
-                break
-            pending.pop()
-            depth -= 1
-        if not pending:
+        if _leaf_done(pending):
             return nodes, occupied
 
 
 def _walk_full(data: bytes, pos: int, path: Path) -> tuple[int, int]:
     """(nodes, occupied finest voxels) of a .ot node stream: per node a float log-odds and a
     byte of child flags, in depth-first order."""
-    nodes, occupied, depth = 0, 0, 0
-    pending: list[int] = []
+    nodes, occupied = 0, 0
+    pending: list[int] = []  # children still to read, per open level (its depth)
     size = len(data)
     while True:
         if pos + 5 > size:
             raise ValueError(f"'{path}' is truncated or corrupt: its node stream ends early")
         children = data[pos + 4]
         nodes += 1
+        depth = len(pending)
         if children:
             if depth >= TREE_DEPTH:
                 raise ValueError(
@@ -169,7 +175,6 @@ def _walk_full(data: bytes, pos: int, path: Path) -> tuple[int, int]:
                     f"{TREE_DEPTH} levels"
                 )
             pending.append(_POPCOUNT[children])
-            depth += 1
             pos += 5
             continue
         (log_odds,) = struct.unpack_from("<f", data, pos)
@@ -178,13 +183,7 @@ def _walk_full(data: bytes, pos: int, path: Path) -> tuple[int, int]:
             raise ValueError(f"'{path}' is corrupt: a leaf has the log-odds {log_odds}")
         if log_odds >= 0.0:  # OctoMap's default occupancy threshold, probability 0.5
             occupied += 1 << (3 * (TREE_DEPTH - depth))
-        while pending:
-            pending[-1] -= 1
-            if pending[-1]:
-                break
-            pending.pop()
-            depth -= 1
-        if not pending:
+        if _leaf_done(pending):
             return nodes, occupied
 
 
