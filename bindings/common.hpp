@@ -34,5 +34,6 @@ void define_control(py::module_& m);
 void define_loop(py::module_& m);
 void define_tracker(py::module_& m);
 void define_safety(py::module_& m);
+void define_planning(py::module_& m);
 
 }  // namespace dronument::bindings

@@ -228,7 +228,28 @@ void define_loop(py::module_& m) {
                              [](const ClosedLoop& l) { return Vec3(l.vehicle().state().p_world); })
       .def_property_readonly("on_floor", [](const ClosedLoop& l) { return l.vehicle().on_floor(); })
       .def_property_readonly("rotor_count",
-                             [](const ClosedLoop& l) { return l.vehicle().rotor_count(); });
+                             [](const ClosedLoop& l) { return l.vehicle().rotor_count(); })
+      .def("set_mission", &ClosedLoop::set_mission, py::arg("trajectory"), release,
+           "The mission's desired trajectory (map frame) from now on; RuntimeError while a "
+           "supervisor's reaction is flown or the mode is not autonomous, ValueError when it "
+           "begins after now")
+      .def(
+          "depth_frame",
+          [](const ClosedLoop& l) {
+            const DepthFrame& f = l.depth_frame();
+            py::array_t<bool> supported(py::ssize_t(f.supported.size()));
+            std::copy(f.supported.begin(), f.supported.end(), supported.mutable_data());
+            py::dict d;
+            d["stamp_s"] = f.stamp_s;
+            d["origin_m"] = Vec3(f.origin_map);
+            d["directions"] = Points(f.directions_map);
+            d["range_m"] = VecX(f.range_m);
+            d["supported"] = supported;
+            return d;
+          },
+          "The newest depth frame placed with the estimate (map frame): stamp_s (NaN: none), "
+          "origin_m (3,), directions (N, 3, unit), range_m (N, along the ray, NaN: no return), "
+          "supported (N, a surface rather than a lone speckle)");
 }
 
 }  // namespace dronument::bindings

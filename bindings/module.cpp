@@ -16,4 +16,5 @@ PYBIND11_MODULE(_core, m) {
   dronument::bindings::define_loop(m);
   dronument::bindings::define_tracker(m);
   dronument::bindings::define_safety(m);
+  dronument::bindings::define_planning(m);
 }

@@ -15,6 +15,11 @@ map_app = typer.Typer(
     help="Maps: prepare them from laser surveys, inspect and draw them.", no_args_is_help=True
 )
 app.add_typer(map_app, name="map")
+mission_app = typer.Typer(
+    help="Documentation missions: plan them over the map and fly them in the closed loop.",
+    no_args_is_help=True,
+)
+app.add_typer(mission_app, name="mission")
 
 
 @app.command()
@@ -926,6 +931,95 @@ def faults(
         f"expected reaction {pct(s['correct_reaction_share'])}, {s['collisions']} collision(s), "
         f"{s['false_alarms']} false alarm(s) in {s['nominal_runs']} nominal flights, "
         f"{s['errors']} error(s); written to {output.resolve()}"
+    )
+
+
+def _mission_spec(spec: Optional[Path]) -> tuple[dict, str]:
+    from dronument.mission.api import default_spec_path, load_spec
+
+    path = spec if spec is not None else default_spec_path()
+    return load_spec(path), str(path)
+
+
+@mission_app.command("plan")
+def mission_plan(
+    spec: Optional[Path] = typer.Argument(
+        None, help="Mission spec (YAML); default: the church mission that ships with the package."
+    ),
+    output: Path = typer.Option(..., "-o", "--output", help="Folder to write the plan into."),
+) -> None:
+    """Plan SPEC on the map (viewpoints, tour, ways, trajectory) and check it; write
+    DIR/plan.json and DIR/plan.png. A plan that fails its check is refused with the reason."""
+    import json
+
+    from dronument.mission.api import mission_from_spec
+    from dronument.mission.plots import plan_figure
+
+    try:
+        data, _ = _mission_spec(spec)
+        mission = mission_from_spec(data)
+        plan_ = mission.plan(progress=True)
+    except (ValueError, FileNotFoundError) as error:
+        _fail(error)
+    output.mkdir(parents=True, exist_ok=True)
+    summary = plan_.summary()
+    summary["viewpoints"] = {k: [v.describe() for v in vs] for k, vs in plan_.viewpoints.items()}
+    (output / "plan.json").write_text(json.dumps(summary, indent=2) + "\n")
+    plan_figure(plan_).savefig(output / "plan.png", dpi=110)
+    typer.echo(
+        f"{len(plan_.objects)} objects, {plan_.shot_count} shots, tour {plan_.tour_length_m:.0f} m "
+        f"(lower bound {plan_.lower_bound_s:.0f} s), planned in {plan_.planning_s:.1f} s; "
+        f"written to {output.resolve()}"
+    )
+
+
+@mission_app.command("fly")
+def mission_fly(
+    spec: Optional[Path] = typer.Argument(
+        None, help="Mission spec (YAML); default: the church mission that ships with the package."
+    ),
+    output: Path = typer.Option(..., "-o", "--output", help="Folder to write the record into."),
+    seeds: Optional[int] = typer.Option(
+        None, help="Flights, seeds 0..N-1 (default: the spec's, else 1)."
+    ),
+    people: Optional[int] = typer.Option(
+        None, help="People walking the nave (default: the spec's, else 0)."
+    ),
+    workers: int = typer.Option(2, help="Local Dask worker processes (0: run here, in order)."),
+) -> None:
+    """Fly SPEC in the closed loop: one flight writes the restorer's record into DIR
+    (mission.json, shots.json, shots/*.png, contact_sheet.png, plan.png, coverage.png); several
+    seeds write DIR/mission.json with the worst figures and every flight's row, and the first
+    seed's record into DIR/record."""
+    from dronument.eval.missions import fly_one, run_missions, write_missions
+
+    try:
+        data, path = _mission_spec(spec)
+        fly = data.get("fly") or {}
+        n = int(seeds if seeds is not None else fly.get("seeds", 1))
+        crowd = int(people if people is not None else fly.get("people", 0))
+        if n < 1 or crowd < 0:
+            raise ValueError("--seeds must be >= 1 and --people >= 0")
+        from dronument.mission.api import mission_from_spec
+
+        mission_from_spec(data).plan()  # refuse a bad plan here, before anything flies
+    except (ValueError, FileNotFoundError) as error:
+        _fail(error)
+    command = f"dronument mission fly {spec or ''} -o {output} --seeds {n} --people {crowd}"
+    if n == 1:
+        row = fly_one(data, 0, crowd, str(output))
+        if "error" in row:
+            _fail(ValueError(row["error"]))
+        s = row
+    else:
+        rows = run_missions(data, range(n), crowd, workers, record_dir=output / "record")
+        s = write_missions(output, rows, " ".join(command.split()), path)
+    worst = min((o["coverage"] for o in s["objects"]), default=0.0)
+    typer.echo(
+        f"{len(s['objects'])} objects, lowest coverage {worst:.1%}, "
+        f"{s['collisions']} collision(s), "
+        f"{s['unseen_space_entries']} move(s) into unseen space, flight {s['flight_s']:.0f} s "
+        f"(lower bound {s['lower_bound_s']:.0f} s); written to {output.resolve()}"
     )
 
 

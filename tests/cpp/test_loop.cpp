@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <stdexcept>
 #include <vector>
 
 #include "dronument/loop/closed_loop.hpp"
@@ -719,6 +720,113 @@ TEST(ClosedLoopSafety, ABatterySagLands) {
   motor.kind = FaultKind::kMotorLoss;
   motor.rotor = 4;  // a quadrotor has rotors 0..3
   EXPECT_THROW(loop.add_fault(motor), std::invalid_argument);
+}
+
+// ---- The mission executor's hooks ----
+
+// Hovering at `p` (map frame) from `t_s` on.
+Trajectory hover_at(double t_s, const Vec3& p) {
+  VecX t(2), yaw = VecX::Zero(2);
+  t << t_s, t_s + 100.0;
+  Points P(2, 3), Z = Points::Zero(2, 3);
+  P.row(0) = P.row(1) = p.transpose();
+  return Trajectory(t, P, Z, Z, yaw);
+}
+
+// A repaired plan set in the hover is flown at once, without a reaction.
+TEST(ClosedLoop, SetMissionFliesToTheNewPlan) {
+  const Room room;
+  ClosedLoop loop = room.loop(room.flight(6.0));
+  loop.run_until(4.0);  // hovering at (3, 2, 1.5)
+  const Vec3 target = -kMapOrigin + Vec3(3.6, 2.5, 1.8);
+  EXPECT_THROW(loop.set_mission(hover_at(loop.t_s() + 0.5, target)), std::invalid_argument);
+  loop.set_mission(hover_at(loop.t_s(), target));
+  EXPECT_EQ(loop.reaction(), SafetyAction::kNone);
+  loop.run_until(9.0);
+  ASSERT_FALSE(loop.collision());
+  EXPECT_EQ(loop.reaction(), SafetyAction::kNone);
+  const Vec3 p = loop.vehicle().state().p_world - kMapOrigin;
+  EXPECT_LT((p - target).norm(), 0.1);
+  EXPECT_LT((loop.records().back().p_des_map - target).norm(), 1e-9);
+}
+
+// While a reaction is flown the mission cannot be replaced.
+TEST(ClosedLoop, SetMissionIsRefusedDuringAReaction) {
+  const Room room;
+  ClosedLoop loop = room.loop(room.flight(6.0));
+  loop.run_until(4.0);
+  loop.command(OperatorCommand::kTerminateTrajectory);
+  loop.run_until(4.1);
+  ASSERT_EQ(loop.reaction(), SafetyAction::kTerminateTrajectory);
+  EXPECT_THROW(loop.set_mission(hover_at(loop.t_s(), -kMapOrigin + Vec3(4.0, 2.0, 1.5))),
+               std::runtime_error);
+}
+
+// A landing set as the mission ends in a touchdown; a return to takeoff after a repaired plan
+// flies the way flown back to the takeoff point.
+TEST(ClosedLoop, SetMissionKeepsTouchdownAndReturnHome) {
+  const Room room;
+  {
+    ClosedLoop loop = room.loop(room.flight(6.0));
+    loop.run_until(4.0);
+    const double rest = room.params.vehicle.rest_height_m;
+    const Vec3 over = -kMapOrigin + Vec3(3.0, 2.0, 1.5),
+               below = -kMapOrigin + Vec3(3.0, 2.0, rest - 0.3);
+    const Trajectory landing = min_jerk({over, below}, {5.0});
+    // The same landing shifted to begin now.
+    const int n = 501;
+    VecX ts(n), yaws = VecX::Zero(n);
+    Points P(n, 3), V(n, 3), A(n, 3);
+    for (int k = 0; k < n; ++k) {
+      const BodyState b = landing.at(0.01 * k);
+      ts[k] = loop.t_s() + 0.01 * k;
+      P.row(k) = b.p_world.transpose(), V.row(k) = b.v_world.transpose(),
+      A.row(k) = b.a_world.transpose();
+    }
+    loop.set_mission(Trajectory(ts, P, V, A, yaws));
+    loop.run_until(20.0);
+    EXPECT_FALSE(loop.collision());
+    EXPECT_EQ(loop.end(), FlightEnd::kTouchdown);
+  }
+  ClosedLoop loop = room.loop(room.flight(6.0));
+  loop.run_until(4.0);
+  loop.set_mission(hover_at(loop.t_s(), -kMapOrigin + Vec3(4.0, 2.5, 1.5)));
+  loop.run_until(8.0);
+  loop.set_operator_link(false);
+  loop.run_until(60.0);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kReturnToTakeoff);
+  ASSERT_EQ(loop.end(), FlightEnd::kTouchdown);
+  EXPECT_FALSE(loop.collision());
+  EXPECT_LT((loop.vehicle().state().p_world - Vec3(3.0, 2.0, 0.0)).head<2>().norm(), 0.3);
+}
+
+// The newest depth frame: one ray per pixel, unit, placed at the camera.
+TEST(ClosedLoop, KeepsTheNewestDepthFrame) {
+  Room room;
+  room.params.sensors.depth.rate_hz = 3.0;
+  ClosedLoop loop = room.loop(room.flight(6.0));
+  EXPECT_TRUE(std::isnan(loop.depth_frame().stamp_s));
+  loop.run_until(4.0);
+  const DepthFrame& f = loop.depth_frame();
+  const DepthCameraParams& cam = room.params.sensors.depth;
+  const Eigen::Index n = Eigen::Index(cam.width) * cam.height;
+  ASSERT_EQ(f.directions_map.rows(), n);
+  ASSERT_EQ(f.range_m.size(), n);
+  ASSERT_EQ(Eigen::Index(f.supported.size()), n);
+  EXPECT_GT(f.stamp_s, 3.0);
+  EXPECT_LE(f.stamp_s, 4.0);
+  EXPECT_LT((f.origin_map - loop.estimate_map().p_world).norm(), 0.5);
+  int returns = 0, supported = 0;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    EXPECT_NEAR(f.directions_map.row(k).norm(), 1.0, 1e-9);
+    returns += std::isfinite(f.range_m[k]);
+    supported += f.supported[size_t(k)];
+    if (f.supported[size_t(k)]) {
+      EXPECT_TRUE(std::isfinite(f.range_m[k]));
+    }
+  }
+  EXPECT_GT(supported, n / 2);  // the room's walls fill the view
+  EXPECT_GE(returns, supported);
 }
 
 TEST(ClosedLoop, RefusesBadSettings) {

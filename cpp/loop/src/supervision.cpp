@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
 #include <string>
 
 #include "dronument/core/check.hpp"
@@ -201,12 +202,20 @@ void ClosedLoop::note_messages(const SensorMessages& m) {
     // The frame's points in the map frame, placed with the estimate (never the true pose).
     const StateEstimate& e = estimate_map_;
     depth_points_map_.resize(0, 3);
+    depth_frame_ = DepthFrame{};
+    depth_frame_.directions_map.resize(0, 3);
     if (e.p_world.allFinite() && e.q_world_body.coeffs().allFinite() &&
         depth_rays_body_.size() == image.size()) {
       const Mat3 R = e.q_world_body.normalized().toRotationMatrix();
       const Vec3 o = e.p_world + R * params_.sensors.depth.mount.p_body_m;
       Eigen::Index n = 0;
       depth_points_map_.resize(Eigen::Index(image.size()), 3);
+      DepthFrame& frame = depth_frame_;
+      frame.stamp_s = m.depth.stamp_s[nd - 1];
+      frame.origin_map = o;
+      frame.directions_map.resize(Eigen::Index(image.size()), 3);
+      frame.range_m.resize(Eigen::Index(image.size()));
+      frame.supported.assign(image.size(), 0);
       // A pixel counts when two of its four neighbours see the same surface (within 5 % of its
       // depth): a surface covers neighbouring pixels, a dust return or speckle stands alone.
       const int width = params_.sensors.depth.width, height = params_.sensors.depth.height;
@@ -216,15 +225,20 @@ void ClosedLoop::note_messages(const SensorMessages& m) {
         return std::isfinite(other) && std::abs(other - depth) <= 0.05 * depth;
       };
       for (size_t k = 0; k < image.size(); ++k) {
+        const Vec3 ray_map = R * depth_rays_body_[k];
+        frame.directions_map.row(Eigen::Index(k)) = ray_map.transpose();
+        frame.range_m[Eigen::Index(k)] = std::nan("");
         if (!std::isfinite(image[k])) continue;
         const int u = int(k) % width, v = int(k) / width;
         const double depth = image[k];
+        const double range = depth / depth_axial_[k];  // depth is along the optical axis
+        frame.range_m[Eigen::Index(k)] = range;
         if (int(similar(u - 1, v, depth)) + int(similar(u + 1, v, depth)) +
                 int(similar(u, v - 1, depth)) + int(similar(u, v + 1, depth)) <
             2)
           continue;
-        const double range = double(image[k]) / depth_axial_[k];  // depth is along the optical axis
-        depth_points_map_.row(n++) = (o + R * depth_rays_body_[k] * range).transpose();
+        frame.supported[k] = 1;
+        depth_points_map_.row(n++) = (o + ray_map * range).transpose();
       }
       depth_points_map_.conservativeResize(n, 3);
     }
@@ -398,7 +412,7 @@ bool ClosedLoop::follow_mode(FlightMode mode, const StateEstimate& estimate) {
   for (int k = 0; k < n; ++k) {
     const double tm = std::min(left + 0.05 * k, end);
     Vec3 p, v, a;
-    mission_.interpolate(tm, p, v, a, yaw[k]);
+    mission_at(tm, p, v, a, yaw[k]);
     t[k] = left + 0.05 * k + shift;
     P.row(k) = p.transpose(), V.row(k) = v.transpose(), A.row(k) = a.transpose();
   }
@@ -438,6 +452,54 @@ Vec3 ClosedLoop::filter_set_point(const Vec3& from, const Vec3& to, bool& limite
     }
   }
   return to;
+}
+
+void ClosedLoop::set_mission(Trajectory desired) {
+  if (reaction_ != SafetyAction::kNone)
+    throw std::runtime_error(std::string("set_mission: the supervisor's reaction (") +
+                             name(reaction_) + ") is being flown");
+  if (safety_.status().mode != FlightMode::kAutonomous)
+    throw std::runtime_error(std::string("set_mission: the supervisor's mode is ") +
+                             name(safety_.status().mode) + ", not autonomous");
+  require(desired.t_begin() <= t_s_ + 1e-9, [&] {
+    return "set_mission: the trajectory begins at " + std::to_string(desired.t_begin()) +
+           " s, after now (" + std::to_string(t_s_) + " s): it must cover now";
+  });
+  // The touchdown's cue: a desired pose above the floor up to now counts even if no record
+  // has seen it yet (a landing mission set at once).
+  Vec3 p, v, a;
+  double yaw = 0.0;
+  desired_.interpolate(t_s_, p, v, a, yaw);
+  if (phase_ == FlightPhase::kFlying && p.z() > rest_z_map_ + 0.2) airborne_ = true;
+  // The way flown before the new mission begins (every 0.05 s), for a return to takeoff.
+  const double t_begin = desired.t_begin();
+  if (t_begin > t0_s_ + 1e-9) {
+    const int n = int(std::ceil((t_begin - t0_s_) / 0.05 - 1e-9)) + 1;
+    VecX t(n), yaw_rad(n);
+    Points P(n, 3), V(n, 3), A(n, 3);
+    for (int k = 0; k < n; ++k) {
+      t[k] = std::min(t0_s_ + 0.05 * k, t_begin);
+      mission_at(t[k], p, v, a, yaw_rad[k]);
+      P.row(k) = p.transpose(), V.row(k) = v.transpose(), A.row(k) = a.transpose();
+    }
+    flown_before_ = Trajectory(t, P, V, A, yaw_rad);
+  } else {
+    flown_before_.reset();
+  }
+  mission_ = desired;
+  desired_ = std::move(desired);
+  if (params_.reference_stage == ReferenceStage::kDirect)
+    tracker_ = std::make_unique<DirectReference>(desired_);
+  else
+    tracker_ = std::make_unique<MpcReference>(desired_, params_.tracker);
+  switched_ = true;
+}
+
+void ClosedLoop::mission_at(double t_s, Vec3& p, Vec3& v, Vec3& a, double& yaw) const {
+  if (flown_before_ && t_s < mission_.t_begin())
+    flown_before_->interpolate(t_s, p, v, a, yaw);
+  else
+    mission_.interpolate(t_s, p, v, a, yaw);
 }
 
 void ClosedLoop::replace_desired(Trajectory desired) {
@@ -482,7 +544,7 @@ void ClosedLoop::react(SafetyAction action, const StateEstimate& estimate) {
         const double back = std::max(left_s - double(k) * span / double(n - 1), t0_s_);
         Vec3 p, v, a;
         double y = 0.0;
-        mission_.interpolate(back, p, v, a, y);
+        mission_at(back, p, v, a, y);
         t[k] = t_s_ + double(k) * span / double(n - 1);
         P.row(k) = p.transpose();
         V.row(k) = -v.transpose();

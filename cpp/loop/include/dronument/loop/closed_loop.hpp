@@ -146,6 +146,19 @@ struct ClosedLoopRecord {
   double battery_soc = 1.0;
 };
 
+/// The newest depth frame as the supervisor sees it, placed with the estimate's pose (never the
+/// true one), map frame: one row per pixel.
+struct DepthFrame {
+  double stamp_s = std::numeric_limits<double>::quiet_NaN();  ///< NaN: none (or no estimate)
+  /// The camera's position.
+  Vec3 origin_map = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
+  Points directions_map;  ///< per pixel, unit
+  VecX range_m;           ///< along the ray (depth / axial factor); NaN without a return
+  /// Per pixel: 1 when two of its four neighbours see the same surface (within 5 % of its
+  /// depth), 0 for a lone return (dust, speckle) or none.
+  std::vector<uint8_t> supported;
+};
+
 /// Alters the estimate after it is formed and before the controllers read it (fault drills and
 /// tests: an offset, a NaN).
 using EstimateFault = std::function<void(double t_s, StateEstimate& estimate_map)>;
@@ -232,6 +245,15 @@ class ClosedLoop {
   const BatteryStatus& battery() const { return battery_.status(); }
   /// The reaction the loop flies (none while the desired trajectory is flown).
   SafetyAction reaction() const { return reaction_; }
+  /// The mission's desired trajectory from now on (a mission executor repairing its plan
+  /// online): flown at once through a new reference stage (the controllers keep their state);
+  /// what a later resume or return to takeoff flies. Before `desired`'s first sample the
+  /// mission keeps what it was (a return to takeoff flies the way flown). Throws std::runtime_error
+  /// while a supervisor's reaction is flown or its mode is not autonomous, std::invalid_argument
+  /// when `desired` begins after now.
+  void set_mission(Trajectory desired);
+  /// The newest depth frame (see DepthFrame).
+  const DepthFrame& depth_frame() const { return depth_frame_; }
 
  private:
   MultirotorOutputs append_state();
@@ -250,6 +272,8 @@ class ClosedLoop {
   bool column_clear(const Vec3& p_map) const;
   Vec3 landing_spot(const Vec3& from_map) const;
   void replace_desired(Trajectory desired);
+  /// The mission at `t_s`, the way flown before a `set_mission` trajectory's first sample.
+  void mission_at(double t_s, Vec3& p, Vec3& v, Vec3& a, double& yaw) const;
   /// The faults acting on the vehicle, the battery and the desired trajectory at this step.
   void apply_faults();
   void fault_estimate(StateEstimate& estimate) const;
@@ -260,8 +284,9 @@ class ClosedLoop {
 
   ClosedLoopParams params_;
   Trajectory desired_;
-  Trajectory mission_;                    // the desired trajectory the flight began with
-  double mission_left_s_ = std::nan("");  // when a reaction replaced it
+  Trajectory mission_;                      // the flight's first desired trajectory or the last set
+  std::optional<Trajectory> flown_before_;  // the mission before set_mission's first sample
+  double mission_left_s_ = std::nan("");    // when a reaction replaced it
   Scene scene_;
   Multirotor vehicle_;
   ContactMonitor contact_;
@@ -280,6 +305,7 @@ class ClosedLoop {
   std::vector<Vec3> depth_rays_body_;  // the depth camera's pixel rays (body frame, unit)
   std::vector<double> depth_axial_;    // their length along the optical axis per unit range
   Points depth_points_map_;            // the newest depth frame's points (map frame)
+  DepthFrame depth_frame_;             // ... and its rays
   SafetySupervisor safety_;
   Battery battery_;
   SafetyAction reaction_ = SafetyAction::kNone;

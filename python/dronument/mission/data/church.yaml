@@ -1,0 +1,34 @@
+# The default documentation mission in the procedural church: eleven objects of interest at
+# 1 mm/px and <= 30 deg incidence. Plan it with `dronument mission plan`, fly it with
+# `dronument mission fly` (people walking the nave, the chandeliers' ropes in place).
+name: church default
+world: church
+tasks:
+  - technique: photogrammetry
+    gsd_mm_per_px: 1.0
+    max_incidence_deg: 30
+    objects:
+      - vault fresco west
+      - vault fresco centre
+      - vault fresco east lunette
+      - retable
+      - organ
+  - technique: reconstruction
+    gsd_mm_per_px: 1.0
+    max_incidence_deg: 30
+    objects:
+      - capital north x10
+      - capital north x15
+      - capital south x15
+      - capital south x20
+      - pulpit
+  # The statue stands in the south aisle: a nearer camera keeps it between the pillars.
+  - technique: reconstruction
+    gsd_mm_per_px: 1.0
+    max_incidence_deg: 30
+    standoff_m: 1.8
+    objects:
+      - statue 2
+fly:
+  seeds: 20
+  people: 4
