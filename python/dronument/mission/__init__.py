@@ -6,7 +6,13 @@ closed loop, and the restorer's record. Start with :class:`Mission`."""
 from dronument.mission.api import Mission, default_spec_path, load_spec, mission_from_spec
 from dronument.mission.camera import CameraModel, Light, Requirement, Technique
 from dronument.mission.navigator import MissionFlight, MissionRun, NavigationSettings, Shot
-from dronument.mission.objects import ObjectOfInterest, church_objects, cylindrical, planar
+from dronument.mission.objects import (
+    ObjectOfInterest,
+    church_objects,
+    cylindrical,
+    pick_planar,
+    planar,
+)
 from dronument.mission.planner import FlightSettings, MissionPlan, Task, plan_mission
 from dronument.mission.record import evaluate, render_view, write_record
 from dronument.mission.viewpoints import PlanError, Viewpoint
@@ -34,6 +40,7 @@ __all__ = [
     "load_spec",
     "mission_from_spec",
     "plan_mission",
+    "pick_planar",
     "planar",
     "render_view",
     "write_record",

@@ -259,9 +259,8 @@ class MissionFlight:
             return f"flight ended: {self.loop.end.label}"
         reaction = self.loop.reaction
         if reaction not in (SafetyAction.NONE, SafetyAction.WARN):
-            return (
-                f"supervisor: {reaction.label} ({', '.join(self.loop.safety_causes) or 'no cause'})"
-            )
+            causes = ", ".join(self.loop.safety_causes()) or "no cause"
+            return f"supervisor: {reaction.label} ({causes})"
         return None
 
     def _verdict(self, traj: FlightTrajectory) -> Optional[str]:

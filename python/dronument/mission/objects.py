@@ -292,3 +292,38 @@ def church_objects(
             raise ValueError(f"the church has no objects {missing}; it has {sorted(by_name)}")
         out = [by_name[n] for n in names]
     return out
+
+
+def pick_planar(
+    octree: Any,
+    name: str,
+    point_map: ArrayLike,
+    width_m: float,
+    height_m: float,
+    up: ArrayLike = (0.0, 0.0, 1.0),
+    spacing_m: float = 0.05,
+    radius_m: float = 0.4,
+) -> ObjectOfInterest:
+    """A flat patch picked from the map: centred on the mapped surface nearest `point_map`
+    (within `radius_m`), its normal the least-variance direction of the occupied voxels there,
+    turned towards the side the map knows to be free."""
+    p = _point(point_map, "point_map")
+    res = float(octree.resolution_m)
+    offsets = np.arange(-radius_m, radius_m + 1e-9, res)
+    grid = np.stack(np.meshgrid(offsets, offsets, offsets, indexing="ij"), -1).reshape(-1, 3)
+    grid = grid[np.linalg.norm(grid, axis=1) <= radius_m] + p
+    occupied = grid[np.asarray(octree.occupancy(grid)) == 1]
+    if len(occupied) < 6:
+        raise ValueError(
+            f"{name!r}: the map has no surface within {radius_m} m of {p.round(2).tolist()}"
+        )
+    centre = occupied.mean(axis=0)
+    _, _, vt = np.linalg.svd(occupied - centre)
+    normal = vt[2]
+    ahead = np.asarray(octree.occupancy(np.array([centre + 0.3 * normal, centre - 0.3 * normal])))
+    if ahead[0] != 0 and ahead[1] == 0:
+        normal = -normal
+    elif ahead[0] != 0:
+        raise ValueError(f"{name!r}: neither side of the surface at {centre.round(2)} is free")
+    # The patch lies on the surface: the voxels' centres are half a voxel behind it.
+    return planar(name, centre + 0.5 * res * normal, normal, width_m, height_m, up, spacing_m)

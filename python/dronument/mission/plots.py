@@ -75,11 +75,14 @@ def plan_figure(plan: MissionPlan, result: Optional[Any] = None):
     ax3.set_ylabel("y (m)")
     ax3.set_zlabel("z (m)")
     ax3.set_title("3-D: viewpoints and where the camera looks")
-    span = np.ptp(path, axis=0).max()
-    mid = path.mean(axis=0)
+    every = np.vstack([path] + [o.outline_map for o in plan.objects.values()])
+    lo, hi = every.min(axis=0), every.max(axis=0)
+    span = float((hi - lo).max())
+    mid = 0.5 * (lo + hi)
     ax3.set_xlim(mid[0] - span / 2, mid[0] + span / 2)
     ax3.set_ylim(mid[1] - span / 2, mid[1] + span / 2)
-    ax3.set_zlim(0, max(span / 2, path[:, 2].max() + 1))
+    ax3.set_zlim(min(lo[2], 0.0), min(lo[2], 0.0) + span)
+    ax3.set_box_aspect((1, 1, 1))
     fig.tight_layout()
     return fig
 

@@ -64,6 +64,14 @@ def _object_truth(run: MissionRun, world: Any, shift: FloatArray) -> dict[str, d
     return out
 
 
+def coverage_counts(
+    run: MissionRun, world: Any, origin_shift_m: Any = (0.0, 0.0, 0.0)
+) -> dict[str, NDArray[np.int64]]:
+    """Per object, how many shots documented each element as asked (the world's truth)."""
+    truth = _object_truth(run, world, np.asarray(origin_shift_m, np.float64))
+    return {name: t["_count"] for name, t in truth.items()}
+
+
 def evaluate(run: MissionRun, world: Any, origin_shift_m: Any = (0.0, 0.0, 0.0)) -> dict[str, Any]:
     """The mission's figures (``mission.json``): per object coverage, worst sampling distance
     and incidence of its documented elements, shots and overlap; collisions, entries into space
@@ -266,4 +274,4 @@ def load_summary(path: Path) -> Optional[dict[str, Any]]:
     return json.loads(p.read_text()) if p.is_file() else None
 
 
-__all__ = ["evaluate", "render_view", "shot_records", "write_record", "Shot"]
+__all__ = ["coverage_counts", "evaluate", "render_view", "shot_records", "write_record", "Shot"]
