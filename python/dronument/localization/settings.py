@@ -189,6 +189,8 @@ class IcpSettings:
     ransac_sample: int = 100
     ransac_threshold_m: float = 0.1
     kernel_m: float = 0.0
+    point_to_line_steps: int = 3  # Gauss-Newton point-to-line steps after point-to-point
+    degenerate_ratio: float = 1e-6  # directions with less information are left unmoved
     translation_epsilon_m: float = 1e-3
     rotation_epsilon_rad: float = 5e-4
     min_correspondences: int = 30

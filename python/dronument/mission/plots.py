@@ -94,30 +94,46 @@ def coverage_figure(plan: MissionPlan, counts: dict[str, NDArray[np.int64]], col
 
     names = list(counts)
     rows = max(int(math.ceil(len(names) / cols)), 1)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.0 * rows), squeeze=False)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(3.8 * cols, 3.4 * rows), squeeze=False, constrained_layout=True
+    )
     vmax = max([int(c.max()) for c in counts.values() if len(c)] + [1])
+    cmap = plt.get_cmap("viridis").copy()
+    cmap.set_under("0.8")
+    image = None
     for ax in axes.ravel()[len(names) :]:
         ax.axis("off")
     for ax, name in zip(axes.ravel(), names):
         obj, c = plan.objects[name], counts[name]
-        uv = obj.uv_m
-        cov = float((c > 0).mean())
-        ax.scatter(uv[c == 0, 0], uv[c == 0, 1], s=3, color="0.75", marker="s")
-        sc = ax.scatter(
-            uv[c > 0, 0],
-            uv[c > 0, 1],
-            s=3,
-            c=c[c > 0],
-            cmap="viridis",
-            vmin=1,
+        # The elements lie on a regular grid of the surface coordinates.
+        u, v = obj.uv_m[:, 0], obj.uv_m[:, 1]
+        us, vs = np.unique(np.round(u, 6)), np.unique(np.round(v, 6))
+        grid = np.full((len(vs), len(us)), -1.0)
+        grid[np.searchsorted(vs, np.round(v, 6)), np.searchsorted(us, np.round(u, 6))] = c
+        du = us[1] - us[0] if len(us) > 1 else obj.spacing_m
+        dv = vs[1] - vs[0] if len(vs) > 1 else obj.spacing_m
+        extent = [us[0] - du / 2, us[-1] + du / 2, vs[0] - dv / 2, vs[-1] + dv / 2]
+        image = ax.imshow(
+            grid,
+            origin="lower",
+            extent=extent,
+            cmap=cmap,
+            vmin=0.5,
             vmax=vmax,
-            marker="s",
+            interpolation="nearest",
         )
-        ax.set_aspect("equal")
-        ax.set_title(f"{name}\n{cov:.1%} covered", fontsize=9)
-        ax.set_xlabel("along (m)", fontsize=8)
+        ax.set_title(f"{name}: {float((c > 0).mean()):.1%}", fontsize=9)
+        ax.set_xlabel("along (m)" if obj.kind == "plane" else "along the axis (m)", fontsize=8)
+        ax.set_ylabel("up (m)" if obj.kind == "plane" else "around (m)", fontsize=8)
         ax.tick_params(labelsize=7)
-    fig.colorbar(sc, ax=axes.ravel().tolist(), shrink=0.6, label="shots documenting the element")
+    if image is not None:
+        fig.colorbar(
+            image,
+            ax=axes.ravel().tolist(),
+            shrink=0.6,
+            extend="min",
+            label="shots documenting the element (grey: none)",
+        )
     return fig
 
 
