@@ -1134,6 +1134,82 @@ def bench_closed_loop() -> dict[str, dict]:
     return {"loop.realtime_factor": entry}
 
 
+@benchmark("mission")
+def bench_mission() -> dict[str, dict]:
+    from dronument import _core
+    from dronument.map.occupancy import OccupancyMap
+    from dronument.mission import default_spec_path, load_spec, mission_from_spec
+    from dronument.mission.camera import camera_axes
+    from dronument.mission.navigator import MISSION_DEPTH
+
+    mission = mission_from_spec(load_spec(default_spec_path()))
+    world = mission.world
+    plans = []
+    for _ in range(3):
+        mission._plan = None
+        plans.append(mission.plan().planning_s)
+    # Depth frames of the mission's camera (160 x 120, 87 x 58 deg) from poses along the nave.
+    cam = MISSION_DEPTH
+    u = np.tan(np.linspace(-0.5, 0.5, cam.width) * cam.hfov_rad)
+    v = np.tan(np.linspace(-0.5, 0.5, cam.height) * cam.vfov_rad)
+    rng = np.random.default_rng(5)
+    frames = []
+    for k in range(20):
+        origin = np.array([rng.uniform(4, 28), rng.uniform(-3, 3), rng.uniform(1.5, 11)])
+        f, r, d = camera_axes(rng.uniform(-np.pi, np.pi), rng.uniform(-0.2, 0.2))
+        uu, vv = np.meshgrid(u, v)
+        dirs = f + uu[..., None] * r + vv[..., None] * d
+        dirs = (dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)).reshape(-1, 3)
+        ranges = world.cast_rays(origin, dirs, cam.max_range_m).range_m
+        ranges = np.where(ranges <= cam.max_range_m, ranges, np.nan)
+        frames.append((origin, dirs, ranges))
+    lo, hi = world.bounds()
+    shape = tuple(int(np.ceil((hi[a] - lo[a]) / 0.2)) for a in range(3))
+    ones = np.ones(cam.width * cam.height, np.uint8)
+    uu, vv = np.meshgrid(np.arange(cam.width), np.arange(cam.height))
+    half = ((uu % 2 == 0) & (vv % 2 == 0)).ravel().astype(np.uint8)
+
+    def ours(frees) -> None:
+        seen = _core.SeenSpace(lo, shape, 0.2, free_range_m=5.0, clear_range_m=1.5)
+        for k, (o, dirs, ranges) in enumerate(frames):
+            seen.integrate(float(k), o, dirs, ranges, ones, frees)
+
+    def octomap() -> None:
+        tree = OccupancyMap(0.2)
+        for o, dirs, ranges in frames:
+            end = o + dirs * np.where(np.isfinite(ranges), np.minimum(ranges, 5.0), 5.0)[:, None]
+            tree.insert_scan(o, end, 5.0)
+
+    what = (
+        "integrating 20 depth frames of 160 x 120 pixels (87 x 58 deg, returns to 10 m) from "
+        "poses in the church's nave into a 0.2 m grid, free space walked to 5 m"
+    )
+    base = {**timed(octomap, 3), "what": what + ": OctoMap insertPointCloud (discretized)"}
+    full = {**timed(lambda: ours(ones), 5), "what": what + ": the seen space, every pixel"}
+    coarse = {
+        **timed(lambda: ours(half), 5),
+        "what": what + ": the seen space as the mission flies it (every pixel's return a hit, "
+        "free space walked by every other pixel of every other row)",
+    }
+    for entry in (full, coarse):
+        entry["speedup_vs_octomap"] = base["median_s"] / entry["median_s"]
+    plan_entry = {
+        "median_s": float(np.median(plans)),
+        "min_s": float(np.min(plans)),
+        "n": len(plans),
+        "objects": len(mission.plan().objects),
+        "shots": mission.plan().shot_count,
+        "what": "planning the default church mission (objects' viewpoints with occlusion on the "
+        "map, the tour, A* ways, the trajectory and its check), one thread",
+    }
+    return {
+        "mission.seen_space.octomap": base,
+        "mission.seen_space.every_pixel": full,
+        "mission.seen_space.flown": coarse,
+        "mission.plan_default": plan_entry,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--output", type=Path, default=Path("bench/results.json"))

@@ -106,17 +106,19 @@ void define_planning(py::module_& m) {
       .def(
           "integrate",
           [](SeenSpace& s, double t_s, const py::object& origin_m, const py::object& directions,
-             const py::object& range_m, const py::object& supported) {
+             const py::object& range_m, const py::object& supported, const py::object& frees) {
             const Vec3 o = vec3_arg(origin_m, "origin_m");
             const DoubleArray d = points_arg(directions, "directions");
             const VecX r = vector_arg(range_m, "range_m");
             const std::vector<uint8_t> f = flags_arg(supported, "supported");
+            const std::vector<uint8_t> w =
+                frees.is_none() ? std::vector<uint8_t>{} : flags_arg(frees, "frees");
             const auto rays = as_points(d);
             py::gil_scoped_release unlocked;
-            s.integrate(t_s, o, rays, r, f);
+            s.integrate(t_s, o, rays, r, f, w);
           },
           py::arg("t_s"), py::arg("origin_m"), py::arg("directions"), py::arg("range_m"),
-          py::arg("supported"),
+          py::arg("supported"), py::arg("frees") = py::none(),
           "One depth frame: rays (N x 3, map frame), ranges along them (N, NaN: no return) and "
           "whether each return is a surface (N)")
       .def(

@@ -62,6 +62,17 @@ TEST(SeenSpace, NothingNearerThanTheMinimumRangeIsSeen) {
   EXPECT_THROW(SeenSpace(Vec3::Zero(), 4, 4, 4, 0.1, 5.0, 1.5, 6.0), std::invalid_argument);
 }
 
+TEST(SeenSpace, RaysLeftOutOfTheFreeWalkStillHit) {
+  SeenSpace s = corridor();
+  Points d(1, 3);
+  d << 1.0, 0.0, 0.0;
+  s.integrate(0.0, Vec3(0.05, 0.55, 0.55), d, VecX::Constant(1, 2.0), {1}, {0});
+  EXPECT_EQ(at_x(s, 20), SeenState::kOccupied);
+  EXPECT_EQ(s.free_count(), 0);
+  EXPECT_THROW(s.integrate(1.0, Vec3(0.05, 0.55, 0.55), d, VecX::Constant(1, 2.0), {1}, {0, 1}),
+               std::invalid_argument);
+}
+
 TEST(SeenSpace, AnUnsupportedReturnFreesUpToItAndIsNotAHit) {
   SeenSpace s = corridor();
   shoot(s, 0.0, 0.05, {2.0, kNaN}, {0, 0});

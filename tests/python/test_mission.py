@@ -372,3 +372,20 @@ def test_the_depth_camera_keeps_the_vehicle_off_a_rope_the_map_lacks():
     for obj in summary["objects"]:
         assert obj["coverage"] >= 0.95, obj
     assert summary["collisions"] == 0
+
+
+def test_a_cut_stops_smoothly_within_its_deceleration():
+    from dronument.mission.navigator import stop_trajectory
+
+    v0 = np.array([0.8, -0.3, 0.2])
+    stop = stop_trajectory(np.zeros(3), v0, 0.4, 2.0, 10.0, hold_s=1.0)
+    assert stop.t_s[0] == pytest.approx(10.0)
+    assert np.allclose(stop.v_world[0], v0) and np.allclose(stop.v_world[-1], 0.0)
+    assert np.linalg.norm(stop.a_world, axis=1).max() == pytest.approx(2.0, rel=0.01)
+    assert np.abs(np.diff(stop.p_world, axis=0)).max() < 0.01  # continuous
+    travelled = stop.p_world[-1]
+    # Along the motion, no farther than braking at the limit from the start would need twice.
+    assert np.allclose(np.cross(travelled, v0), 0.0, atol=1e-9)
+    speed = np.linalg.norm(v0)
+    assert np.linalg.norm(travelled) == pytest.approx(0.711 * speed**2 / 2.0, rel=0.01)
+    assert np.allclose(stop.yaw_rad, 0.4)

@@ -110,7 +110,8 @@ void SeenSpace::walk(const Vec3& origin_m, const Vec3& direction, double length_
 }
 
 void SeenSpace::integrate(double t_s, const Vec3& origin_m, const PointsRef& directions,
-                          const VecX& range_m, const std::vector<uint8_t>& supported) {
+                          const VecX& range_m, const std::vector<uint8_t>& supported,
+                          const std::vector<uint8_t>& frees) {
   require(std::isfinite(t_s), "SeenSpace.integrate: t_s must be finite");
   require(t_s >= last_t_s_, [&] {
     return "SeenSpace.integrate: t_s (" + std::to_string(t_s) +
@@ -122,6 +123,10 @@ void SeenSpace::integrate(double t_s, const Vec3& origin_m, const PointsRef& dir
   require(range_m.size() == n && Eigen::Index(supported.size()) == n, [&] {
     return "SeenSpace.integrate: directions has " + std::to_string(n) + " rows but range_m has " +
            std::to_string(range_m.size()) + " and supported " + std::to_string(supported.size());
+  });
+  require(frees.empty() || Eigen::Index(frees.size()) == n, [&] {
+    return "SeenSpace.integrate: frees has " + std::to_string(frees.size()) + " entries for " +
+           std::to_string(n) + " rays";
   });
   require_finite(directions, "SeenSpace.integrate: directions");
   for (Eigen::Index i = 0; i < n; ++i) {
@@ -148,6 +153,7 @@ void SeenSpace::integrate(double t_s, const Vec3& origin_m, const PointsRef& dir
   // camera's own voxel is not seen free by its own rays).
   const double half = 0.5 * resolution_m_;
   for (Eigen::Index i = 0; i < n; ++i) {
+    if (!frees.empty() && !frees[size_t(i)]) continue;
     const double r = range_m[i];
     const double length = std::isfinite(r) ? std::min(r - half, free_range_m_) : free_range_m_;
     if (!(length > 0.0)) continue;

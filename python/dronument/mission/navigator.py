@@ -134,21 +134,21 @@ class MissionRun:
 def stop_trajectory(
     p0: FloatArray, v0: FloatArray, yaw: float, accel_mps2: float, t0_s: float, hold_s: float
 ) -> FlightTrajectory:
-    """From (p0, v0) to rest along v0 (a quintic with zero end velocity and acceleration,
-    peak deceleration within `accel_mps2`), then a hover of `hold_s`."""
+    """From (p0, v0) to rest along v0 (a quintic: the start's velocity, rest at the end, peak
+    deceleration `accel_mps2`, 0.71 v0^2 / a travelled), then a hover of `hold_s`."""
     speed = float(np.linalg.norm(v0))
-    T = max(1.9 * speed / accel_mps2, 0.3)
+    # x(tau) = p0 + v0 T g(tau), g' = 1 - 6 tau^2 + 8 tau^3 - 3 tau^4: the start's velocity
+    # and zero acceleration, rest with zero acceleration and jerk at tau = 1; |g''| peaks at
+    # 16/9 (tau = 1/3), so T = 16/9 |v0| / a keeps the deceleration within a.
+    T = max(16.0 / 9.0 * speed / accel_mps2, 0.3)
     n = max(int(T * 200), 2)
     tau = np.linspace(0.0, 1.0, n)
-    # x(tau) = p0 + v0 T (tau - 2 tau^3 + tau^4 ...) : quintic with x'(0) = v0, x''(0) = 0,
-    # x'(1) = x''(1) = 0, x(1) = p0 + v0 T / 2.
-    s = tau - 2 * tau**3 + 1.5 * tau**4 - 0.3 * tau**5
-    ds = 1 - 6 * tau**2 + 6 * tau**3 - 1.5 * tau**4
-    dds = -12 * tau + 18 * tau**2 - 6 * tau**3
-    scale = s[-1]
-    p = p0 + np.outer(s, v0) * T * (0.5 / scale)
-    v = np.outer(ds, v0) * (0.5 / scale)
-    a = np.outer(dds, v0) * (0.5 / scale) / T
+    s = tau - 2 * tau**3 + 2 * tau**4 - 0.6 * tau**5
+    ds = 1 - 6 * tau**2 + 8 * tau**3 - 3 * tau**4
+    dds = -12 * tau + 24 * tau**2 - 12 * tau**3
+    p = p0 + np.outer(s, v0) * T
+    v = np.outer(ds, v0)
+    a = np.outer(dds, v0) / T
     m = max(int(hold_s * 100), 2)
     th = T + np.arange(1, m + 1) * 0.01
     t = np.r_[tau * T, th] + t0_s
@@ -248,7 +248,21 @@ class MissionFlight:
             ends = origin + dirs[hit] * ranges[hit, None]
             # Surfaces the map has are the map's business; the seen space keeps the others.
             supported[np.flatnonzero(hit)[self._mapped(ends)]] = False
-        self.seen.integrate(stamp, origin, dirs, ranges, supported.astype(np.uint8))
+        self.seen.integrate(
+            stamp, origin, dirs, ranges, supported.astype(np.uint8), self._free_rays(len(dirs))
+        )
+
+    def _free_rays(self, n: int) -> NDArray[np.uint8]:
+        """Every other pixel of every other row walks free space (at the free range, 1.1 deg
+        apart: 10 cm, every 0.2 m voxel still crossed); every pixel's return is a hit."""
+        if getattr(self, "_frees", None) is None or len(self._frees) != n:
+            w, h = self.sensors.depth.width, self.sensors.depth.height
+            if w * h != n:
+                self._frees = np.ones(n, np.uint8)
+            else:
+                uu, vv = np.meshgrid(np.arange(w), np.arange(h))
+                self._frees = ((uu % 2 == 0) & (vv % 2 == 0)).ravel().astype(np.uint8)
+        return self._frees
 
     def _tick(self) -> None:
         self.loop._loop.run_until(self.loop.t_s + 1.0 / self.nav.check_rate_hz)

@@ -4,13 +4,19 @@
 name: church default
 world: church
 tasks:
+  # The frescoes from 4 m (0.65 mm/px at normal incidence): a larger footprint, fewer shots.
   - technique: photogrammetry
     gsd_mm_per_px: 1.0
     max_incidence_deg: 30
+    standoff_m: 4.0
     objects:
       - vault fresco west
       - vault fresco centre
       - vault fresco east lunette
+  - technique: photogrammetry
+    gsd_mm_per_px: 1.0
+    max_incidence_deg: 30
+    objects:
       - retable
       - organ
   - technique: reconstruction

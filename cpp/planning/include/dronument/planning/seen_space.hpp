@@ -34,8 +34,11 @@ class SeenSpace {
   /// it), and an occupied voxel it enters within `clear_range_m` of the origin that holds no hit of
   /// this frame (a person who walked away; a thin rope is hit within that range). Rays are clipped
   /// to the grid.
+  /// `frees` (N, optional): which rays walk free space (all when empty); every supported return
+  /// is a hit either way, so a 1-pixel rope is kept while free space is walked on a coarser
+  /// subset of the pixels.
   void integrate(double t_s, const Vec3& origin_m, const PointsRef& directions, const VecX& range_m,
-                 const std::vector<uint8_t>& supported);
+                 const std::vector<uint8_t>& supported, const std::vector<uint8_t>& frees = {});
   /// Every voxel whose centre lies within `radius_m` of a row of `centres` (map frame) becomes
   /// free (the vehicle's own volume at takeoff), first seen free at `t_s` if it never was.
   void mark_free(const PointsRef& centres, double radius_m, double t_s);
