@@ -222,6 +222,9 @@ void define_loop(py::module_& m) {
       .def("add_fault", &ClosedLoop::add_fault, py::arg("fault"),
            "Schedules a fault (kind, onset, duration, size, stream, direction, rotor)")
       .def_property_readonly("touchdown_t_s", &ClosedLoop::touchdown_t_s)
+      .def_property_readonly("localizer", &ClosedLoop::localizer,
+                             py::return_value_policy::reference_internal,
+                             "The localization pipeline the loop runs (its estimates, target)")
       .def_property_readonly("p_est_map",
                              [](const ClosedLoop& l) { return Vec3(l.estimate_map().p_world); })
       .def_property_readonly("p_true_world",

@@ -60,6 +60,45 @@ TEST(Icp2d, RecoversAnOffsetPose) {
   EXPECT_LT(r.eps_m2, 0.01 * 0.01 * 4);
 }
 
+TEST(Icp2d, ConvergesAlongACorridorClosedByFarWalls) {
+  // A 4 m wide, 30 m long nave: only the end walls, 13 and 17 m away, fix x. Point-to-point
+  // steps along x shrink below the epsilon long before the optimum; the point-to-line steps
+  // reach it. Without the end walls x is left at the guess and its variance stays large.
+  std::vector<Vec2> outline;
+  auto segment = [&](Vec2 a, Vec2 b) {
+    const int n = int((b - a).norm() / 0.02);
+    for (int i = 0; i <= n; ++i) outline.push_back(a + (b - a) * (double(i) / n));
+  };
+  segment({0, -2}, {30, -2});
+  segment({0, 2}, {30, 2});
+  const std::vector<Vec2> sides = outline;
+  segment({0, -2}, {0, 2});
+  segment({30, -2}, {30, 2});
+  const Pose2 truth(13.0, 0.3, 0.05), guess = truth + Pose2(0.05, -0.03, 0.003);
+  const auto scan = scan_of(outline, truth, 0.01, 0, 3);
+  std::vector<double> weights;  // inverse range variances: far walls weigh little
+  for (const Vec2& p : scan) weights.push_back(1.0 / (1e-4 + 1e-4 * p.squaredNorm()));
+  const IcpTarget target(outline, 0.05, 0.15, 0.5);
+  const IcpResult r = icp2d(scan, target, guess, IcpParams{}, &weights);
+  ASSERT_TRUE(r.valid());
+  EXPECT_LT(std::abs(r.pose.x() - truth.x()), 0.01);
+  EXPECT_LT(std::abs(r.pose.y() - truth.y()), 0.01);
+  EXPECT_LT(3.0 * std::sqrt(r.covariance(0, 0)), 0.2);
+  IcpParams point_to_point;
+  point_to_point.point_to_line_steps = 0;
+  const IcpResult p2p = icp2d(scan, target, guess, point_to_point, &weights);
+  EXPECT_GT(std::abs(p2p.pose.x() - truth.x()),
+            3.0 * std::abs(r.pose.x() - truth.x()));  // the failure this guards against
+
+  const IcpTarget open(sides, 0.05, 0.15, 0.5);
+  const auto open_scan = scan_of(sides, truth, 0.01, 0, 4);
+  const IcpResult d = icp2d(open_scan, open, guess, IcpParams{});
+  ASSERT_TRUE(d.valid());
+  EXPECT_NEAR(d.pose.x(), guess.x(), 0.05);  // nothing to move it
+  EXPECT_GT(std::sqrt(d.covariance(0, 0)), 1.0);
+  EXPECT_LT(std::abs(d.pose.y() - truth.y()), 0.01);
+}
+
 TEST(Icp2d, RejectorsKeepOutliersOut) {
   const auto outline = room_outline();
   const IcpTarget target(outline, 0.05, 0.15, 0.3);

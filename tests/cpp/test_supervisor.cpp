@@ -23,6 +23,8 @@ SupervisorParams params() {
   p.max_disagreement_yaw_rad = 0.2;
   p.reset_after = 3;
   p.target_refresh_m = 0.5;
+  p.target_refresh_z_m = 0.1;
+  p.target_refresh_rad = 0.02;
   p.fused_feeds_navigator = true;
   return p;
 }
@@ -279,7 +281,8 @@ TEST(SupervisorTarget, RebuiltWhenEmptyOrTheSensorMoved) {
   EXPECT_FALSE(s.target_due(a, false));
   EXPECT_TRUE(s.target_due(a, true));  // built but empty
   EXPECT_FALSE(s.target_due(a + Vec3(0.3, 0.3, 0.0), false));
-  EXPECT_FALSE(s.target_due(a + Vec3(0.0, 0.0, 0.49), false));
+  EXPECT_FALSE(s.target_due(a + Vec3(0.0, 0.0, 0.09), false));
+  EXPECT_TRUE(s.target_due(a + Vec3(0.0, 0.0, 0.11), false));  // the slab left its heights
   EXPECT_TRUE(s.target_due(a + Vec3(0.0, 0.51, 0.0), false));
   EXPECT_TRUE(s.target_due(a + Vec3(0.0, 0.0, -0.6), false));  // height counts too
   s.reset(3.0, true);
@@ -287,6 +290,20 @@ TEST(SupervisorTarget, RebuiltWhenEmptyOrTheSensorMoved) {
   s.target_built(Vec3::Zero());
   EXPECT_FALSE(s.target_due(Vec3(0.5, 0.0, 0.0), false));  // exactly target_refresh_m: kept
   EXPECT_TRUE(s.target_due(Vec3(0.5000001, 0.0, 0.0), false));
+}
+
+TEST(SupervisorTarget, RebuiltWhenTheScanPlaneTilted) {
+  // On a vault a tilted scan plane meets the walls at other heights: the slab must follow it.
+  Supervisor s(params(), stages());
+  const Vec3 a(1.0, 2.0, 11.5);
+  s.target_built(a, Vec3::UnitZ());
+  const double limit = s.params().target_refresh_rad;
+  const auto tilted = [](double rad) { return Vec3(std::sin(rad), 0.0, std::cos(rad)); };
+  EXPECT_FALSE(s.target_due(a, false, tilted(0.9 * limit)));
+  EXPECT_TRUE(s.target_due(a, false, tilted(1.1 * limit)));
+  EXPECT_TRUE(s.target_due(a, false, 3.0 * tilted(-1.1 * limit)));  // any length, either side
+  s.target_built(a, tilted(1.1 * limit));
+  EXPECT_FALSE(s.target_due(a, false, tilted(1.1 * limit)));
 }
 
 // ---- Vertical estimate and rangefinders ----

@@ -201,3 +201,44 @@ def test_the_supervisor_reacts_to_the_operator_and_to_faults(church_world, churc
     assert result.collision is None and np.isfinite(result.rotor_speed_cmd_rad_s).all()
     with pytest.raises(ValueError, match="unknown streams"):
         faulty.cut_streams(1.0, 2.0, radar=True)
+
+
+def vault_flight(lmap) -> FlightTrajectory:
+    """Up the nave between the arcade beams (a corridor closed by far end walls), past the
+    clerestory windows, and side to side inside the barrel vault at 11.5 m, then down."""
+    from dronument.control.references import concatenate, landing
+    from dronument.sim.trajectory import plan
+
+    shift = np.asarray(lmap.origin_shift_m)
+    points = [
+        [27.5, 0, 0.2],
+        [27.5, 0, 1.2],
+        [24, 0, 2.5],
+        [15, 0, 6.0],
+        [13, 0, 9.0],
+        [15, 0.5, 11.5],
+        [17, -0.5, 11.5],
+        [15, 0, 11.5],
+        [15, 0, 8],
+        [20, 0, 4],
+        [27.5, 0, 1.2],
+    ]
+    up = plan(np.asarray(points, float) - shift, 0.8, 1.0, hover_s=1.0)
+    return concatenate(up, landing(up.p_world[-1], lmap.ground_z(*up.p_world[-1][:2])))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_localization_holds_high_in_the_nave_and_the_vault(church_world, church_lmap, seed):
+    # Regression: along the corridor the ICP left x at its guess (point-to-point steps too small
+    # to count) while claiming centimetres, and the slab was kept while the scan plane tilted
+    # across the curved vault: errors of 0.3-0.6 m above 6 m and ICP rejections in a row.
+    from dronument.control.loop import ClosedLoop, FlightEnd
+    from dronument.safety.status import SafetyAction
+
+    result = ClosedLoop(church_world, church_lmap, vault_flight(church_lmap), seed=seed).run()
+    assert result.end == FlightEnd.TOUCHDOWN and result.collision is None
+    assert result.p_true_map[:, 2].max() > 11.0
+    high = result.tracked & (result.p_true_map[:, 2] > 5.5)
+    error = np.abs(result.p_est_map - result.p_true_map)[high]
+    assert error[:, 0].max() < 0.15 and error[:, 1].max() < 0.15, error.max(axis=0)
+    assert result.safety_action.max() <= SafetyAction.WARN  # no hold, no landing

@@ -298,7 +298,7 @@ void Localizer::update_target(const Pose4& guess) {
   const Mat3 turn = rot_z(guess.yaw);
   const Vec3 origin = guess.p + turn * (tilt * g.lidar.p_body_m);
   const Vec3 normal = turn * (tilt * (g.lidar.R_body_sensor() * Vec3::UnitZ()));
-  if (supervisor_.target_due(origin, target_.empty())) rebuild_target(origin, normal);
+  if (supervisor_.target_due(origin, target_.empty(), normal)) rebuild_target(origin, normal);
 }
 
 void Localizer::rebuild_target(const Vec3& origin_map, const Vec3& normal_map) {
@@ -319,7 +319,7 @@ void Localizer::rebuild_target(const Vec3& origin_map, const Vec3& normal_map) {
   const SupervisorParams& s = params_.supervisor;
   target_ = IcpTarget(project_dedup(seen, s.target_cell_m), s.raster_cell_m, s.normal_radius_m,
                       params_.icp.max_correspondence_m);
-  supervisor_.target_built(origin_map);
+  supervisor_.target_built(origin_map, normal_map);
 }
 
 IcpResult Localizer::align_bundle(const Pose4& odo_end, const Pose4& guess, LocalEstimate& le) {

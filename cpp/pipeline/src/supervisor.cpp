@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Geometry>
+
 #include "dronument/core/check.hpp"
 
 namespace dronument {
@@ -14,7 +16,8 @@ Supervisor::Supervisor(const SupervisorParams& params, const SupervisedStages& s
   require(s.icp_interval_s >= 0 && s.global_interval_s >= 0 && s.max_eps_m2 > 0 &&
               s.max_disagreement_m > 0 && s.max_disagreement_yaw_rad > 0 && s.reset_after >= 1 &&
               s.mcl_inflation > 0 && s.mcl_gate > 0 && s.icp_gate > 0 && s.target_refresh_m >= 0 &&
-              s.target_cell_m > 0 && s.raster_cell_m > 0 && s.normal_radius_m > 0,
+              s.target_refresh_z_m >= 0 && s.target_refresh_rad >= 0 && s.target_cell_m > 0 &&
+              s.raster_cell_m > 0 && s.normal_radius_m > 0,
           "supervisor settings: intervals and refresh distances must be >= 0, gates, factors and "
           "cells positive, "
           "reset_after >= 1");
@@ -41,8 +44,14 @@ bool Supervisor::feed_due(double t_s) const {
   return t_s - last_feed_t_ >= kFeedInterval_s - 1e-9;
 }
 
-bool Supervisor::target_due(const Vec3& sensor_map, bool target_empty) const {
-  return target_empty || (sensor_map - target_origin_).norm() > params_.target_refresh_m;
+bool Supervisor::target_due(const Vec3& sensor_map, bool target_empty,
+                            const Vec3& normal_map) const {
+  if (target_empty || (sensor_map - target_origin_).norm() > params_.target_refresh_m ||
+      std::abs(sensor_map.z() - target_origin_.z()) > params_.target_refresh_z_m)
+    return true;
+  const Vec3 n = normal_map.normalized();
+  return std::atan2(n.cross(target_normal_).norm(), n.dot(target_normal_)) >
+         params_.target_refresh_rad;
 }
 
 IcpVerdict Supervisor::judge_icp(bool usable, double eps_m2, double disagreement_m,

@@ -193,7 +193,8 @@ void check_icp_inputs(const std::vector<Vec2>& reference, const Pose2& guess,
       params.max_iterations >= 1 && params.max_correspondence_m > 0 && params.median_factor > 0 &&
           params.ransac_iterations >= 1 && params.ransac_sample >= 2 &&
           params.ransac_threshold_m > 0 && params.min_correspondences >= 3 &&
-          params.covariance_inflation > 0,
+          params.covariance_inflation > 0 && params.point_to_line_steps >= 0 &&
+          params.degenerate_ratio >= 0,
       "ICP settings: need max_iterations >= 1, positive distances and factors, ransac_sample >= 2, "
       "min_correspondences >= 3");
   require(guess.allFinite(), "ICP: the initial guess must be finite");
@@ -361,6 +362,47 @@ bool step_converged(Pose2& pose, double dyaw, const Vec2& dt, const IcpParams& p
          std::abs(dyaw) < params.rotation_epsilon_rad;
 }
 
+// One Gauss-Newton step of the weighted point-to-line cost sum w (n^T (T p - q))^2 over `pairs`
+// (Censi 2008, PL-ICP), solved in the directions the pairs constrain (Zhang et al. 2016: a
+// degenerate direction is not updated). True when the step is below the epsilons.
+bool point_to_line_step(const std::vector<Pair>& pairs, const std::vector<Vec2>& reference,
+                        const IcpTarget& target, const IcpParams& params,
+                        const std::vector<double>* weights, Pose2& pose) {
+  const Eigen::Matrix2d R = rot2(pose.z());
+  const double k2 = params.kernel_m * params.kernel_m;
+  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d g = Eigen::Vector3d::Zero();
+  int n = 0;
+  for (const Pair& pr : pairs) {
+    const Vec2& nrm = target.normals()[size_t(pr.tgt)];
+    if (nrm.squaredNorm() == 0.0) continue;
+    const Vec2 rp = R * reference[size_t(pr.ref)];
+    const double r = nrm.dot(rp + pose.head<2>() - target.points()[size_t(pr.tgt)]);
+    const Eigen::Vector3d J(nrm.x(), nrm.y(), nrm.dot(Vec2(-rp.y(), rp.x())));
+    const double w = (params.kernel_m > 0 ? 1.0 / (1.0 + r * r / k2) : 1.0) *
+                     (weights ? (*weights)[size_t(pr.ref)] : 1.0);
+    H += w * J * J.transpose();
+    g += w * r * J;
+    ++n;
+  }
+  if (n < params.min_correspondences) return true;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(H);
+  const Eigen::Vector3d ev = eig.eigenvalues();
+  if (!(ev[2] > 0.0)) return true;
+  Eigen::Vector3d step = Eigen::Vector3d::Zero();
+  for (int k = 0; k < 3; ++k) {
+    if (ev[k] <= params.degenerate_ratio * ev[2]) continue;
+    const Eigen::Vector3d v = eig.eigenvectors().col(k);
+    step -= (v.dot(g) / ev[k]) * v;
+  }
+  // A step beyond the pairing distance leaves the pairs it was computed from: stop there.
+  if (!step.allFinite() || step.head<2>().norm() > params.max_correspondence_m) return true;
+  pose.head<2>() += step.head<2>();
+  pose.z() = std::remainder(pose.z() + step.z(), 2.0 * M_PI);
+  return step.head<2>().norm() < params.translation_epsilon_m &&
+         std::abs(step.z()) < params.rotation_epsilon_rad;
+}
+
 // The final pairs at the solution `pose` (all rejectors): the error, the inlier share and the
 // covariance.
 void finish(const std::vector<Pair>& pairs, const std::vector<Vec2>& reference,
@@ -418,6 +460,10 @@ IcpResult icp2d(const std::vector<Vec2>& reference, const IcpTarget& target, con
     }
   }
   if (res.status == IcpStatus::kTooFewCorrespondences) return res;
+  for (int step = 0; step < params.point_to_line_steps; ++step) {
+    const std::vector<Pair>& pairs = associator.associate(pose, false, params.one_to_one);
+    if (point_to_line_step(pairs, reference, target, params, weights, pose)) break;
+  }
   finish(associator.associate(pose, params.ransac, params.one_to_one), reference, target, pose,
          params, weights, res);
   return res;

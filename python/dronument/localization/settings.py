@@ -189,7 +189,7 @@ class IcpSettings:
     ransac_sample: int = 100
     ransac_threshold_m: float = 0.1
     kernel_m: float = 0.0
-    point_to_line_steps: int = 3  # Gauss-Newton point-to-line steps after point-to-point
+    point_to_line_steps: int = 1  # Gauss-Newton point-to-line steps after point-to-point
     degenerate_ratio: float = 1e-6  # directions with less information are left unmoved
     translation_epsilon_m: float = 1e-3
     rotation_epsilon_rad: float = 5e-4
@@ -243,6 +243,8 @@ class SupervisorSettings:
     mcl_gate: float = 25.0
     icp_gate: float = 25.0
     target_refresh_m: float = 0.5
+    target_refresh_z_m: float = 0.1  # ... this far vertically ...
+    target_refresh_rad: float = 0.02  # ... or the scan plane tilted this far
     target_cell_m: float = 0.02
     raster_cell_m: float = 0.05
     normal_radius_m: float = 0.15

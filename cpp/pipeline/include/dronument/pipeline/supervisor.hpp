@@ -20,7 +20,14 @@ struct SupervisorParams {
   double mcl_inflation = 4.0;     ///< variance factor of MCL fixes in the filter
   double mcl_gate = 25.0;         ///< squared Mahalanobis gate of MCL fixes
   double icp_gate = 25.0;         ///< squared Mahalanobis gate of ICP fixes
-  double target_refresh_m = 0.5;  ///< the target is rebuilt when the sensor moved this far
+  double target_refresh_m = 0.5;  ///< the target is rebuilt when the sensor moved this far, ...
+  /// ... this far up or down (a third of the slab's half thickness: climbing, the slab leaves
+  /// the walls' heights the scan plane meets, and near the floor what it cuts changes fast) ...
+  double target_refresh_z_m = 0.1;
+  /// ... or the scan plane tilted this far (rad) from the plane the slab was cut around: on a
+  /// curved or sloped surface (a vault) a tilted plane meets the wall at other heights, where
+  /// the surface lies elsewhere (at 5 m, 0.02 rad moves the plane by 0.1 m, a third of d_pla).
+  double target_refresh_rad = 0.02;
   double target_cell_m = 0.02;    ///< target points are merged per square of this size
   double raster_cell_m = 0.05;    ///< pitch of the target's nearest-point raster
   double normal_radius_m = 0.15;  ///< neighbourhood of the target normals
@@ -94,10 +101,15 @@ class Supervisor {
   void fed(double t_s) { last_feed_t_ = t_s; }
 
   // The ICP target.
-  /// The target is rebuilt when it is empty or the sensor moved target_refresh_m from where it
-  /// was built (and after a reset).
-  bool target_due(const Vec3& sensor_map, bool target_empty) const;
-  void target_built(const Vec3& sensor_map) { target_origin_ = sensor_map; }
+  /// The target is rebuilt when it is empty, the sensor moved target_refresh_m from where it
+  /// was built (target_refresh_z_m vertically) or the scan plane's unit normal `normal_map` turned
+  /// target_refresh_rad from the one it was built for (and after a reset).
+  bool target_due(const Vec3& sensor_map, bool target_empty,
+                  const Vec3& normal_map = Vec3::UnitZ()) const;
+  void target_built(const Vec3& sensor_map, const Vec3& normal_map = Vec3::UnitZ()) {
+    target_origin_ = sensor_map;
+    target_normal_ = normal_map.normalized();
+  }
 
   // Local refinement.
   /// Gates one ICP result: `usable` (converged, finite pose and covariance), its error and its
@@ -153,6 +165,7 @@ class Supervisor {
   int local_failures_ = 0, global_disagreements_ = 0;
   bool icp_holds_ = false;  // the last ICP result was accepted (MCL at global_interval_s)
   Vec3 target_origin_ = Vec3::Constant(1e300);
+  Vec3 target_normal_ = Vec3::UnitZ();
   float stuck_value_[2] = {-1.0f, -1.0f};
   int stuck_count_[2] = {0, 0};
 };

@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // Lateral estimation of the local refinement: weighted point-to-point ICP of a levelled scan
 // bundle against the target Q projected on the horizontal plane, with the paper's
-// correspondence rejectors (median distance, one-to-one, RANSAC) and a covariance.
+// correspondence rejectors (median distance, one-to-one, RANSAC), point-to-line refinement
+// steps and a covariance.
 #pragma once
 
 #include <cstdint>
@@ -25,6 +26,17 @@ struct IcpParams {
   int ransac_sample = 100;  ///< hypotheses are scored on this many random pairs
   double ransac_threshold_m = 0.1;
   double kernel_m = 0.0;  ///< Cauchy weights w = 1 / (1 + (d / kernel)^2); <= 0: all 1
+  /// Gauss-Newton point-to-line steps after the point-to-point iterations (0: none). Along a
+  /// direction holding a share f of the largest information (a corridor closed by far walls) a
+  /// point-to-point step recovers about f of the remaining error, so the iterations stop
+  /// (step < translation_epsilon_m) about translation_epsilon_m / f short, near the guess, while
+  /// the covariance claims the far walls' precision. The point-to-line cost, whose Hessian gives
+  /// that covariance, is minimized for the pairs at hand in one step (a second step re-pairs,
+  /// which mostly adds jitter to a closed-loop estimate).
+  int point_to_line_steps = 1;
+  /// Directions with less than this share of the largest information are degenerate: not moved
+  /// (left at the guess; the covariance keeps them uncertain).
+  double degenerate_ratio = 1e-6;
   double translation_epsilon_m = 1e-3;
   double rotation_epsilon_rad = 5e-4;
   int min_correspondences = 30;
