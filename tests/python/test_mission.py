@@ -211,7 +211,10 @@ def test_the_default_plan_passes_its_checks(church_mission):
     mission = mission_from_spec(spec)
     plan = mission.plan()
     assert len(plan.objects) >= 10 and plan.planning_s < 30.0
-    check_reference(plan.reference, octree_of(mission.lmap))
+    assert len(plan.sorties) >= 2  # the default mission is longer than one battery
+    for reference in plan.references:
+        check_reference(reference, octree_of(mission.lmap))
+        assert reference.duration_s <= plan.settings.max_sortie_s * 1.1
     limit = math.radians(plan.settings.max_elevation_deg) + 1e-6
     for leg in plan.legs:
         assert plan.free_space.clear(leg.waypoints_map[1:-1]).all()
@@ -221,22 +224,24 @@ def test_the_default_plan_passes_its_checks(church_mission):
             if k in (0, len(segments) - 1) and np.linalg.norm(d) < 0.35:
                 continue  # the hop from a viewpoint onto the planning grid (within a cell)
             assert math.atan2(abs(d[2]), math.hypot(d[0], d[1])) <= limit
-    assert plan.lower_bound_s < plan.reference.duration_s
+    assert plan.lower_bound_s < plan.planned_duration_s
+    assert sum(len(legs) for legs in plan.sorties) == len(plan.legs)
+    assert all(legs[-1].shot is None for legs in plan.sorties)
     assert plan.shot_count == sum(len(v) for v in plan.viewpoints.values())
     # The heading turns into the flight direction: while moving, the reference looks along.
-    ref = plan.reference
-    speed = np.linalg.norm(ref.v_world[:, :2], axis=1)
-    moving = speed > 0.3
-    along = np.arctan2(ref.v_world[moving, 1], ref.v_world[moving, 0])
-    off = np.abs(np.remainder(ref.yaw_rad[moving] - along + np.pi, 2 * np.pi) - np.pi)
-    assert np.degrees(off).max() < 1.0
+    for ref in plan.references:
+        speed = np.linalg.norm(ref.v_world[:, :2], axis=1)
+        moving = speed > 0.3
+        along = np.arctan2(ref.v_world[moving, 1], ref.v_world[moving, 0])
+        off = np.abs(np.remainder(ref.yaw_rad[moving] - along + np.pi, 2 * np.pi) - np.pi)
+        assert np.degrees(off).max() < 1.0
 
 
 def test_a_flown_mission_documents_the_retable_and_writes_the_record(church_mission, tmp_path):
     mission = _mission(church_mission).document("retable").land()
     run = mission.fly(seed=1, people=2)
     assert run.aborted is None and not run.collided
-    assert run.result.end.label == "touchdown"
+    assert run.landed and len(run.results) == 1
     assert len(run.shots) == run.plan.shot_count and all(s.settled for s in run.shots)
     assert run.unseen_entries == 0
     summary = write_record(tmp_path, run, church_mission.world)
@@ -360,10 +365,10 @@ def test_the_depth_camera_keeps_the_vehicle_off_a_rope_the_map_lacks():
     along = way[:-1, None, :2] + s * (way[1:, None, :2] - way[:-1, None, :2])
     assert np.linalg.norm(along - [8.0, 0.0], axis=-1).min() < 0.3
     run = mission.fly(seed=2)
-    assert run.aborted is None and not run.collided and run.result.end.label == "touchdown"
+    assert run.aborted is None and not run.collided and run.landed
     assert any(e["event"] == "cut" and e["reason"] == "obstacle" for e in run.events)
     assert any(e["event"] == "repair" for e in run.events)
-    p = np.asarray(run.result.p_true_map)
+    p = run.p_true_map
     high = (p[:, 2] > 0.8) & (p[:, 2] < 6.0)
     closest = np.linalg.norm(p[high, :2] - [8.0, 0.0], axis=1).min()
     assert closest > 0.45 + 0.3  # the guard's radius and a margin

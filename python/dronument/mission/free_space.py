@@ -100,6 +100,10 @@ class FreeSpace:
         a, b = np.asarray(start_m, np.float64), np.asarray(goal_m, np.float64)
         if blocked_m is None and self.segment_clear(a, b):
             return np.array([a, b])
+        if blocked_m is None:
+            for way in (self.switchback(a, b), self.ramp_path(a, b)):
+                if way is not None:
+                    return way
         blocked = (
             np.zeros((0, 3))
             if blocked_m is None
@@ -118,6 +122,74 @@ class FreeSpace:
                 blocked_radius_m=float(blocked_radius_m),
             )
         )
+
+    def switchback(self, a: ArrayLike, b: ArrayLike, headings: int = 36) -> Optional[FloatArray]:
+        """A climb too steep for one straight segment as two (a ramp out and a ramp to the
+        goal), each within the elevation limit and clear: the shortest of a fan of turning
+        points around `a`; None when none is clear. A* climbs as steeply as the limit allows
+        but wanders in place to do so (every climbing path of the same climb is equally
+        long on the grid); a ramp is flown without stops."""
+        a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+        dz = b[2] - a[2]
+        slope = math.tan(self.max_elevation_rad) * 0.95
+        need = abs(dz) / slope  # horizontal run the climb needs
+        best: Optional[tuple[float, FloatArray]] = None
+        for r in np.linspace(0.5 * need, 1.0 * need + 2.0, 6):
+            for psi in np.linspace(0.0, 2 * math.pi, headings, endpoint=False):
+                m = a[:2] + r * np.array([math.cos(psi), math.sin(psi)])
+                back = float(np.linalg.norm(b[:2] - m))
+                if r + back < need:
+                    continue
+                mid = np.array([m[0], m[1], a[2] + dz * r / (r + back)])
+                length = math.hypot(r, mid[2] - a[2]) + math.hypot(back, b[2] - mid[2])
+                if best is not None and length >= best[0]:
+                    continue
+                if self.segment_clear(a, mid) and self.segment_clear(mid, b):
+                    best = (length, np.array([a, mid, b]))
+        return None if best is None else best[1]
+
+    def ramp_path(self, a: ArrayLike, b: ArrayLike, headings: int = 36) -> Optional[FloatArray]:
+        """A steep climb (or descent) as one straight ramp at the limit, flown first (or last),
+        and a level way through the free space for the rest: the shortest of a fan of ramp
+        headings whose ramp is clear; None when the climb is not steep or no ramp is clear."""
+        a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+        dz = b[2] - a[2]
+        slope = math.tan(self.max_elevation_rad) * 0.95
+        need = abs(dz) / slope
+        if np.linalg.norm(b[:2] - a[:2]) >= need:
+            return None
+        candidates = []
+        for first in (dz > 0, dz <= 0):
+            for psi in np.linspace(0.0, 2 * math.pi, headings, endpoint=False):
+                direction = np.array([math.cos(psi), math.sin(psi)])
+                if first:
+                    m = np.r_[a[:2] + need * direction, b[2]]
+                    ramp, rest = (a, m), (m, b)
+                else:
+                    m = np.r_[b[:2] + need * direction, a[2]]
+                    ramp, rest = (m, b), (a, m)
+                if self.segment_clear(*ramp):
+                    est = float(np.linalg.norm(rest[1] - rest[0]))
+                    candidates.append((est, first, ramp, rest))
+        best: Optional[tuple[float, FloatArray]] = None
+        for _, first, ramp, rest in sorted(candidates, key=lambda c: c[0])[:4]:
+            level = np.asarray(
+                _core.plan_path(
+                    self.traversable,
+                    self.min_corner_m,
+                    self.resolution_m,
+                    rest[0],
+                    rest[1],
+                    max_elevation_rad=self.max_elevation_rad,
+                )
+            )
+            if len(level) == 0:
+                continue
+            way = np.vstack([ramp[0][None], level]) if first else np.vstack([level, ramp[1][None]])
+            length = float(np.linalg.norm(np.diff(way, axis=0), axis=1).sum())
+            if best is None or length < best[0]:
+                best = (length, way)
+        return None if best is None else best[1]
 
     def estimate_length_m(self, a: ArrayLike, b: ArrayLike) -> float:
         """A quick estimate of a way's length: straight, or the slope-limited climb."""

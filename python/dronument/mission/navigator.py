@@ -60,8 +60,8 @@ class NavigationSettings:
     """Visibility-constrained navigation: the seen-space voxel, the free sphere around each
     point ahead that the camera must have seen, the clearance to what it saw, the check rate and
     horizons (unseen space this soon ahead, an obstacle this soon ahead), the look after a cut,
-    repairs per leg, the deceleration of a cut, and when the vehicle counts as settled for a
-    shot."""
+    repairs per leg, the deceleration of a cut, when the vehicle counts as settled for a shot,
+    and the battery swap between sorties."""
 
     seen_resolution_m: float = 0.2
     seen_radius_m: float = 0.15
@@ -77,6 +77,7 @@ class NavigationSettings:
     settle_speed_mps: float = 0.1
     settle_yaw_deg: float = 3.0
     settle_timeout_s: float = 6.0
+    swap_s: float = 60.0
 
     def __post_init__(self) -> None:
         if self.check_rate_hz < 10.0:
@@ -105,14 +106,14 @@ class Shot:
 
 @dataclass
 class MissionRun:
-    """A flown mission: the shots, the events (cuts, repairs, skips), the loop's records and
-    the seen space's first-free times along the true path."""
+    """A flown mission: the shots, the events (cuts, repairs, skips, sorties), each sortie's
+    records, and how often the vehicle entered space the camera had not seen free."""
 
     plan: MissionPlan
     seed: int
     shots: list[Shot]
     events: list[dict[str, Any]]
-    result: ClosedLoopResult
+    results: list[ClosedLoopResult]  #: one per sortie
     skipped: list[str]
     aborted: Optional[str]
     unseen_entries: int
@@ -122,13 +123,31 @@ class MissionRun:
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
+    def result(self) -> ClosedLoopResult:
+        """The last sortie's records."""
+        return self.results[-1]
+
+    @property
     def flight_s(self) -> float:
-        r = self.result
-        return float(r.t_s[-1] - r.t_s[0]) if len(r) else 0.0
+        """Time in the air and on the floor between takeoff and touchdown, over the sorties."""
+        return float(sum(r.t_s[-1] - r.t_s[0] for r in self.results if len(r)))
 
     @property
     def collided(self) -> bool:
-        return self.result.collision is not None
+        return any(r.collision is not None for r in self.results)
+
+    @property
+    def landed(self) -> bool:
+        return bool(self.results) and all(r.end.label == "touchdown" for r in self.results)
+
+    @property
+    def p_true_map(self) -> FloatArray:
+        return np.vstack([np.asarray(r.p_true_map) for r in self.results])
+
+    @property
+    def fused_rmse_m(self) -> float:
+        e = np.concatenate([np.asarray(r.fused_error_m) for r in self.results])
+        return float(np.sqrt(np.mean(e**2))) if len(e) else float("nan")
 
 
 def stop_trajectory(
@@ -183,10 +202,8 @@ class MissionFlight:
         self.sensors = mission_sensors() if sensors is None else sensors
         if self.sensors.depth.rate_hz <= 0:
             raise ValueError("visibility-constrained navigation needs the front depth camera")
-        self.loop = ClosedLoop(
-            world,
-            lmap,
-            plan.reference,
+        self._loop_args = (world, lmap)
+        self._loop_kwargs = dict(
             sensors=self.sensors,
             effects=effects,
             wind=wind,
@@ -194,6 +211,7 @@ class MissionFlight:
             limits=limits,
             **loop_options,
         )
+        self.loop = self._new_loop(0, 0.0)
         free = plan.free_space
         nz, ny, nx = free.shape_zyx
         scale = free.resolution_m / navigation.seen_resolution_m
@@ -215,6 +233,14 @@ class MissionFlight:
         self._unseen_at = np.zeros(3)
 
     # --- the loop -------------------------------------------------------------------------
+
+    def _new_loop(self, sortie: int, t0_s: float) -> ClosedLoop:
+        """The closed loop of one sortie (a fresh battery), its clock from `t0_s`."""
+        ref = self.plan.references[sortie]
+        shifted = FlightTrajectory(
+            ref.t_s - ref.t_s[0] + t0_s, ref.p_world, ref.v_world, ref.a_world, ref.yaw_rad
+        )
+        return ClosedLoop(*self._loop_args, shifted, **self._loop_kwargs)
 
     def _last(self) -> dict[str, Any]:
         n = int(self.loop._loop.record_count)
@@ -384,6 +410,8 @@ class MissionFlight:
             halted = self._run_for(braking)
             if not halted and verdict == "unseen":
                 still = np.asarray(self._last()["p_ref_map"], np.float64)
+                halted = self._back_off(still, yaw_ref)
+                still = np.asarray(self._last()["p_ref_map"], np.float64)
                 look = heading_of(still, self._unseen_at, yaw_ref)
                 turn = fly_leg_trajectory(
                     np.array([still, still]),
@@ -420,6 +448,24 @@ class MissionFlight:
             yaw = float(self._last()["yaw_ref_rad"])
             traj = fly_leg_trajectory(way, yaw, yaw_end, self.plan.settings, hover_s, self.loop.t_s)
             self._set(traj)
+
+    def _back_off(self, here: FloatArray, yaw: float) -> Optional[str]:
+        """Unseen space within the camera's blind zone (its minimum range ahead of the mount):
+        back off along the heading's reverse through space seen free, so the camera sees it."""
+        if np.linalg.norm(self._unseen_at - here) > 0.6:
+            return None
+        back = here - 0.5 * np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        path = here + np.outer(np.linspace(0.0, 1.0, 11), back - here)
+        if not np.asarray(self.seen.seen_free(path, self.nav.seen_radius_m), bool).all():
+            return None
+        if not self.plan.free_space.segment_clear(here, back, limit_elevation=False):
+            return None
+        self.events.append({"t_s": round(self.loop.t_s, 2), "event": "back off"})
+        step = direct_leg_trajectory(
+            np.array([here, back]), yaw, yaw, self.plan.settings, 0.5, self.loop.t_s
+        )
+        self._set(step)
+        return self._run_for(step.duration_s)
 
     def _settle_and_shoot(self, view: Viewpoint, technique: str) -> Optional[str]:
         tol, t0 = self.nav, self.loop.t_s
@@ -467,21 +513,52 @@ class MissionFlight:
     def run(self, progress: bool = False) -> MissionRun:
         wall = time.perf_counter()
         plan = self.plan
+        results: list[ClosedLoopResult] = []
+        aborted: Optional[str] = None
+        bar = tqdm(total=len(plan.legs), desc=f"mission seed {self.seed}", disable=not progress)
+        for k, legs in enumerate(plan.sorties):
+            if k > 0:
+                # A fresh battery on the floor at home, then the next sortie.
+                self.loop = self._new_loop(k, float(results[-1].t_s[-1]) + self.nav.swap_s)
+                self.events.append({"t_s": round(self.loop.t_s, 2), "event": "sortie", "k": k + 1})
+            aborted = self._fly_sortie(legs, bar)
+            results.append(self.loop.result())
+            if aborted:
+                break
+        bar.close()
+        entries = sum(self.unseen_entries(r) for r in results)
+        return MissionRun(
+            plan=plan,
+            seed=self.seed,
+            shots=self.shots,
+            events=self.events,
+            results=results,
+            skipped=self.skipped,
+            aborted=aborted,
+            unseen_entries=entries,
+            seconds=time.perf_counter() - wall,
+            seen_free_voxels=int(self.seen.free_count),
+            seen_obstacle_voxels=int(self.seen.occupied_count),
+        )
+
+    def _fly_sortie(self, legs: list, bar: Any) -> Optional[str]:
+        """Takeoff, the legs and their shots, the landing; the reason when it halted."""
+        plan = self.plan
         t0 = self.loop.t_s
         column = np.linspace(plan.home_map, plan.column_top_map + [0, 0, 0.2], 14)
         # The takeoff column: the resting vehicle's own volume and the column over it that the
         # up rangefinder measures free before the motors start (a front camera cannot look up).
         self.seen.mark_free(column, 0.5, t0)
-        first = plan.legs[0].waypoints_map[-1] if plan.legs else plan.column_top_map
+        first = legs[0].waypoints_map[-1] if legs else plan.column_top_map
         yaw = heading_of(plan.column_top_map, first, 0.0)
         self._set(takeoff_trajectory(plan.home_map, plan.column_top_map, yaw, t0))
         aborted = self._run_for(
             float(np.ceil(plan.settings.takeoff_column_m / 0.5 * 1.9 + 1.2)) + 1.0
         )
-        legs = tqdm(plan.legs, desc=f"mission seed {self.seed}", disable=not progress)
         for leg in legs:
             if aborted:
                 break
+            bar.update(1)
             view = leg.shot
             here = np.asarray(self._last()["p_ref_map"], np.float64)
             goal = leg.waypoints_map[-1]
@@ -513,34 +590,22 @@ class MissionFlight:
             if view is not None:
                 technique = plan.requirements[view.object_name].technique.label
                 aborted = self._settle_and_shoot(view, technique)
-        if not aborted:
-            here = np.asarray(self._last()["p_ref_map"], np.float64)
-            if np.linalg.norm(here - plan.column_top_map) < 0.3:
-                land = landing_trajectory(
-                    plan.column_top_map,
-                    plan.floor_z_map,
-                    float(self._last()["yaw_ref_rad"]),
-                    self.loop.t_s,
-                )
-                self._set(land)
-                self.loop._loop.run_until(land.t_s[-1] + self.loop.landing_wait_s())
-            else:
-                aborted = "the way home was not found"
-        result = self.loop.result()
-        entries = self.unseen_entries(result)
-        return MissionRun(
-            plan=plan,
-            seed=self.seed,
-            shots=self.shots,
-            events=self.events,
-            result=result,
-            skipped=self.skipped,
-            aborted=aborted,
-            unseen_entries=entries,
-            seconds=time.perf_counter() - wall,
-            seen_free_voxels=int(self.seen.free_count),
-            seen_obstacle_voxels=int(self.seen.occupied_count),
+        if aborted:
+            return aborted
+        here = np.asarray(self._last()["p_ref_map"], np.float64)
+        if np.linalg.norm(here - plan.column_top_map) >= 0.3:
+            return "the way home was not found"
+        land = landing_trajectory(
+            plan.column_top_map,
+            plan.floor_z_map,
+            float(self._last()["yaw_ref_rad"]),
+            self.loop.t_s,
         )
+        self._set(land)
+        self.loop._loop.run_until(land.t_s[-1] + self.loop.landing_wait_s())
+        if self.loop.end.label != "touchdown":
+            return f"no touchdown at the end of the sortie: {self.loop.end.label}"
+        return None
 
     def unseen_entries(self, result: ClosedLoopResult) -> int:
         """How often the true vehicle centre entered a seen-space voxel the camera had not seen

@@ -33,7 +33,8 @@ class FlightSettings:
     """How a mission flies: the vehicle centre's clearance to anything the map does not know
     free, the steepest climb (the front depth camera's half vertical field of view, 29 deg, less
     a margin), leg speed and acceleration, heading rate, the hover before a shot, the takeoff
-    column and the height band."""
+    column, the longest planned sortie (a battery's flight with its reserve: a longer mission
+    lands for a fresh battery and takes off again) and the height band."""
 
     clearance_m: float = 0.9
     max_elevation_deg: float = 20.0
@@ -41,12 +42,20 @@ class FlightSettings:
     accel_mps2: float = 1.0
     yaw_rate_rps: float = 0.9
     settle_s: float = 1.5
-    takeoff_column_m: float = 1.0
+    takeoff_column_m: float = 1.6
+    max_sortie_s: float = 600.0
     min_height_m: float = -math.inf
     max_height_m: float = math.inf
 
     def __post_init__(self) -> None:
-        for name in ("clearance_m", "speed_mps", "accel_mps2", "yaw_rate_rps", "takeoff_column_m"):
+        for name in (
+            "clearance_m",
+            "speed_mps",
+            "accel_mps2",
+            "yaw_rate_rps",
+            "takeoff_column_m",
+            "max_sortie_s",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"FlightSettings.{name} must be positive, got {value}")
@@ -83,7 +92,7 @@ class MissionPlan:
     home_map: FloatArray  #: the vehicle at rest on the floor where it takes off and lands
     floor_z_map: float
     column_top_map: FloatArray  #: the top of the takeoff column
-    legs: list[Leg]
+    legs: list[Leg]  #: every leg of every sortie, in order
     tasks: list[Task]
     viewpoints: dict[str, list[Viewpoint]]
     requirements: dict[str, Requirement]
@@ -92,12 +101,24 @@ class MissionPlan:
     settings: FlightSettings
     planning_s: float
     free_space: FreeSpace = field(repr=False)
-    reference: FlightTrajectory = field(repr=False)
+    #: per sortie: its legs (the last one home) and its desired trajectory, floor to floor
+    sorties: list[list[Leg]] = field(default_factory=list, repr=False)
+    references: list[FlightTrajectory] = field(default_factory=list, repr=False)
+
+    @property
+    def reference(self) -> FlightTrajectory:
+        """The first sortie's desired trajectory."""
+        return self.references[0]
+
+    @property
+    def planned_duration_s(self) -> float:
+        return float(sum(r.duration_s for r in self.references))
 
     @property
     def tour_length_m(self) -> float:
         """Takeoff column, every leg and the landing column."""
-        return 2.0 * self.settings.takeoff_column_m + sum(leg.length_m for leg in self.legs)
+        columns = 2.0 * self.settings.takeoff_column_m * max(len(self.sorties), 1)
+        return columns + sum(leg.length_m for leg in self.legs)
 
     @property
     def lower_bound_s(self) -> float:
@@ -122,7 +143,8 @@ class MissionPlan:
             "shots": self.shot_count,
             "tour_length_m": round(self.tour_length_m, 2),
             "lower_bound_s": round(self.lower_bound_s, 1),
-            "planned_duration_s": round(self.reference.duration_s, 1),
+            "planned_duration_s": round(self.planned_duration_s, 1),
+            "sorties": len(self.sorties),
             "planning_s": round(self.planning_s, 3),
             "home_map": self.home_map.round(3).tolist(),
         }
@@ -341,32 +363,21 @@ def plan_mission(
         viewpoints[obj.name] = planner.plan(obj, req)
         requirements[obj.name], objects[obj.name] = req, obj
     sequences = _order_objects(free, top, list(viewpoints.values()))
-    legs: list[Leg] = []
-    here = top
-    for views in sequences:
-        for view in views:
-            way = free.path(here, view.p_body_map)
-            if len(way) == 0:
-                raise PlanError(
-                    f"no way in known free space from {here.round(2).tolist()} to the viewpoint "
-                    f"of {view.object_name!r} at {view.p_body_map.round(2).tolist()}"
-                )
-            legs.append(Leg(way, view))
-            here = view.p_body_map
-    way = free.path(here, top)
-    if len(way) == 0:
-        raise PlanError(f"no way home from {here.round(2).tolist()}")
-    legs.append(Leg(way, None))
-    reference = mission_reference(rest, top, floor_z, legs, settings)
-    try:
-        check_reference(reference, octree, limits)
-    except ValueError as error:
-        raise PlanError(f"the planned trajectory fails its check: {error}") from None
+    views = [view for seq in sequences for view in seq]
+    sorties = _split_sorties(free, top, rest, floor_z, views, settings)
+    references = []
+    for k, legs_k in enumerate(sorties):
+        reference = mission_reference(rest, top, floor_z, legs_k, settings)
+        try:
+            check_reference(reference, octree, limits)
+        except ValueError as error:
+            raise PlanError(f"sortie {k + 1}'s trajectory fails its check: {error}") from None
+        references.append(reference)
     return MissionPlan(
         home_map=rest,
         floor_z_map=floor_z,
         column_top_map=top,
-        legs=legs,
+        legs=[leg for legs_k in sorties for leg in legs_k],
         tasks=list(tasks),
         viewpoints=viewpoints,
         requirements=requirements,
@@ -375,8 +386,86 @@ def plan_mission(
         settings=settings,
         planning_s=time.perf_counter() - t0,
         free_space=free,
-        reference=reference,
+        sorties=sorties,
+        references=references,
     )
+
+
+def _way(free: FreeSpace, a: FloatArray, b: FloatArray, what: str) -> FloatArray:
+    way = free.path(a, b)
+    if len(way) == 0:
+        raise PlanError(
+            f"no way in known free space from {a.round(2).tolist()} to {what} at "
+            f"{b.round(2).tolist()}"
+        )
+    return way
+
+
+def _split_sorties(
+    free: FreeSpace,
+    top: FloatArray,
+    rest: FloatArray,
+    floor_z: float,
+    views: list[Viewpoint],
+    settings: FlightSettings,
+) -> list[list[Leg]]:
+    """The tour cut into sorties of at most `max_sortie_s` planned time each (takeoff, legs,
+    the way home and the landing): a viewpoint joins the sortie when the way home from it still
+    fits, by the slope-aware length at the stop-and-go pace."""
+    column_s = takeoff_trajectory(rest, top, 0.0, 0.0).duration_s
+    landing_s = landing_trajectory(top, floor_z, 0.0, 0.0).duration_s
+
+    def home_s(p: FloatArray) -> float:
+        # Stop-and-go ways run at about half the peak speed, plus two turns in place.
+        length = free.estimate_length_m(p, top)
+        return 2.0 * length / settings.speed_mps + 2.0 * 1.875 * math.pi / settings.yaw_rate_rps
+
+    def leg_of(here: FloatArray, yaw: float, view: Viewpoint) -> tuple[Leg, float]:
+        way = _way(free, here, view.p_body_map, f"the viewpoint of {view.object_name!r}")
+        return Leg(way, view), _turn_then(
+            way, yaw, view.yaw_rad, settings, settings.settle_s
+        ).duration_s
+
+    def home_leg(legs: list[Leg]) -> tuple[Leg, float]:
+        last = legs[-1].shot
+        here = top if last is None else last.p_body_map
+        way = _way(free, here, top, "home")
+        yaw = 0.0 if last is None else last.yaw_rad
+        return Leg(way, None), _turn_then(way, yaw, yaw, settings, 0.5).duration_s
+
+    sorties: list[list[Leg]] = []
+    i = 0
+    while i < len(views):
+        legs: list[Leg] = []
+        times: list[float] = []
+        here, yaw, spent = top, 0.0, column_s
+        while i < len(views):
+            leg, leg_s = leg_of(here, yaw, views[i])
+            if (
+                legs
+                and spent + leg_s + home_s(views[i].p_body_map) + landing_s > settings.max_sortie_s
+            ):
+                break
+            legs.append(leg)
+            times.append(leg_s)
+            here, yaw, spent, i = views[i].p_body_map, views[i].yaw_rad, spent + leg_s, i + 1
+        # The estimate of the way home may fall short: give viewpoints back until it fits.
+        home, back_s = home_leg(legs)
+        while len(legs) > 1 and spent + back_s + landing_s > settings.max_sortie_s:
+            legs.pop()
+            spent -= times.pop()
+            i -= 1
+            home, back_s = home_leg(legs)
+        if spent + back_s + landing_s > settings.max_sortie_s:
+            view = legs[0].shot
+            raise PlanError(
+                f"the viewpoint of {view.object_name!r} at {view.p_body_map.round(2).tolist()} "
+                f"is farther than a sortie of {settings.max_sortie_s:.0f} s flies there and back"
+            )
+        sorties.append(legs + [home])
+    if not sorties:
+        raise PlanError("a mission needs at least one viewpoint")
+    return sorties
 
 
 def takeoff_trajectory(

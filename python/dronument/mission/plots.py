@@ -20,10 +20,10 @@ def _colours(n: int) -> list:
     return [cmap(i % 20) for i in range(n)]
 
 
-def plan_figure(plan: MissionPlan, result: Optional[Any] = None):
+def plan_figure(plan: MissionPlan, flown_map: Optional[Any] = None):
     """The plan over the map: top view (the map's free space for the vehicle in grey, the tour,
-    viewpoints by object, object outlines) and a 3-D view; the flown path when `result` is
-    given."""
+    viewpoints by object, object outlines) and a 3-D view; the flown true path (N x 3, or a
+    ClosedLoopResult) when given."""
     import matplotlib.pyplot as plt
 
     fig = plt.figure(figsize=(15, 6.5))
@@ -40,8 +40,8 @@ def plan_figure(plan: MissionPlan, result: Optional[Any] = None):
     )
     top.plot(path[:, 0], path[:, 1], "-", color="0.35", lw=1.0, label="planned tour")
     ax3.plot(path[:, 0], path[:, 1], path[:, 2], "-", color="0.35", lw=0.8)
-    if result is not None and len(result):
-        p = np.asarray(result.p_true_map)
+    if flown_map is not None and len(flown_map):
+        p = np.asarray(getattr(flown_map, "p_true_map", flown_map))
         top.plot(p[:, 0], p[:, 1], "-", color="tab:red", lw=0.6, alpha=0.7, label="flown (true)")
         ax3.plot(p[:, 0], p[:, 1], p[:, 2], "-", color="tab:red", lw=0.5, alpha=0.7)
     for colour, (name, views) in zip(_colours(len(plan.viewpoints)), plan.viewpoints.items()):
@@ -67,8 +67,8 @@ def plan_figure(plan: MissionPlan, result: Optional[Any] = None):
     top.set_xlabel("x (m, map)")
     top.set_ylabel("y (m, map)")
     top.set_title(
-        f"Plan: {plan.shot_count} shots, tour {plan.tour_length_m:.0f} m, "
-        f"planned in {plan.planning_s:.1f} s"
+        f"Plan: {plan.shot_count} shots in {len(plan.sorties)} sortie(s), tour "
+        f"{plan.tour_length_m:.0f} m, planned in {plan.planning_s:.1f} s"
     )
     top.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=3)
     ax3.set_xlabel("x (m)")

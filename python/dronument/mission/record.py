@@ -91,12 +91,13 @@ def evaluate(run: MissionRun, world: Any, origin_shift_m: Any = (0.0, 0.0, 0.0))
         "planned_shots": run.plan.shot_count,
         "skipped": list(run.skipped),
         "aborted": run.aborted,
-        "landed": run.result.end.label == "touchdown",
+        "landed": run.landed,
+        "sorties": len(run.results),
         "cuts": events.count("cut"),
         "repairs": events.count("repair"),
         "seed": run.seed,
         "wall_s": round(run.seconds, 2),
-        "fused_rmse_m": round(float(run.result.fused_rmse_m), 4),
+        "fused_rmse_m": round(run.fused_rmse_m, 4),
     }
 
 
@@ -242,7 +243,7 @@ def write_record(
     if figures:
         from dronument.mission.plots import contact_sheet, coverage_figure, plan_figure
 
-        plan_figure(run.plan, run.result).savefig(output / "plan.png", dpi=110)
+        plan_figure(run.plan, run.p_true_map).savefig(output / "plan.png", dpi=110)
         truth = _object_truth(run, world, np.asarray(origin_shift_m, np.float64))
         coverage_figure(run.plan, {k: v["_count"] for k, v in truth.items()}).savefig(
             output / "coverage.png", dpi=110
