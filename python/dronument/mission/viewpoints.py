@@ -235,7 +235,10 @@ class ViewpointPlanner:
                     gain = float((docs & ~covered).sum())
                     if gain <= 0:
                         continue
-                    tie = float((docs & covered).sum()) / max(docs.sum(), 1)
+                    # Tied into one other image by the overlap (what photogrammetry matches).
+                    tie = max(
+                        (float((docs & v.documents).sum()) for v in views), default=0.0
+                    ) / max(float(docs.sum()), 1.0)
                     if covered.any() and tie < overlap:
                         continue  # an image that does not tie into the others
                     score = gain * (1.0 if tie >= overlap or not covered.any() else 0.1)

@@ -27,13 +27,14 @@ tasks:
       - capital north x15
       - capital south x15
       - capital south x20
-      - pulpit
-  # The statue stands in the south aisle: a nearer camera keeps it between the pillars.
+  # The statue stands in the south aisle, the pulpit beside a chandelier's rope: a nearer camera
+  # keeps the one between the pillars and the other off the rope.
   - technique: reconstruction
     gsd_mm_per_px: 1.0
     max_incidence_deg: 30
     standoff_m: 1.8
     objects:
+      - pulpit
       - statue 2
 fly:
   seeds: 20
