@@ -158,6 +158,7 @@ void define_mcl_params(py::module_& m) {
       .def_readwrite("range_max_age_s", &GlobalLocalizerParams::range_max_age_s)
       .def_readwrite("feed_back", &GlobalLocalizerParams::feed_back)
       .def_readwrite("fix_inflation", &GlobalLocalizerParams::fix_inflation)
+      .def_readwrite("track_restart_s", &GlobalLocalizerParams::track_restart_s)
       .def_readwrite("lidar", &GlobalLocalizerParams::lidar)
       .def_readwrite("range_up", &GlobalLocalizerParams::range_up)
       .def_readwrite("range_down", &GlobalLocalizerParams::range_down);

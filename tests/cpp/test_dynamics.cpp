@@ -242,6 +242,36 @@ TEST(Dynamics, SlidingOnTheFloorStopsByFriction) {
   EXPECT_NEAR(v.state().p_world.x(), 1.0 / (2.0 * p.floor_friction * p.gravity_mps2), 0.02);
 }
 
+// Standing on the floor at 0.8 of the hover thrust with a strong pitching torque: the torque
+// tips the airframe within each step and the legs set it back. What an IMU integrates (the
+// samples at the steps' ends plus the floor's impulses) must show a vehicle at rest, as the
+// true state does: no velocity, no rotation. A sampled state after the levelling alone, with
+// the levelling counted as an impulse, shows a rotation and a velocity that grow.
+TEST(Dynamics, AnImuOnTheFloorFeelsNoMotionUnderATippingTorque) {
+  const MultirotorParams p;
+  Multirotor v = vehicle_at({0.0, 0.0, p.rest_height_m}, p.min_rotor_speed_rad_s);
+  RotorVector cmd = v.hover_command() * std::sqrt(0.8);
+  cmd[0] *= 1.25, cmd[1] *= 0.7;  // front-left faster, rear-left slower: pitching and rolling
+  const double dt = 0.002;
+  Vec3 a_before = Vec3::Zero(), omega_before = Vec3::Zero();  // at rest, standing
+  Vec3 dv = Vec3::Zero(), dtheta = Vec3::Zero();
+  for (int k = 0; k < 1500; ++k) {
+    v.step(dt, cmd, Vec3::Zero(), 0.0);
+    const Vec3 a = v.outputs().a_world_mps2, omega = v.state().omega_body;
+    dv += 0.5 * dt * (a_before + a) + v.floor_dv_world_mps();
+    dtheta += 0.5 * dt * (omega_before + omega) + v.floor_dtheta_body_rad();
+    a_before = a, omega_before = omega;
+  }
+  ASSERT_TRUE(v.on_floor());
+  EXPECT_LT(v.state().v_world.norm(), 1e-9);
+  EXPECT_LT(dv.norm(), 1e-6);
+  EXPECT_LT(dtheta.head<2>().norm(), 1e-6);
+  // The heading turns with the rotors' drag torque: the gyros see that turn.
+  const Eigen::Matrix3d R = v.state().q_world_body.toRotationMatrix();
+  EXPECT_GT(std::abs(dtheta.z()), 1.0);
+  EXPECT_NEAR(std::remainder(dtheta.z() - std::atan2(R(1, 0), R(0, 0)), 2.0 * M_PI), 0.0, 1e-4);
+}
+
 TEST(Dynamics, GustsAreTheSameForTheSameSeed) {
   WindFieldParams params;
   params.gust_sigma_mps = Vec3(1.0, 1.0, 0.5);

@@ -672,12 +672,21 @@ TEST(ClosedLoopSafety, AnUnmappedObstacleSeenByTheDepthCameraIsHeldShortOf) {
   const Trajectory desired = room.flight(2.0);
   ClosedLoopParams seeing = room.params;
   seeing.sensors.depth.rate_hz = 3.0;  // the front depth camera at its default rate
-  ClosedLoop loop(cluttered, {}, Dust{}, room.map, room.points, desired, seeing, 7);
-  loop.run_until(12.0);
-  EXPECT_FALSE(loop.collision());
-  EXPECT_EQ(loop.reaction(), SafetyAction::kHold);
-  const Vec3 at = loop.vehicle().state().p_world;
-  EXPECT_LT(at.x(), lo.x() - room.params.vehicle.guard_radius_m);
+  // Every seed: the screen fills the lidar's front sector, MCL loses the fit, and the room
+  // turned half round (the pillar where the screen is) is a twin of the place; the localizer
+  // keeps the pose its ICP holds (20 of 20 seeds measured, worst error 0.11 m).
+  for (uint64_t seed = 0; seed < 8; ++seed) {
+    ClosedLoop loop(cluttered, {}, Dust{}, room.map, room.points, desired, seeing, seed);
+    loop.run_until(12.0);
+    EXPECT_FALSE(loop.collision()) << "seed " << seed;
+    EXPECT_EQ(loop.reaction(), SafetyAction::kHold) << "seed " << seed;
+    const Vec3 at = loop.vehicle().state().p_world;
+    EXPECT_LT(at.x(), lo.x() - room.params.vehicle.guard_radius_m) << "seed " << seed;
+    double worst_m = 0.0;
+    for (const ClosedLoopRecord& r : loop.records())
+      worst_m = std::max(worst_m, (r.p_est_map - r.p_true_map).norm());
+    EXPECT_LT(worst_m, 0.3) << "seed " << seed;
+  }
   ClosedLoopParams blind = seeing;
   blind.supervise = false;
   ClosedLoop unguarded(cluttered, {}, Dust{}, room.map, room.points, desired, blind, 7);

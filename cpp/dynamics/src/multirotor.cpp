@@ -170,10 +170,22 @@ void Multirotor::step(double dt_s, const RotorVector& cmd, const Vec3& wind_worl
   require(wind_world_mps.allFinite(), "wind_world_mps has a non-finite value (NaN or inf)");
   require(!std::isnan(floor_height_m) && floor_height_m != HUGE_VAL,
           "floor_height_m must be finite or -inf (no floor)");
+  // Near the floor, what the last sample of the motion showed (the state, its acceleration):
+  // the floor's impulses are what the step changed beyond the samples at its two ends.
+  const double rest_z = floor_height_m + params_.rest_height_m;
+  near_floor_ = std::isfinite(floor_height_m) &&
+                (on_floor_ || state_.p_world.z() - rest_z < 1.0 + std::abs(state_.v_world.z()));
+  if (near_floor_) {
+    step_start_ = state_;
+    // A vehicle set down at rest height stands on the floor before its first step.
+    const bool flagged = on_floor_;
+    on_floor_ = on_floor_ || state_.p_world.z() <= rest_z;
+    a_step_start_world_ = outputs().a_world_mps2;
+    on_floor_ = flagged;
+  }
   command_ = cmd.cwiseMax(params_.min_rotor_speed_rad_s).cwiseMin(params_.max_rotor_speed_rad_s);
   wind_world_ = wind_world_mps;
   floor_height_m_ = floor_height_m;
-  v_z_step_start_mps_ = state_.v_world.z();
   const Model m{params_,  r_body_,     spin_,           inertia_inv_,
                 command_, wind_world_, floor_height_m_, efficiency_};
   const X x = pack(state_);
@@ -195,7 +207,6 @@ void Multirotor::apply_floor(double dt_s) {
     on_floor_ = false;
     return;
   }
-  const Vec3 v_before = state_.v_world;
   if (!on_floor_) touchdown_speed_mps_ = std::max(0.0, -state_.v_world.z());
   on_floor_ = true;
   state_.p_world.z() = rest_z;
@@ -204,8 +215,6 @@ void Multirotor::apply_floor(double dt_s) {
   const Eigen::Matrix3d R_tilted = state_.q_world_body.toRotationMatrix();
   state_.q_world_body =
       Eigen::AngleAxisd(std::atan2(R_tilted(1, 0), R_tilted(0, 0)), Vec3::UnitZ());
-  const Eigen::AngleAxisd leveled(R_tilted.transpose() * state_.q_world_body.toRotationMatrix());
-  floor_dtheta_body_rad_ = leveled.angle() * leveled.axis();
   state_.omega_body.x() = state_.omega_body.y() = 0.0;
   // Coulomb friction brakes sliding with the weight the rotors do not carry.
   const Model m{params_,  r_body_,     spin_,           inertia_inv_,
@@ -221,10 +230,16 @@ void Multirotor::apply_floor(double dt_s) {
   const double keep = speed > brake ? (speed - brake) / speed : 0.0;
   v.x() *= keep;
   v.y() *= keep;
-  // Friction acts sideways; vertically the support while resting is in outputs() already, so
-  // the impulse is the descent speed the vehicle came in with.
-  floor_dv_world_mps_ =
-      Vec3(v.x() - v_before.x(), v.y() - v_before.y(), std::max(0.0, -v_z_step_start_mps_));
+  // The impulses: what the step changed (the descent speed stopped at touchdown, friction, the
+  // levelling) beyond what the motion's samples at the step's two ends carry between them.
+  // Torques that tip the airframe within a step and the legs that set it back cancel out: an
+  // IMU on the floor feels neither.
+  if (!near_floor_) return;  // a first step already below the floor: nothing to compare with
+  const Vec3 a_end = outputs().a_world_mps2;
+  floor_dv_world_mps_ = (v - step_start_.v_world) - 0.5 * dt_s * (a_step_start_world_ + a_end);
+  const Eigen::AngleAxisd turned(step_start_.q_world_body.toRotationMatrix().transpose() * R);
+  floor_dtheta_body_rad_ =
+      turned.angle() * turned.axis() - 0.5 * dt_s * (step_start_.omega_body + state_.omega_body);
 }
 
 MultirotorOutputs Multirotor::outputs() const {

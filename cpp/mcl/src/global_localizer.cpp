@@ -37,6 +37,8 @@ GlobalLocalizer::GlobalLocalizer(const OccupancyMap& map, const GlobalLocalizerP
   require(params.lidar_max_range_m > params.lidar_min_range_m &&
               params.range_max_m > params.range_min_m,
           "global localizer: sensor max ranges must exceed their min ranges");
+  require(params.track_restart_s >= 0 && std::isfinite(params.track_restart_s),
+          "global localizer: track_restart_s must be finite and >= 0");
 }
 
 void GlobalLocalizer::set_initial_pose(const Pose4& pose, const Eigen::Vector4d& sigma,
@@ -196,10 +198,17 @@ int GlobalLocalizer::process_ready_scans() {
     ++updates;
     if (e.status != MclStatus::kConverged) {
       if (e.status == MclStatus::kLost) {
-        // Lost: search the whole map again, as at the start (injection alone refills a large
-        // building too slowly).
         anchored_ = false;
-        mcl_.init_global(params_.global_particles, z_down);
+        if (std::abs(scan.t_end_s - track_t_) <= params_.track_restart_s) {
+          // The local refinement holds the pose: search around it.
+          const Pose4 then = track_pose_.compose(odometry_.at(track_t_).inverse().compose(odo));
+          mcl_.init_pose(then, track_sigma_, params_.mcl.search_min_particles);
+          ++track_restarts_;
+        } else {
+          // Search the whole map again, as at the start (injection alone refills a large
+          // building too slowly).
+          mcl_.init_global(params_.global_particles, z_down);
+        }
       }
       continue;
     }
@@ -212,6 +221,15 @@ int GlobalLocalizer::process_ready_scans() {
                       params_.fix_inflation * e.covariance(3, 3));
   }
   return updates;
+}
+
+void GlobalLocalizer::hold_track(double t_s, const Pose4& pose, const Eigen::Vector4d& sigma) {
+  require(std::isfinite(t_s) && pose.p.allFinite() && std::isfinite(pose.yaw) &&
+              sigma.allFinite() && (sigma.array() > 0).all(),
+          "global localizer: a held track needs a finite time and pose, positive sigmas");
+  track_t_ = t_s;
+  track_pose_ = pose;
+  track_sigma_ = sigma;
 }
 
 void GlobalLocalizer::correct_navigator(const Pose4& now, const Mat3& cov, double var_yaw) {

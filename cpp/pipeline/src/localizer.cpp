@@ -360,6 +360,12 @@ LocalStatus Localizer::gate_icp(const IcpResult& res, const Pose4& guess, double
 }
 
 void Localizer::conclude_icp(LocalEstimate& le) {
+  if (le.status == LocalStatus::kOk) {
+    // A restart spread that covers the filter's uncertainty with room for the ICP's own errors.
+    const Eigen::Vector4d sd = filter_.covariance().diagonal().cwiseMax(0.0).cwiseSqrt();
+    const Eigen::Vector4d floor(0.3, 0.3, 0.3, 0.1);
+    global_.hold_track(last_imu_t_, filter_.pose(), (3.0 * sd).cwiseMax(floor));
+  }
   const SupervisorAction next =
       supervisor_.after_icp(le.status == LocalStatus::kOk, last_imu_t_, have_global_);
   global_.set_update_interval(supervisor_.mcl_interval_s());

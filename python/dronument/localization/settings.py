@@ -130,6 +130,7 @@ class LocalizerSettings:
     range_max_age_s: float = 0.1
     feed_back: bool = True
     fix_inflation: float = 4.0
+    track_restart_s: float = 1.0  # a lost MCL restarts around a pose the ICP held this recently
     lidar: Mount = Mount((0.0, 0.0, 0.12))
     range_up: Mount = Mount((0.0, 0.0, 0.10))
     range_down: Mount = Mount((0.0, 0.0, -0.08))

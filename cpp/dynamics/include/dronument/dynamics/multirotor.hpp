@@ -92,7 +92,9 @@ class Multirotor {
   double touchdown_speed_mps_ = 0.0;
   Vec3 floor_dv_world_mps_ = Vec3::Zero();
   Vec3 floor_dtheta_body_rad_ = Vec3::Zero();
-  double v_z_step_start_mps_ = 0.0;
+  bool near_floor_ = false;
+  MultirotorState step_start_;
+  Vec3 a_step_start_world_ = Vec3::Zero();
 
   void apply_floor(double dt_s);
 };

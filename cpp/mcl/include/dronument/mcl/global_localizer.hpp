@@ -36,6 +36,10 @@ struct GlobalLocalizerParams {
   SensorMount range_down{Vec3(0.0, 0.0, -0.08), Vec3::Zero()};
   bool feed_back = true;       ///< converged MCL estimates correct the navigator
   double fix_inflation = 4.0;  ///< variance factor of those corrections
+  /// A lost MCL restarts around the pose the local refinement held within this many seconds
+  /// (see `hold_track`), not over the whole map: an unmapped occluder that spoils the fit must
+  /// not send the particles to a twin of the place in a self-similar building. 0: always global.
+  double track_restart_s = 1.0;
 };
 
 /// One MCL update's output, map frame.
@@ -86,6 +90,10 @@ class GlobalLocalizer {
   const Odometry& odometry() const { return odometry_; }
   /// The last observation given to the MCL (for inspection and benchmarks).
   const BeamSet& last_beams() const { return beams_; }
+  /// The local refinement holds `pose` (map frame) at `t_s` with 1-sigma `sigma` (x, y, z, yaw).
+  void hold_track(double t_s, const Pose4& pose, const Eigen::Vector4d& sigma);
+  /// How many times a lost MCL restarted around the held track rather than globally.
+  int track_restarts() const { return track_restarts_; }
 
  private:
   struct Scan {
@@ -113,6 +121,10 @@ class GlobalLocalizer {
   Pose4 initial_pose_;
   Eigen::Vector4d initial_sigma_ = Eigen::Vector4d::Zero();
   int initial_particles_ = 0;
+  double track_t_ = -1e300;
+  Pose4 track_pose_;
+  Eigen::Vector4d track_sigma_ = Eigen::Vector4d::Zero();
+  int track_restarts_ = 0;
 };
 
 }  // namespace dronument
