@@ -58,6 +58,7 @@ Localizer::Localizer(const OccupancyMap& map, const PointsRef& points_map,
 
 void Localizer::set_initial_pose(const Pose4& pose, const Eigen::Vector4d& sigma, int particles) {
   global_.set_initial_pose(pose, sigma, particles);
+  track_from_known_start_ = true;
 }
 
 Pose4 Localizer::carried(const Pose4& pose_then, double t_then_s) const {
@@ -116,6 +117,7 @@ void Localizer::drop_non_finite_state() {
       (!filter_.pose().p.allFinite() || !std::isfinite(filter_.pose().yaw) ||
        !filter_.covariance().allFinite())) {
     filter_.reset();  // never hand out a non-finite state: wait for the next global fix
+    track_from_known_start_ = false;
   }
 }
 
@@ -187,6 +189,7 @@ bool Localizer::correct_with_global(const Pose4& now, const Eigen::Matrix4d& R) 
 }
 
 void Localizer::reset_to_global(double t_s) {
+  track_from_known_start_ = false;
   if (have_global_) {
     Pose4 pose = carried(last_global_, last_global_t_);
     Eigen::Matrix4d cov = params_.supervisor.mcl_inflation * last_global_cov_;
@@ -360,7 +363,7 @@ LocalStatus Localizer::gate_icp(const IcpResult& res, const Pose4& guess, double
 }
 
 void Localizer::conclude_icp(LocalEstimate& le) {
-  if (le.status == LocalStatus::kOk) {
+  if (le.status == LocalStatus::kOk && track_from_known_start_) {
     // A restart spread that covers the filter's uncertainty with room for the ICP's own errors.
     const Eigen::Vector4d sd = filter_.covariance().diagonal().cwiseMax(0.0).cwiseSqrt();
     const Eigen::Vector4d floor(0.3, 0.3, 0.3, 0.1);

@@ -143,6 +143,9 @@ class Localizer {
   size_t global_seen_ = 0;
   double last_imu_t_ = -1e300;
   bool have_global_ = false;
+  /// The track runs unbroken from a known start (set_initial_pose, no reset since): only such a
+  /// track is held for a lost MCL to restart around. A track from a global search may be a twin.
+  bool track_from_known_start_ = false;
   Pose4 last_global_;           // latest converged MCL estimate, carried to ...
   double last_global_t_ = 0.0;  // ... this time (its scan's end)
   Eigen::Matrix4d last_global_cov_ = Eigen::Matrix4d::Identity();
