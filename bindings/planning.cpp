@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include <array>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -94,15 +95,16 @@ void define_planning(py::module_& m) {
   py::class_<SeenSpace>(m, "SeenSpace")
       .def(py::init([](const py::object& min_corner_m, std::array<int, 3> shape_xyz,
                        double resolution_m, double free_range_m, double clear_range_m,
-                       double min_range_m) {
+                       double min_range_m, double obstacle_memory_s) {
              const Vec3 lo = vec3_arg(min_corner_m, "min_corner_m");
              return std::make_unique<SeenSpace>(lo, shape_xyz[0], shape_xyz[1], shape_xyz[2],
                                                 resolution_m, free_range_m, clear_range_m,
-                                                min_range_m);
+                                                min_range_m, obstacle_memory_s);
            }),
            py::arg("min_corner_m"), py::arg("shape_xyz"), py::arg("resolution_m"),
            py::arg("free_range_m") = 5.0, py::arg("clear_range_m") = 1.5,
-           py::arg("min_range_m") = 0.2)
+           py::arg("min_range_m") = 0.2,
+           py::arg("obstacle_memory_s") = std::numeric_limits<double>::infinity())
       .def(
           "integrate",
           [](SeenSpace& s, double t_s, const py::object& origin_m, const py::object& directions,

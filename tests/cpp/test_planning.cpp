@@ -100,6 +100,28 @@ TEST(SeenSpace, FreeNeverOverridesOccupiedExceptNearWithoutAHit) {
   EXPECT_EQ(s.first_free_s(q)[0], 3.0);
 }
 
+// A person seen at x = 2.05 walks on out of view: with a 10 s memory the voxel is unknown
+// again once no frame has hit it for 10 s (not free: nothing unseen is flown into), and a ray
+// then frees it. A surface hit again within the memory stays.
+TEST(SeenSpace, AnObstacleNoFrameHitsForTheMemoryBecomesUnknown) {
+  SeenSpace s(Vec3::Zero(), 40, 10, 10, 0.1, 5.0, 0.0, 0.0, 10.0);
+  shoot(s, 0.0, 0.05, {2.0}, {1});
+  ASSERT_EQ(at_x(s, 20), SeenState::kOccupied);
+  shoot(s, 9.0, 0.05, {1.0}, {1});  // something nearer hides it; the memory has not run out
+  EXPECT_EQ(at_x(s, 20), SeenState::kOccupied);
+  EXPECT_EQ(at_x(s, 10), SeenState::kOccupied);
+  shoot(s, 10.5, 0.05, {0.5}, {1});  // 10.5 s after its last hit: forgotten
+  EXPECT_EQ(at_x(s, 20), SeenState::kUnknown);
+  EXPECT_EQ(at_x(s, 10), SeenState::kOccupied);  // hit 1.5 s ago
+  EXPECT_EQ(s.occupied_count(), 2);              // voxels 10 and 5
+  shoot(s, 12.0, 0.05, {3.0}, {1});              // the way is clear: its ray frees what it crosses
+  EXPECT_EQ(at_x(s, 20), SeenState::kFree);
+  EXPECT_EQ(at_x(s, 10), SeenState::kOccupied);  // free never overrides a remembered hit
+  shoot(s, 20.0, 0.05, {3.0}, {1});
+  EXPECT_EQ(at_x(s, 10), SeenState::kFree);  // forgotten at 19.0, then crossed
+  EXPECT_THROW(SeenSpace(Vec3::Zero(), 4, 4, 4, 0.1, 5.0, 1.5, 0.2, 0.0), std::invalid_argument);
+}
+
 TEST(SeenSpace, RefusesTimeGoingBackwardsAndMismatchedRays) {
   SeenSpace s = corridor();
   shoot(s, 2.0, 0.05, {1.0}, {1});
@@ -126,6 +148,12 @@ TEST(SeenSpace, MarkFreeFreesTheVoxelsWithinTheRadius) {
   EXPECT_EQ(s.free_count(), 8);
   EXPECT_TRUE(s.seen_free(c, 0.05)[0]);
   EXPECT_FALSE(s.seen_free(c, 0.2)[0]);
+  // A point 3 cm inside a free voxel's face: a 4 cm sphere reaches into the unseen neighbour
+  // (whose centre is 8 cm away); a 2 cm one stays in free voxels.
+  Points near_face(1, 3);
+  near_face << 1.05, 0.43, 0.5;
+  EXPECT_FALSE(s.seen_free(near_face, 0.04)[0]);
+  EXPECT_TRUE(s.seen_free(near_face, 0.02)[0]);
   Points outside(1, 3);
   outside << -1.0, 0.5, 0.5;
   EXPECT_FALSE(s.seen_free(outside, 0.0)[0]);

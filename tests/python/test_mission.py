@@ -29,8 +29,9 @@ from dronument.mission import (
     write_record,
 )
 from dronument.mission.camera import look_angles, project
-from dronument.mission.coverage import MapOcclusion, WorldOcclusion, observe
+from dronument.mission.coverage import MapOcclusion, WorldOcclusion, observe, pair_overlap
 from dronument.mission.free_space import FreeSpace
+from dronument.mission.navigator import MissionFlight
 from dronument.mission.viewpoints import ViewpointPlanner
 
 
@@ -132,9 +133,10 @@ def test_viewpoints_document_the_retable_from_known_free_space(church_mission):
         seen = observe(
             CameraModel(), v.p_cam_map, v.yaw_rad, v.pitch_rad, retable, req, MapOcclusion(octree)
         )
-        assert np.array_equal(seen.valid, v.documents)
-        assert (seen.gsd_mm_per_px[seen.valid] <= 1.0 + 1e-9).all()
-        assert (seen.incidence_deg[seen.valid] <= 30.0 + 1e-9).all()
+        # Planned within margins: what it counts, the request grants; nearer its limits not.
+        assert not (v.documents & ~seen.valid).any()
+        assert (seen.gsd_mm_per_px[v.documents] <= 0.97 + 1e-9).all()
+        assert (seen.incidence_deg[v.documents] <= 28.0 + 1e-9).all()
         covered |= v.documents
     assert covered.mean() >= 0.99
     # The same shots judged on the world's truth document about as much.
@@ -228,6 +230,12 @@ def test_the_default_plan_passes_its_checks(church_mission):
     assert sum(len(legs) for legs in plan.sorties) == len(plan.legs)
     assert all(legs[-1].shot is None for legs in plan.sorties)
     assert plan.shot_count == sum(len(v) for v in plan.viewpoints.values())
+    # Every image ties into another by the technique's overlap, most by its margin more.
+    for name, views in plan.viewpoints.items():
+        shares = pair_overlap([v.documents for v in views])
+        required = plan.requirements[name].overlap_fraction
+        assert shares.min() >= required, name
+        assert np.mean(shares >= required + 0.1) >= 0.8, name
     # The heading turns into the flight direction: while moving, the reference looks along.
     for ref in plan.references:
         speed = np.linalg.norm(ref.v_world[:, :2], axis=1)
@@ -273,6 +281,29 @@ def test_a_flown_mission_documents_the_retable_and_writes_the_record(church_miss
     assert image[..., 0].std() > 0.05  # a lit, textured view, not a blank
     for figure in ("plan.png", "coverage.png", "contact_sheet.png"):
         assert (tmp_path / figure).stat().st_size > 10_000
+
+
+def test_skipped_viewpoints_are_retried_as_the_sortie_time_allows(church_mission):
+    mission = _mission(church_mission).document("retable").land()
+    plan = mission.plan()
+    flight = MissionFlight(church_mission.world, mission.lmap, plan, seed=0)
+    flight.loop.run(until_s=0.5)
+    views = [leg for leg in plan.sorties[0] if leg.shot is not None]
+    assert len(views) >= 3
+    settings = plan.settings
+    # Spent all but enough for the first two: those are flown again, the rest skipped for good.
+    here = np.asarray(flight._last()["p_ref_map"], np.float64)
+    need, at = [], here
+    for leg in views:
+        goal = leg.waypoints_map[-1]
+        there = np.linalg.norm(goal - at) + np.linalg.norm(plan.column_top_map - goal)
+        need.append(2.0 * there / settings.speed_mps + settings.settle_s + 10.0)
+        at = goal
+    spent = settings.max_sortie_s - need[0] - need[1] - 1e-3
+    again = flight._retries(views, flight.loop.t_s - spent)
+    assert again == views[:2]
+    assert flight.skipped == ["retable"] * (len(views) - 2)
+    assert [e["event"] for e in flight.events] == ["retry", "retry"]
 
 
 def test_the_spec_reads_like_the_api_and_names_its_errors(tmp_path):

@@ -23,13 +23,17 @@ void centre_span(double p, double r, int& lo, int& hi) {
 }  // namespace
 
 SeenSpace::SeenSpace(const Vec3& min_corner_m, int nx, int ny, int nz, double resolution_m,
-                     double free_range_m, double clear_range_m, double min_range_m)
+                     double free_range_m, double clear_range_m, double min_range_m,
+                     double obstacle_memory_s)
     : min_corner_m_(min_corner_m),
       dims_(nx, ny, nz),
       resolution_m_(resolution_m),
       free_range_m_(free_range_m),
       clear_range_m_(clear_range_m),
-      min_range_m_(min_range_m) {
+      min_range_m_(min_range_m),
+      obstacle_memory_s_(obstacle_memory_s) {
+  require(obstacle_memory_s > 0.0 && !std::isnan(obstacle_memory_s),
+          "SeenSpace: obstacle_memory_s must be positive (inf: obstacles are kept)");
   require_finite(min_corner_m.transpose(), "SeenSpace: min_corner_m");
   require(std::isfinite(min_range_m) && min_range_m >= 0.0 && min_range_m < free_range_m,
           "SeenSpace: min_range_m must lie in [0, free_range_m)");
@@ -59,12 +63,29 @@ void SeenSpace::set_free(size_t i, double t_s) {
   if (first_free_s_[i] == kInf) first_free_s_[i] = t_s;
 }
 
-void SeenSpace::set_occupied(size_t i) {
+void SeenSpace::set_occupied(size_t i, double t_s) {
+  if (std::isfinite(obstacle_memory_s_)) {
+    last_hit_s_[i] = t_s;
+    hit_queue_.emplace_back(i, t_s);
+  }
   const SeenState s = SeenState(states_[i]);
   if (s == SeenState::kOccupied) return;
   if (s == SeenState::kFree) --free_count_;
   ++occupied_count_;
   states_[i] = uint8_t(SeenState::kOccupied);
+}
+
+void SeenSpace::forget(double t_s) {
+  while (!hit_queue_.empty() && hit_queue_.front().second < t_s - obstacle_memory_s_) {
+    const size_t i = hit_queue_.front().first;
+    hit_queue_.pop_front();
+    const auto it = last_hit_s_.find(i);
+    if (it == last_hit_s_.end() || it->second >= t_s - obstacle_memory_s_) continue;  // hit since
+    last_hit_s_.erase(it);
+    if (SeenState(states_[i]) != SeenState::kOccupied) continue;  // cleared by a near ray
+    --occupied_count_;
+    states_[i] = uint8_t(SeenState::kUnknown);
+  }
 }
 
 // Amanatides & Woo 1987: per axis the parameter of the next voxel boundary (t_max) and the
@@ -137,6 +158,7 @@ void SeenSpace::integrate(double t_s, const Vec3& origin_m, const PointsRef& dir
             [&] { return "SeenSpace.integrate: range_m[" + std::to_string(i) + "] is negative"; });
   }
   last_t_s_ = t_s;
+  forget(t_s);
   // Pass 1: the frame's hits.
   std::vector<size_t> hits;
   for (Eigen::Index i = 0; i < n; ++i) {
@@ -147,7 +169,7 @@ void SeenSpace::integrate(double t_s, const Vec3& origin_m, const PointsRef& dir
   }
   std::sort(hits.begin(), hits.end());
   hits.erase(std::unique(hits.begin(), hits.end()), hits.end());
-  for (size_t i : hits) set_occupied(i);
+  for (size_t i : hits) set_occupied(i, t_s);
   // Pass 2: the free space before the returns; near occupied voxels without a hit clear.
   // Nothing nearer than the camera's minimum range is seen: a voxel counts from there on (the
   // camera's own voxel is not seen free by its own rays).
@@ -214,12 +236,18 @@ std::vector<uint8_t> SeenSpace::seen_free(const PointsRef& points, double radius
     if (state(own) != SeenState::kFree) continue;
     const Vec3 p = (points.row(k).transpose() - min_corner_m_) / resolution_m_;
     Vec3i lo, hi;
-    for (int a = 0; a < 3; ++a) centre_span(p[a], r, lo[a], hi[a]);
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = int(std::floor(p[a] - r));
+      hi[a] = int(std::floor(p[a] + r));
+    }
+    // Voxel (x, y, z) spans [x, x + 1) etc.: it is touched when its nearest point is within r.
+    const auto gap = [](double q, int i) { return std::max({0.0, i - q, q - (i + 1)}); };
     bool free = true;
     for (int z = lo.z(); z <= hi.z() && free; ++z)
       for (int y = lo.y(); y <= hi.y() && free; ++y)
         for (int x = lo.x(); x <= hi.x() && free; ++x) {
-          if ((Vec3(x + 0.5, y + 0.5, z + 0.5) - p).squaredNorm() > r * r + 1e-12) continue;
+          const double dx = gap(p.x(), x), dy = gap(p.y(), y), dz = gap(p.z(), z);
+          if (dx * dx + dy * dy + dz * dz >= r * r) continue;
           free = state(Vec3i(x, y, z)) == SeenState::kFree;
         }
     out[size_t(k)] = free;

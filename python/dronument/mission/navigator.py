@@ -61,11 +61,17 @@ class NavigationSettings:
     point ahead that the camera must have seen, the clearance to what it saw, the check rate and
     horizons (unseen space this soon ahead, an obstacle this soon ahead), the look after a cut,
     repairs per leg, the deceleration of a cut, when the vehicle counts as settled for a shot,
-    and the battery swap between sorties."""
+    and the battery swap between sorties. An obstacle the camera has not hit for
+    `obstacle_memory_s` is forgotten (unknown again, never free until seen free): people walk
+    on, and a way they blocked opens once the camera sees it clear. When no way is found (people
+    all around), the vehicle hovers, looking round, for up to `blocked_wait_s` (three times that
+    for the way home) before the viewpoint is skipped."""
 
     seen_resolution_m: float = 0.2
     seen_radius_m: float = 0.15
     obstacle_clearance_m: float = 1.0
+    obstacle_memory_s: float = 20.0
+    blocked_wait_s: float = 20.0
     mapped_surface_m: float = 0.3
     check_rate_hz: float = 10.0
     unseen_horizon_s: float = 1.5
@@ -82,7 +88,14 @@ class NavigationSettings:
     def __post_init__(self) -> None:
         if self.check_rate_hz < 10.0:
             raise ValueError("the reference is checked at 10 Hz or more")
-        for name in ("seen_resolution_m", "seen_radius_m", "obstacle_clearance_m", "look_s"):
+        for name in (
+            "seen_resolution_m",
+            "seen_radius_m",
+            "obstacle_clearance_m",
+            "obstacle_memory_s",
+            "blocked_wait_s",
+            "look_s",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"NavigationSettings.{name} must be positive")
 
@@ -222,6 +235,7 @@ class MissionFlight:
             free_range_m=5.0,
             clear_range_m=1.5,
             min_range_m=self.sensors.depth.min_range_m,
+            obstacle_memory_s=navigation.obstacle_memory_s,
         )
         octree = octree_of(lmap)
         self._df, self._df_origin = octree.distance_field()
@@ -357,7 +371,39 @@ class MissionFlight:
 
     # --- a leg ------------------------------------------------------------------------------
 
-    def _fly_leg(self, waypoints: FloatArray, yaw_end: float, hover_s: float) -> str:
+    def _way_to(self, goal: FloatArray, wait_s: float) -> tuple[FloatArray, Optional[str]]:
+        """A way from where the vehicle is to `goal` around what the camera saw; while none is
+        found, hover and turn a quarter round every few seconds (the camera looks about, people
+        walk on and are forgotten) for up to `wait_s`. (way or an empty one, halt reason)."""
+        t_end = self.loop.t_s + wait_s
+        waited = False
+        while True:
+            here = np.asarray(self._last()["p_ref_map"], np.float64)
+            way = self.plan.free_space.path(
+                here, goal, self._unmapped_obstacles(), self.nav.obstacle_clearance_m + 0.1
+            )
+            if len(way) or self.loop.t_s >= t_end - 1e-9:
+                return way, None
+            if not waited:
+                self.events.append({"t_s": round(self.loop.t_s, 2), "event": "wait"})
+                waited = True
+            yaw = float(self._last()["yaw_ref_rad"])
+            turn = fly_leg_trajectory(
+                np.array([here, here]),
+                yaw,
+                yaw + 0.5 * math.pi,
+                self.plan.settings,
+                0.0,
+                self.loop.t_s,
+            )
+            self._set(turn)
+            halted = self._run_for(turn.duration_s + self.nav.look_s)
+            if halted:
+                return np.zeros((0, 3)), halted
+
+    def _fly_leg(
+        self, waypoints: FloatArray, yaw_end: float, hover_s: float, home: bool = False
+    ) -> str:
         """'done', 'unreachable' or the reason the mission halted."""
         goal = waypoints[-1]
         last = self._last()
@@ -430,11 +476,9 @@ class MissionFlight:
             repairs += 1
             if repairs > self.nav.max_repairs:
                 return "unreachable"
-            here = np.asarray(self._last()["p_ref_map"], np.float64)
-            obstacles = self._unmapped_obstacles()
-            way = self.plan.free_space.path(
-                here, goal, obstacles, self.nav.obstacle_clearance_m + 0.1
-            )
+            way, halted = self._way_to(goal, self.nav.blocked_wait_s * (3.0 if home else 1.0))
+            if halted:
+                return halted
             if len(way) == 0:
                 return "unreachable"
             self.events.append(
@@ -442,7 +486,7 @@ class MissionFlight:
                     "t_s": round(self.loop.t_s, 2),
                     "event": "repair",
                     "waypoints": len(way),
-                    "obstacle_voxels": len(obstacles),
+                    "obstacle_voxels": int(self.seen.occupied_count),
                 }
             )
             yaw = float(self._last()["yaw_ref_rad"])
@@ -555,25 +599,22 @@ class MissionFlight:
         aborted = self._run_for(
             float(np.ceil(plan.settings.takeoff_column_m / 0.5 * 1.9 + 1.2)) + 1.0
         )
-        for leg in legs:
-            if aborted:
-                break
-            bar.update(1)
-            view = leg.shot
-            here = np.asarray(self._last()["p_ref_map"], np.float64)
-            goal = leg.waypoints_map[-1]
-            way = leg.waypoints_map.copy()
-            if np.linalg.norm(way[0] - here) > 0.05:
-                # After a skip or a repair the vehicle is elsewhere: a fresh way from here.
-                way = plan.free_space.path(
-                    here, goal, self._unmapped_obstacles(), self.nav.obstacle_clearance_m + 0.1
+        # Viewpoints skipped on the way (a person standing there, a way blocked) are tried once
+        # more before the way home, while the sortie's time allows: people move on.
+        retry: list = []
+        queue = [(leg, False) for leg in legs]
+        while queue and not aborted:
+            leg, retried = queue.pop(0)
+            if leg.shot is None and retry:
+                queue = (
+                    [(again, True) for again in self._retries(retry, t0)] + [(leg, False)] + queue
                 )
-                if len(way) == 0:
-                    self.skipped.append(view.object_name if view else "home")
-                    continue
-            end_yaw = view.yaw_rad if view is not None else float(self._last()["yaw_ref_rad"])
-            hover = plan.settings.settle_s if view is not None else 0.5
-            outcome = self._fly_leg(way, end_yaw, hover)
+                retry = []
+                continue
+            if not retried:
+                bar.update(1)
+            view = leg.shot
+            outcome = self._fly_to(leg)
             if outcome == "unreachable":
                 self.events.append(
                     {
@@ -582,7 +623,10 @@ class MissionFlight:
                         "object": view.object_name if view else "home",
                     }
                 )
-                self.skipped.append(view.object_name if view else "home")
+                if view is not None and not retried:
+                    retry.append(leg)
+                else:
+                    self.skipped.append(view.object_name if view else "home")
                 continue
             if outcome != "done":
                 aborted = outcome
@@ -606,6 +650,50 @@ class MissionFlight:
         if self.loop.end.label != "touchdown":
             return f"no touchdown at the end of the sortie: {self.loop.end.label}"
         return None
+
+    def _fly_to(self, leg: Any) -> str:
+        """Fly one leg ('done', 'unreachable' or the reason the mission halted); a fresh way
+        from where the vehicle is when it is not at the leg's start."""
+        plan, view = self.plan, leg.shot
+        here = np.asarray(self._last()["p_ref_map"], np.float64)
+        way = leg.waypoints_map.copy()
+        if np.linalg.norm(way[0] - here) > 0.05:
+            wait = self.nav.blocked_wait_s * (3.0 if view is None else 1.0)
+            way, halted = self._way_to(leg.waypoints_map[-1], wait)
+            if halted:
+                return halted
+            if len(way) == 0:
+                return "unreachable"
+        end_yaw = view.yaw_rad if view is not None else float(self._last()["yaw_ref_rad"])
+        hover = plan.settings.settle_s if view is not None else 0.5
+        return self._fly_leg(way, end_yaw, hover, home=view is None)
+
+    def _retries(self, skipped: list, t0_s: float) -> list:
+        """The skipped legs to fly once more, in order, as many as the sortie's time allows
+        (there and home at the speed limit, twice over, with the settling), the rest skipped."""
+        s = self.plan.settings
+        here = np.asarray(self._last()["p_ref_map"], np.float64)
+        home = self.plan.column_top_map
+        spent = self.loop.t_s - t0_s
+        out = []
+        for leg in skipped:
+            goal = leg.waypoints_map[-1]
+            there = float(np.linalg.norm(goal - here) + np.linalg.norm(home - goal))
+            need = 2.0 * there / s.speed_mps + s.settle_s + 10.0
+            if spent + need <= s.max_sortie_s:
+                out.append(leg)
+                spent += need
+                here = goal
+                self.events.append(
+                    {
+                        "t_s": round(self.loop.t_s, 2),
+                        "event": "retry",
+                        "object": leg.shot.object_name,
+                    }
+                )
+            else:
+                self.skipped.append(leg.shot.object_name)
+        return out
 
     def unseen_entries(self, result: ClosedLoopResult) -> int:
         """How often the true vehicle centre entered a seen-space voxel the camera had not seen

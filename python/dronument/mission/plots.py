@@ -98,8 +98,7 @@ def coverage_figure(plan: MissionPlan, counts: dict[str, NDArray[np.int64]], col
         rows, cols, figsize=(3.8 * cols, 3.4 * rows), squeeze=False, constrained_layout=True
     )
     vmax = max([int(c.max()) for c in counts.values() if len(c)] + [1])
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_under("0.8")
+    cmap = plt.get_cmap("viridis").with_extremes(under="0.8")
     image = None
     for ax in axes.ravel()[len(names) :]:
         ax.axis("off")

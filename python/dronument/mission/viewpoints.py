@@ -4,13 +4,16 @@ spacing the documented extent of one image less the overlap; each node's camera 
 surface along its normal at the stand-off distance, or, where that spot is not in the map's
 known free space (with clearance) or the gimbal cannot point there, nearer, farther or tilted up
 to 25 deg. Elements the lattice leaves undocumented (occluded, out of reach) are filled greedily
-with viewpoints that tie into the shots already taken. Everything is judged on the prepared map,
-never on the world."""
+with viewpoints that tie into the shots already taken; images that share less than the overlap
+(with a margin) with every other image are bridged by one more between them. Planned images
+count an element documented only within margins of the request (incidence, sampling distance,
+the image's border), so that a shot taken a few centimetres or a degree off its viewpoint still
+documents what was planned. Everything is judged on the prepared map, never on the world."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Iterator, Optional
 
 import numpy as np
@@ -25,6 +28,25 @@ FloatArray = NDArray[np.float64]
 
 #: The share of an object planned to be documented (the flight must reach 95 %).
 PLAN_COVERAGE = 0.99
+
+
+@dataclass(frozen=True)
+class PlanMargins:
+    """How much stricter than the request a planned image counts an element documented: the
+    incidence this much below the limit, the sampling distance this share of it, the element
+    this share of the image's width inside its border; and the overlap planned this much above
+    the technique's. A settled shot is within centimetres and a degree or two of its viewpoint."""
+
+    incidence_deg: float = 2.0
+    gsd_share: float = 0.97
+    border_share: float = 0.02
+    overlap: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not (0 <= self.incidence_deg < 20 and 0.5 < self.gsd_share <= 1):
+            raise ValueError("plan margins: incidence_deg in [0, 20), gsd_share in (0.5, 1]")
+        if not (0 <= self.border_share < 0.25 and 0 <= self.overlap < 0.3):
+            raise ValueError("plan margins: border_share in [0, 0.25), overlap in [0, 0.3)")
 
 
 class PlanError(ValueError):
@@ -74,11 +96,18 @@ def _tangents(n: FloatArray) -> tuple[FloatArray, FloatArray]:
 class ViewpointPlanner:
     """Viewpoints for objects on one map (see the module's doc)."""
 
-    def __init__(self, camera: CameraModel, free_space: FreeSpace, octree: object):
+    def __init__(
+        self,
+        camera: CameraModel,
+        free_space: FreeSpace,
+        octree: object,
+        margins: PlanMargins = PlanMargins(),
+    ):
         self.camera = camera
         self.free = free_space
         self.octree = octree
         self.occlusion = MapOcclusion(octree)
+        self.margins = margins
 
     # --- candidates -----------------------------------------------------------------------
 
@@ -107,8 +136,21 @@ class ViewpointPlanner:
         self, obj: ObjectOfInterest, req: Requirement, cand: tuple, occluded: bool = True
     ) -> tuple[Viewpoint, Observation]:
         p_cam, yaw, pitch, p_body, d = cand
+        m = self.margins
+        strict = replace(
+            req,
+            max_incidence_deg=req.max_incidence_deg - m.incidence_deg,
+            gsd_mm_per_px=req.gsd_mm_per_px * m.gsd_share,
+        )
         seen = observe(
-            self.camera, p_cam, yaw, pitch, obj, req, self.occlusion if occluded else None
+            self.camera,
+            p_cam,
+            yaw,
+            pitch,
+            obj,
+            strict,
+            self.occlusion if occluded else None,
+            border_px=m.border_share * self.camera.width_px,
         )
         return Viewpoint(obj.name, p_cam, yaw, pitch, p_body, d, seen.valid), seen
 
@@ -194,6 +236,7 @@ class ViewpointPlanner:
                 if best is not None and best[0] >= 0.3 * patch.sum():
                     views.append(best[1])
         views = self._fill(obj, req, views, d0, d_max, overlap)
+        views = self._bridge(obj, req, views, d0, d_max, min(overlap + self.margins.overlap, 0.9))
         covered = np.zeros(len(uv), bool)
         for view in views:
             covered |= view.documents
@@ -248,6 +291,57 @@ class ViewpointPlanner:
                 break
             views.append(best[1])
             covered |= best[1].documents
+        return views
+
+    def _bridge(
+        self,
+        obj: ObjectOfInterest,
+        req: Requirement,
+        views: list[Viewpoint],
+        d0: float,
+        d_max: float,
+        overlap: float,
+    ) -> list[Viewpoint]:
+        """An image that shares less than `overlap` of what it documents with every other image
+        gets a neighbour between it and its best partner: a viewpoint on the elements between
+        the two images' documented centres, kept when it raises the weaker image's overlap."""
+        if len(views) < 2:
+            return views
+        for _ in range(2 * len(views)):
+            masks = np.array([v.documents for v in views], np.float64)
+            shares = pair_overlap([v.documents for v in views])
+            weak = [int(i) for i in np.argsort(shares) if shares[i] < overlap]
+            added = False
+            for i in weak:
+                shared = masks @ masks[i]
+                shared[i] = -1.0
+                j = int(np.argmax(shared))
+                centre = 0.5 * (
+                    obj.uv_m[views[i].documents].mean(axis=0)
+                    + obj.uv_m[views[j].documents].mean(axis=0)
+                )
+                k = int(np.argmin(np.linalg.norm(obj.uv_m - centre, axis=1)))
+                best: Optional[tuple[float, Viewpoint]] = None
+                for cand in self._candidates(obj, k, d0, d_max):
+                    if not self._feasible(cand[3], cand[2]):
+                        continue
+                    view, _ = self._view(obj, req, cand)
+                    own = float(view.documents.sum())
+                    if own <= 0:
+                        continue
+                    gain = float((view.documents & views[i].documents).sum()) / max(
+                        float(views[i].documents.sum()), 1.0
+                    )
+                    if gain > shares[i] and (best is None or gain > best[0]):
+                        best = (gain, view)
+                        if gain >= overlap:
+                            break
+                if best is not None:
+                    views.append(best[1])
+                    added = True
+                    break
+            if not added:
+                break
         return views
 
 

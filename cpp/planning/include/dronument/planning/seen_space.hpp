@@ -4,7 +4,10 @@
 #pragma once
 
 #include <cstdint>
+#include <deque>
 #include <limits>
+#include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "dronument/core/types.hpp"
@@ -20,10 +23,13 @@ class SeenSpace {
  public:
   /// nx * ny * nz voxels of `resolution_m` from `min_corner_m`. Rays free space up to
   /// `free_range_m`; an occupied voxel a ray crosses within `clear_range_m` of the camera without
-  /// any hit of that frame in it is cleared (see `integrate`). Throws std::invalid_argument for
-  /// non-positive or non-finite sizes, or more than 64e6 voxels.
+  /// any hit of that frame in it is cleared (see `integrate`). An occupied voxel no frame has hit
+  /// for `obstacle_memory_s` becomes unknown again (a person who walked on, out of the camera's
+  /// view): never free until a ray crosses it, so nothing unseen is flown into. Throws
+  /// std::invalid_argument for non-positive or non-finite sizes, or more than 64e6 voxels.
   SeenSpace(const Vec3& min_corner_m, int nx, int ny, int nz, double resolution_m,
-            double free_range_m = 5.0, double clear_range_m = 1.5, double min_range_m = 0.2);
+            double free_range_m = 5.0, double clear_range_m = 1.5, double min_range_m = 0.2,
+            double obstacle_memory_s = std::numeric_limits<double>::infinity());
 
   /// One depth frame at `t_s` (not earlier than the previous frame's) from the camera at
   /// `origin_m`: per pixel a direction (N x 3, any non-zero length), the range along it (N; NaN
@@ -45,8 +51,9 @@ class SeenSpace {
 
   /// Per point: when its voxel was first seen free (+inf outside the grid or never).
   VecX first_free_s(const PointsRef& points) const;
-  /// Per point: 1 when its own voxel and every voxel whose centre lies within `radius_m` of it
-  /// are free now (a voxel outside the grid is not).
+  /// Per point: 1 when every voxel the sphere of `radius_m` around it touches is free now (its
+  /// own voxel included; a voxel outside the grid is not): a vehicle within `radius_m` of the
+  /// point is in space seen free.
   std::vector<uint8_t> seen_free(const PointsRef& points, double radius_m) const;
   /// Per point: distance to the nearest occupied voxel centre within `max_m` (+inf if none).
   VecX obstacle_distance(const PointsRef& points, double max_m) const;
@@ -59,6 +66,7 @@ class SeenSpace {
   const Vec3i& dims() const { return dims_; }
   double resolution_m() const { return resolution_m_; }
   double free_range_m() const { return free_range_m_; }
+  double obstacle_memory_s() const { return obstacle_memory_s_; }
   double clear_range_m() const { return clear_range_m_; }
   /// Voxels a ray enters nearer than this (the camera's minimum range) are not marked free.
   double min_range_m() const { return min_range_m_; }
@@ -81,7 +89,9 @@ class SeenSpace {
     return (size_t(c.z()) * size_t(dims_.y()) + size_t(c.y())) * size_t(dims_.x()) + size_t(c.x());
   }
   void set_free(size_t i, double t_s);
-  void set_occupied(size_t i);
+  void set_occupied(size_t i, double t_s);
+  /// Occupied voxels whose last hit is older than the obstacle memory at `t_s` become unknown.
+  void forget(double t_s);
   /// Calls visit(voxel index, entry parameter in metres) for every voxel the ray from `origin_m`
   /// along unit `direction` enters before `length_m`, inside the grid.
   template <typename Visit>
@@ -89,8 +99,10 @@ class SeenSpace {
 
   Vec3 min_corner_m_;
   Vec3i dims_;
-  double resolution_m_, free_range_m_, clear_range_m_, min_range_m_;
+  double resolution_m_, free_range_m_, clear_range_m_, min_range_m_, obstacle_memory_s_;
   std::vector<uint8_t> states_;
+  std::unordered_map<size_t, double> last_hit_s_;    // occupied voxels: their newest hit
+  std::deque<std::pair<size_t, double>> hit_queue_;  // hits in time order, for forget()
   std::vector<double> first_free_s_;
   long free_count_ = 0, occupied_count_ = 0;
   double last_t_s_ = -std::numeric_limits<double>::infinity();
