@@ -500,6 +500,32 @@ TEST(ClosedLoopSafety, ATerminatedTrajectoryHoversWhereTheVehicleStops) {
   EXPECT_FALSE(loop.collision());
 }
 
+// A hold resumed in the autonomous mode (nothing demands the hold any more): the rest of the
+// mission is flown from where it was left, later by the hold's length, to its touchdown.
+TEST(ClosedLoopSafety, AHoldResumedFliesTheRestOfTheMission) {
+  const Room room;
+  const Trajectory desired = room.flight(2.0);
+  ClosedLoop loop = room.loop(desired);
+  loop.run_until(6.5);  // along the leg from (3, 2) to (5, 2)
+  const Vec3 here = loop.estimate_map().p_world;
+  loop.command(OperatorCommand::kHold);
+  loop.run_until(9.5);
+  ASSERT_EQ(loop.reaction(), SafetyAction::kHold);
+  EXPECT_LT((loop.vehicle().state().p_world - kMapOrigin - here).norm(), 0.4);
+  loop.command(OperatorCommand::kAutonomous);
+  loop.run_until(9.6);
+  EXPECT_EQ(loop.reaction(), SafetyAction::kNone);
+  EXPECT_EQ(loop.safety_status().state, SafetyState::kNominal);
+  double x_max = -1e9;
+  while (loop.t_s() < desired.t_end() + 3.0 + 5.0 && loop.end() == FlightEnd::kFlying) {
+    loop.run_until(loop.t_s() + 0.1);
+    x_max = std::max(x_max, loop.vehicle().state().p_world.x());
+  }
+  EXPECT_EQ(loop.end(), FlightEnd::kTouchdown);
+  EXPECT_GT(x_max, 5.0 - 0.1);  // the leg's end reached after the resume
+  EXPECT_FALSE(loop.collision());
+}
+
 // Disarm is final: the motors stop at once (the vehicle drops), nothing restarts them.
 TEST(ClosedLoopSafety, ADisarmStopsTheMotorsForGood) {
   const Room room;

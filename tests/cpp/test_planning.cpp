@@ -263,6 +263,25 @@ TEST(GridPlanner, AnEnclosedGoalHasNoPath) {
   EXPECT_EQ(path.cols(), 3);
 }
 
+TEST(GridPlanner, AGoalThatBlockedPointsCloseHasNoPathNotAnError) {
+  // A person standing on the goal: no way now (the caller waits), while a goal in a wall of
+  // the map itself is refused.
+  const Box box(40, 20, 1);
+  const Vec3 a(0.25, 1.05, 0.05), b(3.75, 1.05, 0.05);
+  GridPathParams params;
+  params.blocked = b.transpose();
+  params.blocked_radius_m = 1.5;  // wider than the snap radius
+  const Points on_goal = box.plan(a, b, params);
+  EXPECT_EQ(on_goal.rows(), 0);
+  EXPECT_EQ(on_goal.cols(), 3);
+  params.blocked = a.transpose();
+  EXPECT_EQ(box.plan(a, b, params).rows(), 0);  // one next to the vehicle: the same
+  Box walled(40, 20, 1);
+  for (int x = 20; x < 40; ++x)
+    for (int y = 0; y < 20; ++y) walled.block(x, y, 0);
+  EXPECT_THROW(walled.plan(a, b, params), std::invalid_argument);
+}
+
 TEST(GridPlanner, RunsOutOfExpansionsWithoutAPath) {
   Box box(40, 40, 3);
   for (int y = 0; y < 40; ++y)

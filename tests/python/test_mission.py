@@ -425,3 +425,41 @@ def test_a_cut_stops_smoothly_within_its_deceleration():
     speed = np.linalg.norm(v0)
     assert np.linalg.norm(travelled) == pytest.approx(0.711 * speed**2 / 2.0, rel=0.01)
     assert np.allclose(stop.yaw_rad, 0.4)
+
+
+@pytest.mark.parametrize("max_resumes", [10, 0])
+def test_a_hold_pauses_the_mission_and_it_resumes_once_nothing_demands_it(max_resumes):
+    from dataclasses import replace
+
+    from dronument.mission.navigator import NavigationSettings
+
+    world, lmap, paintings = _room_with_a_rope()
+    mission = Mission(lmap, [8.0, -3.5, 0.0], paintings, world)
+    mission.takeoff().document("west painting").land()
+    plan = mission.plan()
+    nav = replace(NavigationSettings(), max_resumes=max_resumes)
+    flight = MissionFlight(world, lmap, plan, seed=2, navigation=nav)
+    tick, ordered = flight._tick, []
+
+    def tick_and_order_a_hold() -> None:
+        # The operator (or a cause that clears at once) holds the vehicle 8 s into the flight.
+        tick()
+        if not ordered and flight.loop.t_s >= 8.0:
+            flight.loop.command("hold")
+            ordered.append(flight.loop.t_s)
+
+    flight._tick = tick_and_order_a_hold
+    run = flight.run()
+    events = [e["event"] for e in run.events]
+    assert ordered and not run.collided
+    if max_resumes == 0:
+        assert run.aborted is not None and run.aborted.startswith("supervisor: hold")
+        assert not run.landed and "resume" not in events
+        return
+    assert run.aborted is None and run.landed
+    assert events.count("hold") == 1 and events.count("resume") == 1
+    hold, resume = (next(e for e in run.events if e["event"] == k) for k in ("hold", "resume"))
+    assert nav.hold_pause_s - 0.1 <= resume["t_s"] - hold["t_s"] <= nav.hold_pause_s + 1.2
+    assert len(run.shots) == plan.shot_count
+    summary = evaluate(run, world)
+    assert summary["objects"][0]["coverage"] >= 0.95

@@ -362,6 +362,12 @@ bool ClosedLoop::supervise(const StateEstimate& estimate) {
   bool replaced = false;
   if (status.mode != mode_seen_ && status.action < SafetyAction::kHold)
     replaced = follow_mode(status.mode, estimate);
+  else if (reaction_ != SafetyAction::kNone && reaction_ != SafetyAction::kDisarm &&
+           status.action < SafetyAction::kHold && phase_ == FlightPhase::kFlying)
+    // The supervisor dropped its reaction in the same mode (a resume once no cause demands
+    // it): the mode's reference again, in the autonomous mode the mission from where it was
+    // left, shifted to now.
+    replaced = follow_mode(status.mode, estimate);
   if (have_set_point_ && status.mode != FlightMode::kAutonomous &&
       status.action < SafetyAction::kHold && phase_ == FlightPhase::kFlying) {
     Vec3 target = pending_set_point_;

@@ -101,16 +101,8 @@ std::vector<Move> moves(double max_elevation_rad) {
   return out;
 }
 
-// The traversable cell the path starts or ends in: `p`'s own, else the nearest centre within
-// the snap radius.
-Vec3i snap(const Grid& grid, const Vec3& p, double radius_m, const char* name) {
-  require(p.allFinite(), [&] { return std::string("plan_path: ") + name + " is not finite"; });
-  const Vec3i own = grid.cell_of(p);
-  require(grid.contains(own), [&] {
-    return std::string("plan_path: the ") + name + " " + text(p) + " is outside the grid " +
-           text(grid.min_corner_m) + " - " +
-           text(grid.min_corner_m + grid.n.cast<double>() * grid.resolution_m);
-  });
+// The traversable cell nearest `p` within `radius_m` (its own when traversable), or (-1, -1, -1).
+Vec3i nearest_free(const Grid& grid, const Vec3i& own, const Vec3& p, double radius_m) {
   if (grid.free(own)) return own;
   const int reach = int(std::ceil(radius_m / grid.resolution_m)) + 1;
   double best = radius_m * radius_m + 1e-12;
@@ -123,11 +115,26 @@ Vec3i snap(const Grid& grid, const Vec3& p, double radius_m, const char* name) {
         const double d2 = (grid.centre_of(c) - p).squaredNorm();
         if (d2 <= best) best = d2, found = c;
       }
-  require(found.x() >= 0, [&] {
+  return found;
+}
+
+// The traversable cell the path starts or ends in: `p`'s own, else the nearest centre within
+// the snap radius. Input the map rules out (outside the grid, nothing traversable near it)
+// throws; when only the blocked cells (`blocked`, the grid with them removed) leave nothing
+// near it, (-1, -1, -1): no path now.
+Vec3i snap(const Grid& map, const Grid& blocked, const Vec3& p, double radius_m, const char* name) {
+  require(p.allFinite(), [&] { return std::string("plan_path: ") + name + " is not finite"; });
+  const Vec3i own = map.cell_of(p);
+  require(map.contains(own), [&] {
+    return std::string("plan_path: the ") + name + " " + text(p) + " is outside the grid " +
+           text(map.min_corner_m) + " - " +
+           text(map.min_corner_m + map.n.cast<double>() * map.resolution_m);
+  });
+  require(nearest_free(map, own, p, radius_m).x() >= 0, [&] {
     return std::string("plan_path: no traversable cell within snap_radius_m (") +
            std::to_string(radius_m) + " m) of the " + name + " " + text(p);
   });
-  return found;
+  return nearest_free(blocked, own, p, radius_m);
 }
 
 struct Open {
@@ -227,7 +234,8 @@ Points plan_path(const uint8_t* traversable, int nx, int ny, int nz, const Vec3&
                  double resolution_m, const Vec3& start_m, const Vec3& goal_m,
                  const GridPathParams& params) {
   validate(params);
-  Grid grid = make_grid(traversable, nx, ny, nz, min_corner_m, resolution_m);
+  const Grid map = make_grid(traversable, nx, ny, nz, min_corner_m, resolution_m);
+  Grid grid = map;
   // The cells near what a camera saw are not traversable: on a copy of the grid.
   std::vector<uint8_t> cells;
   if (params.blocked.rows() > 0) {
@@ -250,8 +258,9 @@ Points plan_path(const uint8_t* traversable, int nx, int ny, int nz, const Vec3&
     }
     grid.cells = cells.data();
   }
-  const Vec3i s = snap(grid, start_m, params.snap_radius_m, "start");
-  const Vec3i t = snap(grid, goal_m, params.snap_radius_m, "goal");
+  const Vec3i s = snap(map, grid, start_m, params.snap_radius_m, "start");
+  const Vec3i t = snap(map, grid, goal_m, params.snap_radius_m, "goal");
+  if (s.x() < 0 || t.x() < 0) return Points(0, 3);  // what a camera saw closes the start or goal
   const std::vector<Vec3i> path =
       search(grid, s, t, moves(params.max_elevation_rad), params.max_expansions);
   if (path.empty()) return Points(0, 3);

@@ -35,7 +35,7 @@ from dronument.mission.planner import (
     takeoff_trajectory,
 )
 from dronument.mission.viewpoints import Viewpoint
-from dronument.safety.status import SafetyAction
+from dronument.safety.status import OperatorCommand, SafetyAction
 from dronument.sim.dynamics import WindField
 from dronument.sim.flight import DepthCameraSettings, SensorConfig, WorldEffects
 from dronument.sim.trajectory import FlightTrajectory
@@ -65,7 +65,10 @@ class NavigationSettings:
     `obstacle_memory_s` is forgotten (unknown again, never free until seen free): people walk
     on, and a way they blocked opens once the camera sees it clear. When no way is found (people
     all around), the vehicle hovers, looking round, for up to `blocked_wait_s` (three times that
-    for the way home) before the viewpoint is skipped."""
+    for the way home) before the viewpoint is skipped. A supervisor's hold pauses the mission:
+    after `hold_pause_s` of hovering the mission asks to resume, every second for up to
+    `hold_wait_s` (the supervisor accepts once no cause demands the hold), `max_resumes` times
+    per mission at most; a hold that stays, or any stronger reaction, ends the mission."""
 
     seen_resolution_m: float = 0.2
     seen_radius_m: float = 0.15
@@ -84,6 +87,9 @@ class NavigationSettings:
     settle_yaw_deg: float = 3.0
     settle_timeout_s: float = 6.0
     swap_s: float = 60.0
+    hold_pause_s: float = 3.0
+    hold_wait_s: float = 30.0
+    max_resumes: int = 10
 
     def __post_init__(self) -> None:
         if self.check_rate_hz < 10.0:
@@ -245,6 +251,8 @@ class MissionFlight:
         self.shots: list[Shot] = []
         self.skipped: list[str] = []
         self._unseen_at = np.zeros(3)
+        self._resumes = 0
+        self._resumed = False  # a hold was resumed: the leg flown is cut and repaired
 
     # --- the loop -------------------------------------------------------------------------
 
@@ -312,10 +320,38 @@ class MissionFlight:
         if self.loop.ended:
             return f"flight ended: {self.loop.end.label}"
         reaction = self.loop.reaction
+        if reaction == SafetyAction.HOLD and self._resumed_after_hold():
+            return None
+        reaction = self.loop.reaction
         if reaction not in (SafetyAction.NONE, SafetyAction.WARN):
             causes = ", ".join(self.loop.safety_causes()) or "no cause"
             return f"supervisor: {reaction.label} ({causes})"
         return None
+
+    def _resumed_after_hold(self) -> bool:
+        """A hold pauses the mission (a person walked up to the vehicle): hover for `hold_pause_s`
+        while the camera looks, then ask the supervisor to resume every second (it accepts only
+        once no active cause demands a hold) for up to `hold_wait_s`; at most `max_resumes` per
+        mission. Whether the mission resumed (the 10 Hz checks then judge the way ahead anew)."""
+        causes = ", ".join(self.loop.safety_causes()) or "no cause"
+        if self._resumes >= self.nav.max_resumes:
+            return False
+        t_hold = self.loop.t_s
+        self.events.append({"t_s": round(t_hold, 2), "event": "hold", "cause": causes})
+        while self.loop.t_s < t_hold + self.nav.hold_wait_s - 1e-9:
+            self._tick()
+            if self.loop.ended or self.loop.reaction > SafetyAction.HOLD:
+                return False
+            since = self.loop.t_s - t_hold
+            if since >= self.nav.hold_pause_s and abs(since - round(since)) < 0.05:
+                self.loop.command(OperatorCommand.AUTONOMOUS)
+                self._tick()
+                if self.loop.reaction in (SafetyAction.NONE, SafetyAction.WARN):
+                    self._resumes += 1
+                    self._resumed = True
+                    self.events.append({"t_s": round(self.loop.t_s, 2), "event": "resume"})
+                    return True
+        return False
 
     def _verdict(self, traj: FlightTrajectory) -> Optional[str]:
         """'obstacle' or 'unseen' when the trajectory ahead fails its check, else None."""
@@ -418,15 +454,17 @@ class MissionFlight:
                 waypoints, yaw, yaw_end, self.plan.settings, hover_s, self.loop.t_s
             )
         self._set(traj)
+        self._resumed = False
         repairs = 0
         while True:
             halted = self._halted()
             if halted:
                 return halted
-            if self.loop.t_s >= traj.t_s[-1] - 1e-9:
+            if not self._resumed and self.loop.t_s >= traj.t_s[-1] - 1e-9:
                 return "done"
             self._tick()
-            verdict = self._verdict(traj)
+            verdict = "obstacle" if self._resumed else self._verdict(traj)
+            self._resumed = False
             if verdict is None:
                 continue
             # Cut: stop smoothly, look (turned towards what was not seen), repair the way from

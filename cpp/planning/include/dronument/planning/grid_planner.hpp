@@ -34,9 +34,10 @@ void validate(const GridPathParams& params);
 /// moves (dx, dy, +-1), |dx|, |dy| <= 2, within the elevation limit, a move's midpoint cells
 /// traversable; then greedy shortcuts: from each waypoint the farthest later one reachable
 /// straight (traversable every resolution / 2, within the elevation limit). Returns the
-/// waypoints (K x 3, first the raw start, last the raw goal), or 0 x 3 when no path exists or
-/// the expansions run out. Throws std::invalid_argument for a start or goal outside the grid or
-/// not finite, or without a traversable cell within the snap radius.
+/// waypoints (K x 3, first the raw start, last the raw goal), or 0 x 3 when no path exists, the
+/// expansions run out, or the blocked cells leave no traversable cell within the snap radius of
+/// the start or goal. Throws std::invalid_argument for a start or goal outside the grid or not
+/// finite, or without a traversable cell of `traversable` within the snap radius.
 Points plan_path(const uint8_t* traversable, int nx, int ny, int nz, const Vec3& min_corner_m,
                  double resolution_m, const Vec3& start_m, const Vec3& goal_m,
                  const GridPathParams& params = {});
