@@ -130,11 +130,12 @@ Vec3i snap(const Grid& map, const Grid& blocked, const Vec3& p, double radius_m,
            text(map.min_corner_m) + " - " +
            text(map.min_corner_m + map.n.cast<double>() * map.resolution_m);
   });
-  require(nearest_free(map, own, p, radius_m).x() >= 0, [&] {
+  const Vec3i found = nearest_free(map, own, p, radius_m);
+  require(found.x() >= 0, [&] {
     return std::string("plan_path: no traversable cell within snap_radius_m (") +
            std::to_string(radius_m) + " m) of the " + name + " " + text(p);
   });
-  return nearest_free(blocked, own, p, radius_m);
+  return blocked.cells == map.cells ? found : nearest_free(blocked, own, p, radius_m);
 }
 
 struct Open {

@@ -333,17 +333,18 @@ class MissionFlight:
         while the camera looks, then ask the supervisor to resume every second (it accepts only
         once no active cause demands a hold) for up to `hold_wait_s`; at most `max_resumes` per
         mission. Whether the mission resumed (the 10 Hz checks then judge the way ahead anew)."""
-        causes = ", ".join(self.loop.safety_causes()) or "no cause"
         if self._resumes >= self.nav.max_resumes:
             return False
         t_hold = self.loop.t_s
+        causes = ", ".join(self.loop.safety_causes()) or "no cause"
         self.events.append({"t_s": round(t_hold, 2), "event": "hold", "cause": causes})
+        ask_at = t_hold + self.nav.hold_pause_s
         while self.loop.t_s < t_hold + self.nav.hold_wait_s - 1e-9:
             self._tick()
             if self.loop.ended or self.loop.reaction > SafetyAction.HOLD:
                 return False
-            since = self.loop.t_s - t_hold
-            if since >= self.nav.hold_pause_s and abs(since - round(since)) < 0.05:
+            if self.loop.t_s >= ask_at - 1e-9:
+                ask_at += 1.0
                 self.loop.command(OperatorCommand.AUTONOMOUS)
                 self._tick()
                 if self.loop.reaction in (SafetyAction.NONE, SafetyAction.WARN):
