@@ -101,9 +101,13 @@ class NavigationSettings:
             "obstacle_memory_s",
             "blocked_wait_s",
             "look_s",
+            "hold_pause_s",
+            "hold_wait_s",
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"NavigationSettings.{name} must be positive")
+        if not self.max_resumes >= 0:
+            raise ValueError("NavigationSettings.max_resumes must be >= 0 (0: a hold ends it)")
 
 
 @dataclass
