@@ -1074,6 +1074,52 @@ def bench_pipeline() -> dict[str, dict]:
     return {"pipeline.realtime_factor": entry}
 
 
+ENDURANCE_CHILD = """
+import json, sys
+import dronument
+from dronument.eval.endurance import endurance_run
+from dronument.eval.experiments import church_survey_map
+world = dronument.church()
+lmap = church_survey_map(world)
+run = endurance_run(world, lmap, duration_s=float(sys.argv[1]), drain=sys.argv[2] == "1",
+                    progress=False)
+print(json.dumps({"summary": run.summary(), "windows": [vars(w) for w in run.windows]}))
+"""
+
+
+@benchmark("endurance")
+def bench_endurance() -> dict[str, dict]:
+    """One hour of laps localized as it goes, drained after every 10 s piece, against the same
+    hour with every estimate kept in the localizer; each in a fresh process."""
+    duration_s = 3600.0
+    runs = {}
+    for drain in (True, False):
+        out = subprocess.run(
+            [sys.executable, "-c", ENDURANCE_CHILD, str(duration_s), "1" if drain else "0"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        runs[drain] = json.loads(out.stdout.strip().splitlines()[-1])
+    drained, kept = runs[True]["summary"], runs[False]["summary"]
+    localize_s = [w["localize_s"] for w in runs[True]["windows"]]
+    entry = {
+        "median_s": float(np.median(localize_s)),
+        "min_s": float(np.min(localize_s)),
+        "n": len(localize_s),
+        "drained": drained,
+        "kept_baseline": kept,
+        "windows": runs[True]["windows"],
+        "what": "a one-hour flight (takeoff, then laps of a 4 x 1.5 m loop in the nave) with "
+        "every sensor polled live every 10 s and each piece localized at once by the full "
+        "pipeline from the takeoff pose; median_s/min_s: localization time per 5-min window; "
+        "drained: estimates handed over after every piece (Localizer.drain), kept_baseline: the "
+        "same hour with every estimate left in the localizer (resident memory of the process "
+        "at the end of each window; the first window includes the map and imports)",
+    }
+    return {"pipeline.one_hour": entry}
+
+
 def _church_loop_flight(lmap) -> "dronument.sim.trajectory.FlightTrajectory":
     """About 30 s in the church (map frame): takeoff at (8, 0) (world) to 1.5 m, a 4 x 1.5 m loop of
     level legs along and across the nave with stops, landing."""

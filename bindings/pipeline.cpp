@@ -155,6 +155,18 @@ void define_pipeline(py::module_& m) {
       .def("local_estimates", [](const Localizer& l) { return local_dict(l.local()); })
       .def("vertical_estimates", [](const Localizer& l) { return vertical_dict(l.vertical()); })
       .def("fused_estimates", [](const Localizer& l) { return fused_dict(l.fused()); })
+      .def(
+          "drain",
+          [](Localizer& l) {
+            PipelineEstimates e = l.drain();
+            py::dict out;
+            out["global"] = estimates_dict(e.global, 0);
+            out["local"] = local_dict(e.local);
+            out["vertical"] = vertical_dict(e.vertical);
+            out["fused"] = fused_dict(e.fused);
+            return out;
+          },
+          "every stage's estimates so far, handed over and forgotten")
       .def("target_points", [](const Localizer& l) { return from_vec2(l.target().points()); })
       .def("last_reference", [](const Localizer& l) {
         const auto& w = l.last_weights();

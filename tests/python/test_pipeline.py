@@ -164,3 +164,72 @@ def _church():
     from dronument.sim import church
 
     return church()
+
+
+def test_a_flight_fed_in_pieces_and_drained_gives_the_estimates_of_one_run(
+    church_world, church_map
+):
+    """Live sensors polled every 2 s of trial 3 feed two localizers; one hands over its
+    estimates after every piece. Joined, the drained pieces are the other's estimates, byte for
+    byte, and the drained localizer holds nothing between pieces."""
+    from dronument.localization import PipelineResult
+    from dronument.sim import LiveSensors
+
+    trajectory = paper_trial(3, church_world)
+    t0 = float(trajectory.t_s[0])
+    t1 = t0 + 20.0
+    shift = np.asarray(church_map.origin_shift_m)
+    whole, drained = Localizer(church_map, seed=2), Localizer(church_map, seed=2)
+    for loc in (whole, drained):
+        loc.set_initial_pose(trajectory.p_world[0] - shift, trajectory.yaw_rad[0], TAKEOFF_SIGMA)
+    live = LiveSensors(church_world, seed=4, t0_s=t0)
+    pieces = []
+    for t in np.arange(t0 + 2.0, t1 + 1e-9, 2.0):
+        messages = live.poll(trajectory, float(t))
+        whole.feed(messages)
+        drained.feed(messages)
+        pieces.append(drained.drain())
+        assert len(drained.result().fused) == 0 and len(drained.result().local) == 0
+    joined, once = PipelineResult.concatenate(pieces), whole.result()
+    assert len(once.fused) > 1500 and len(once.local) > 80 and len(once.global_track) > 10
+    assert (once.local.status == LocalStatus.OK).mean() > 0.8  # the pieces were localized
+    for stage in ("global_track", "local", "vertical", "fused"):
+        a, b = getattr(joined, stage), getattr(once, stage)
+        for name in vars(b):
+            if name == "extra":
+                continue
+            x, y = getattr(a, name), getattr(b, name)
+            assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), (
+                stage,
+                name,
+            )
+    with pytest.raises(ValueError, match="no results"):
+        PipelineResult.concatenate([])
+
+
+def test_an_endurance_run_localizes_every_piece_and_reports_each_window(church_world, church_map):
+    from dronument.eval.endurance import endurance_run, lap_flight
+
+    run = endurance_run(
+        church_world, church_map, duration_s=60.0, piece_s=10.0, window_s=30.0, progress=False
+    )
+    assert [w.t_end_s for w in run.windows] == [30.0, 60.0]
+    for w in run.windows:
+        assert w.fused_rmse_m < 0.05 and w.fused_max_m < 0.2  # laps held the whole minute
+        assert w.local_share > 0.8 and w.localize_s > 0 and w.rss_mb > 0
+    s = run.summary()
+    assert s["drained"] and s["fused_max_m"] == max(w.fused_max_m for w in run.windows)
+    kept = endurance_run(
+        church_world, church_map, duration_s=20.0, window_s=20.0, drain=False, progress=False
+    )
+    assert np.isnan(kept.summary()["fused_max_m"])  # its estimates stay in the localizer
+    with pytest.raises(ValueError, match="shorter than"):
+        endurance_run(
+            church_world,
+            church_map,
+            duration_s=60.0,
+            trajectory=lap_flight(church_map, 20.0),
+            progress=False,
+        )
+    with pytest.raises(ValueError, match="window_s"):
+        endurance_run(church_world, church_map, duration_s=60.0, window_s=5.0, progress=False)

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <utility>
 
 #include "dronument/core/check.hpp"
 
@@ -95,6 +96,16 @@ void Localizer::add_scan(double t_s, const std::vector<float>& range_m, double a
                       angle_min_rad, angle_increment_rad, time_increment_s});
   take_global_estimates();
   process_scans();
+}
+
+PipelineEstimates Localizer::drain() {
+  PipelineEstimates out;
+  out.global = global_.take_estimates();  // every one already taken (global_seen_ == size)
+  global_seen_ = 0;
+  out.local = std::exchange(local_, {});
+  out.vertical = std::exchange(vertical_, {});
+  out.fused = std::exchange(fused_, {});
+  return out;
 }
 
 // ---- The filter at IMU rate ----
@@ -275,6 +286,7 @@ void Localizer::refine(double t_end_s) {
   if (!filter_.initialized()) {
     le.status = LocalStatus::kWaiting;
     local_.push_back(le);
+    ++local_count_;
     return;
   }
   const Odometry& odo = global_.odometry();
@@ -293,6 +305,7 @@ void Localizer::refine(double t_end_s) {
   le.status = gate_icp(res, guess, t_end_s, le.disagreement_m, disagree_yaw);
   conclude_icp(le);
   local_.push_back(le);
+  ++local_count_;
 }
 
 void Localizer::update_target(const Pose4& guess) {
@@ -330,7 +343,7 @@ IcpResult Localizer::align_bundle(const Pose4& odo_end, const Pose4& guess, Loca
   le.points = int(reference_.size());
   le.target_points = int(target_.size());
   IcpParams ip = params_.icp;
-  ip.seed = params_.icp.seed + local_.size();
+  ip.seed = params_.icp.seed + local_count_;
   const IcpResult res =
       icp2d(reference_, target_, Pose2(guess.p.x(), guess.p.y(), guess.yaw), ip, &weights_);
   le.pose = res.pose;

@@ -6,13 +6,13 @@ and the linear Kalman filter that fuses them at IMU rate, with a health status f
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Optional, Union
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dronument import _core
-from dronument.core.columns import from_columns
+from dronument.core.columns import concatenate, from_columns
 from dronument.io.flight import Flight
 from dronument.localization.mcl import GlobalTrack
 from dronument.localization.settings import LocalizerSettings, PipelineSettings, TargetSettings
@@ -87,6 +87,18 @@ class PipelineResult:
     vertical: VerticalTrack
     fused: FusedTrack
 
+    @staticmethod
+    def concatenate(parts: Sequence["PipelineResult"]) -> "PipelineResult":
+        """The results of consecutive stretches of a flight (:meth:`Localizer.drain`) as one."""
+        if not parts:
+            raise ValueError("PipelineResult.concatenate: no results to join")
+        return PipelineResult(
+            global_track=concatenate(GlobalTrack, [p.global_track for p in parts]),
+            local=concatenate(LocalTrack, [p.local for p in parts]),
+            vertical=concatenate(VerticalTrack, [p.vertical for p in parts]),
+            fused=concatenate(FusedTrack, [p.fused for p in parts]),
+        )
+
 
 class Localizer(MessageFed):
     """The full pipeline against a prepared map: MCL, local refinement and the Kalman filter.
@@ -137,6 +149,19 @@ class Localizer(MessageFed):
             local=from_columns(LocalTrack, n.local_estimates()),
             vertical=from_columns(VerticalTrack, n.vertical_estimates()),
             fused=from_columns(FusedTrack, n.fused_estimates()),
+        )
+
+    def drain(self) -> PipelineResult:
+        """Every stage's estimates since the last drain (or the start), handed over and forgotten
+        by the localizer; what it estimates next is unchanged. Drained piece by piece, a flight
+        of any length localizes in bounded memory; :meth:`PipelineResult.concatenate` joins the
+        pieces."""
+        out = self._native.drain()
+        return PipelineResult(
+            global_track=from_columns(GlobalTrack, out["global"]),
+            local=from_columns(LocalTrack, out["local"]),
+            vertical=from_columns(VerticalTrack, out["vertical"]),
+            fused=from_columns(FusedTrack, out["fused"]),
         )
 
     def target_points(self) -> FloatArray:

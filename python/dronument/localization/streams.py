@@ -4,13 +4,16 @@ one message at a time or a whole flight merged in time order."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from tqdm.auto import tqdm
 
 from dronument.io.flight import Flight
+
+if TYPE_CHECKING:
+    from dronument.sim.live import SensorMessages
 
 FloatArray = NDArray[np.float64]
 
@@ -81,13 +84,28 @@ class MessageFed:
             float(time_increment_s),
         )
 
-    def _feed(self, flight: Flight, progress: bool, chunk_s: float) -> None:
+    def feed(
+        self, messages: Flight | SensorMessages, progress: bool = False, chunk_s: float = 5.0
+    ) -> None:
+        """Every stream of a flight, or of one poll of live sensors, in time order, `chunk_s` at
+        a time. A long flight may come in consecutive pieces, each fed in turn (its messages
+        after the last piece's); a piece may hold no scan."""
+        self._feed(messages, progress, chunk_s, need_scans=False)
+
+    def _feed(
+        self,
+        flight: Flight | SensorMessages,
+        progress: bool,
+        chunk_s: float,
+        need_scans: bool = True,
+    ) -> None:
         """Every stream of `flight` to the native localizer, in time order, a chunk at a time. The
         motion stream is the IMUs, or the odometry of a flight without IMUs."""
-        if len(flight.scan_stamp_s) == 0:
+        if need_scans and len(flight.scan_stamp_s) == 0:
             raise ValueError("the flight has no lidar scans: nothing to localize with")
-        if not flight.imu and len(flight.odom_stamp_s):
-            t_motion = np.asarray(flight.odom_stamp_s, np.float64)
+        odom_stamp_s = getattr(flight, "odom_stamp_s", np.zeros(0))
+        if not flight.imu and len(odom_stamp_s):
+            t_motion = np.asarray(odom_stamp_s, np.float64)
             pose = np.ascontiguousarray(flight.odom_pose, np.float64)
             if pose.shape != (len(t_motion), 4) or not np.isfinite(pose).all():
                 raise ValueError(
@@ -98,8 +116,12 @@ class MessageFed:
         else:
             t_motion, gyro, accel = imu_mean(flight)
             motion = lambda cut: (self._native.run, (t_motion[cut], gyro[cut], accel[cut]))  # noqa: E731
-        t0 = min(t_motion[0], flight.scan_stamp_s[0])
-        t1 = max(t_motion[-1], flight.scan_stamp_s[-1])
+        if len(t_motion) == 0:
+            if len(flight.scan_stamp_s):
+                raise ValueError("scans without IMU (or odometry) messages: no motion to go by")
+            return  # an empty piece
+        t0 = min(t_motion[0], *flight.scan_stamp_s[:1])
+        t1 = max(t_motion[-1], *flight.scan_stamp_s[-1:])
         edges = np.arange(t0, t1 + chunk_s, chunk_s)
         edges[-1] = np.inf
         bar = tqdm(

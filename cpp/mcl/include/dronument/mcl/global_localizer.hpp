@@ -5,6 +5,7 @@
 #pragma once
 
 #include <deque>
+#include <utility>
 #include <vector>
 
 #include "dronument/estimation/inertial_navigator.hpp"
@@ -85,6 +86,9 @@ class GlobalLocalizer {
   const GlobalLocalizerParams& params() const { return params_; }
 
   const std::vector<GlobalEstimate>& estimates() const { return estimates_; }
+  /// Hands over the estimates so far and forgets them; nothing else changes (a long flight
+  /// localized a piece at a time keeps its memory bounded).
+  std::vector<GlobalEstimate> take_estimates() { return std::exchange(estimates_, {}); }
   const MonteCarloLocalizer& mcl() const { return mcl_; }
   const InertialNavigator& navigator() const { return navigator_; }
   const Odometry& odometry() const { return odometry_; }

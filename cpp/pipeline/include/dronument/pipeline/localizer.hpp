@@ -55,6 +55,14 @@ struct FusedEstimate {
   FusedStatus status = FusedStatus::kUninitialized;
 };
 
+/// The estimates of every stage over a stretch of the flight (see Localizer::drain).
+struct PipelineEstimates {
+  std::vector<GlobalEstimate> global;
+  std::vector<LocalEstimate> local;
+  std::vector<VerticalEstimate> vertical;
+  std::vector<FusedEstimate> fused;
+};
+
 class Localizer {
  public:
   /// `map` must outlive the localizer; `points_map` are the map's survey points (the ICP target).
@@ -74,6 +82,10 @@ class Localizer {
   const std::vector<LocalEstimate>& local() const { return local_; }
   const std::vector<VerticalEstimate>& vertical() const { return vertical_; }
   const std::vector<FusedEstimate>& fused() const { return fused_; }
+  /// Hands over every stage's estimates so far and forgets them. The localizer's state is
+  /// untouched: the estimates that follow are those it would give without the drain, and a
+  /// flight drained piece by piece runs in bounded memory however long it is.
+  PipelineEstimates drain();
   /// The current ICP target (map frame, horizontal) and the last reference set P (its frame)
   /// with its weights.
   const IcpTarget& target() const { return target_; }
@@ -141,6 +153,7 @@ class Localizer {
   Supervisor supervisor_;  // after the stages: its settings are checked after theirs
   std::deque<Scan> pending_;
   size_t global_seen_ = 0;
+  size_t local_count_ = 0;  // local estimates since the start, drained ones included
   double last_imu_t_ = -1e300;
   bool have_global_ = false;
   /// The track runs unbroken from a known start (set_initial_pose, no reset since): only such a
