@@ -17,9 +17,19 @@ endif()
 
 option(DRONUMENT_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(DRONUMENT_BUILD_PYTHON "Build the Python extension dronument._core" OFF)
+option(DRONUMENT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 if(SKBUILD)
   set(DRONUMENT_BUILD_PYTHON ON)
   set(DRONUMENT_BUILD_TESTS OFF)
+endif()
+
+if(DRONUMENT_SANITIZE)
+  # Every undefined behaviour is an error; frames kept for readable reports.
+  # Eigen stops trusting malloc's alignment under AddressSanitizer and frees its own way, while
+  # the uninstrumented PCL allocates with malloc: the same assumption on both sides of the library.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+                      -DEIGEN_MALLOC_ALREADY_ALIGNED=1)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)

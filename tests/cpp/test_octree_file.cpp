@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -106,4 +107,66 @@ TEST_F(OctreeFileTest, RealBuildingLoads) {
   std::cerr.rdbuf(previous);
   EXPECT_EQ(back->getNumLeafNodes(), tree->getNumLeafNodes());
   EXPECT_EQ(seen.str(), "");
+}
+
+TEST(OctreeBytes, HeadersOctoMapWouldReadDifferentlyAreRefused) {
+  const std::string ff(4096, '\xff');  // every child an inner node, as deep as the bytes go
+  const std::string magic = "# Octomap OcTree binary file\n";
+  // OctoMap takes its header's words across lines: a size on the res line would reach it
+  // unchecked (it recursed until the stack ran out).
+  EXPECT_THROW(read_octree_bytes(magic + "id OcTree\nres 0.1 size 5\ndata\n" + ff, true, "a"),
+               std::runtime_error);
+  EXPECT_THROW(read_octree_bytes(magic + "id OcTree\nsize\nres 0.1\ndata\n" + ff, true, "b"),
+               std::runtime_error);
+  EXPECT_THROW(
+      read_octree_bytes(magic + "id OcTree\nsize 1\nsize 1\nres 0.1\ndata\n" + ff, true, "c"),
+      std::runtime_error);
+  EXPECT_THROW(read_octree_bytes(magic + "id OcTree\nsize 1\nres nan\ndata\n" + ff, true, "d"),
+               std::runtime_error);
+  EXPECT_THROW(read_octree_bytes(magic + "id OcTree\nsize 1\nres 0.1\nbogus 3\ndata\n", true, "e"),
+               std::runtime_error);
+  // A node stream deeper than OctoMap's 16 levels, and a count the stream does not hold.
+  EXPECT_THROW(read_octree_bytes(magic + "id OcTree\nsize 33\nres 0.1\ndata\n" + ff, true, "f"),
+               std::runtime_error);
+  const std::string one_leaf = std::string("\x02\x00", 2);  // the root with one occupied leaf
+  EXPECT_EQ(read_octree_bytes(magic + "id OcTree\nsize 2\nres 0.1\ndata\n" + one_leaf, true, "g")
+                ->getNumLeafNodes(),
+            1u);
+  EXPECT_THROW(
+      read_octree_bytes(magic + "id OcTree\nsize 3\nres 0.1\ndata\n" + one_leaf, true, "h"),
+      std::runtime_error);
+  try {
+    read_octree_bytes(magic + "id OcTree\nres 0.1 size 5\ndata\n", true, "named.bt");
+    FAIL() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("named.bt"), std::string::npos) << e.what();
+  }
+}
+
+// Every seed of the fuzz corpus loads, and every input kept in fuzz/regressions loads or fails
+// with the reader's own errors (the sanitizer build replays them too).
+TEST(OctreeBytes, TheFuzzCorpusLoadsAndItsRegressionsFailCleanly) {
+  const char* source = std::getenv("DRONUMENT_SOURCE_DIR");
+  ASSERT_NE(source, nullptr) << "ctest sets DRONUMENT_SOURCE_DIR";
+  const fs::path fuzz = fs::path(source) / "fuzz";
+  int seeds = 0, kept = 0;
+  for (const std::string format : {"bt", "ot"}) {
+    for (const auto& entry : fs::directory_iterator(fuzz / "corpus" / format)) {
+      EXPECT_NO_THROW(read_octree_bytes(read_bytes(entry.path()), format == "bt", entry.path()))
+          << entry.path();
+      ++seeds;
+    }
+    const fs::path regressions = fuzz / "regressions" / format;
+    if (!fs::exists(regressions)) continue;
+    for (const auto& entry : fs::directory_iterator(regressions)) {
+      try {
+        read_octree_bytes(read_bytes(entry.path()), format == "bt", entry.path());
+      } catch (const std::runtime_error&) {
+      } catch (const std::invalid_argument&) {
+      }
+      ++kept;
+    }
+  }
+  EXPECT_GE(seeds, 2);
+  EXPECT_GE(kept, 4);
 }

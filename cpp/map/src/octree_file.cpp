@@ -1,12 +1,18 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include "dronument/map/octree_file.hpp"
 
+#include <algorithm>
+#include <cctype>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
+#include <vector>
 
 #include <octomap/AbstractOcTree.h>
 
@@ -37,55 +43,114 @@ struct Header {
   size_t data_offset = 0;
 };
 
-// Parses the text header shared by .bt and .ot files up to and including the "data" line.
+constexpr int kMaxHeaderLines = 100;
+
+std::vector<std::string> split_words(const std::string& line) {
+  std::vector<std::string> words;
+  std::istringstream in(line);
+  for (std::string w; in >> w;) words.push_back(w);
+  return words;
+}
+
+std::string quoted(const std::string& raw) {
+  std::string q = raw.substr(0, 40);
+  for (char& c : q)
+    if (static_cast<unsigned char>(c) < 32 || static_cast<unsigned char>(c) > 126) c = '?';
+  return q;
+}
+
+bool all_digits(const std::string& w, size_t max_len) {
+  return !w.empty() && w.size() <= max_len &&
+         std::all_of(w.begin(), w.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+// A plain decimal: digits with at most one point, an optional exponent of up to 3 digits.
+bool plain_decimal(const std::string& w) {
+  size_t i = 0, digits = 0;
+  while (i < w.size() && std::isdigit(static_cast<unsigned char>(w[i]))) ++i, ++digits;
+  if (i < w.size() && w[i] == '.') {
+    ++i;
+    while (i < w.size() && std::isdigit(static_cast<unsigned char>(w[i]))) ++i, ++digits;
+  }
+  if (digits == 0) return false;
+  if (i < w.size() && (w[i] == 'e' || w[i] == 'E')) {
+    ++i;
+    if (i < w.size() && (w[i] == '+' || w[i] == '-')) ++i;
+    const size_t start = i;
+    while (i < w.size() && std::isdigit(static_cast<unsigned char>(w[i]))) ++i;
+    if (i == start || i - start > 3) return false;
+  }
+  return i == w.size();
+}
+
+// Parses the text header shared by .bt and .ot files up to and including the "data" line. Only
+// the plain layout OctoMap writes is accepted (id, size, res with one value each, then data):
+// OctoMap's own header reader takes its words across lines, so anything else could give it a
+// node count the checks below never saw.
 Header parse_header(const std::string& bytes, const std::string& expected_magic,
                     const std::string& path) {
-  Header h;
-  size_t pos = 0;
-  auto next_line = [&](std::string& line) {
-    if (pos >= bytes.size()) return false;
-    size_t end = bytes.find('\n', pos);
-    if (end == std::string::npos) end = bytes.size();
-    line = bytes.substr(pos, end - pos);
-    pos = end + 1;
-    return true;
-  };
-  std::string line;
-  if (!next_line(line) || line.compare(0, expected_magic.size(), expected_magic) != 0) {
+  if (bytes.compare(0, expected_magic.size(), expected_magic) != 0) {
     throw std::runtime_error("'" + path +
                              "' is not an OctoMap file: expected a first line starting with '" +
                              expected_magic + "'");
   }
-  for (int guard = 0; guard < 1000 && next_line(line); ++guard) {
-    if (line.empty() || line[0] == '#') continue;
-    std::istringstream words(line);
-    std::string key;
-    words >> key;
-    if (key == "id") words >> h.id;
-    if (key == "res") words >> h.resolution;
-    if (key == "size") words >> h.num_nodes;
-    if (key == "data") {
+  size_t pos = bytes.find('\n');
+  pos = pos == std::string::npos ? bytes.size() : pos + 1;
+  std::string id, size, res;
+  for (int guard = 0; guard < kMaxHeaderLines; ++guard) {
+    const size_t end = bytes.find('\n', pos);
+    if (end == std::string::npos)
+      throw std::runtime_error("'" + path + "' has no 'data' line: truncated or corrupt header");
+    const std::string line = bytes.substr(pos, end - pos);
+    pos = end + 1;
+    const std::vector<std::string> words = split_words(line);
+    if (words.empty() || words[0][0] == '#') continue;
+    const std::string& key = words[0];
+    if (key == "data" && words.size() == 1) {
+      if (id.empty() || size.empty() || res.empty())
+        throw std::runtime_error("'" + path + "': the header lacks an id, size or res line");
+      if (id != "OcTree") {
+        throw std::runtime_error("'" + path + "' holds an octree of type '" + quoted(id) +
+                                 "'; only OcTree (occupancy) files are supported");
+      }
+      if (!all_digits(size, 18))
+        throw std::runtime_error("'" + path + "': the header's size '" + quoted(size) +
+                                 "' is not a node count");
+      const double r = plain_decimal(res) ? std::strtod(res.c_str(), nullptr) : 0.0;
+      if (!(r > 0.0 && r < 1e6))
+        throw std::runtime_error("'" + path + "': the header's res '" + quoted(res) +
+                                 "' is not a positive resolution in metres");
+      Header h;
+      h.id = id;
+      h.resolution = r;
+      h.num_nodes = std::stoull(size);
       h.data_offset = pos;
-      break;
+      return h;
     }
+    std::string* slot = key == "id" ? &id : key == "size" ? &size : key == "res" ? &res : nullptr;
+    if (slot == nullptr) {
+      throw std::runtime_error("'" + path + "': unexpected header line '" + quoted(line) +
+                               "' (an OctoMap header holds id, size, res and data lines)");
+    }
+    if (words.size() != 2)
+      throw std::runtime_error("'" + path + "': the header line '" + key +
+                               "' must hold exactly one value");
+    if (!slot->empty())
+      throw std::runtime_error("'" + path + "': the header gives '" + key + "' twice");
+    *slot = words[1];
   }
-  if (h.data_offset == 0)
-    throw std::runtime_error("'" + path + "' has no 'data' line: truncated or corrupt header");
-  if (!(h.resolution > 0.0))
-    throw std::runtime_error("'" + path + "' has no positive 'res' in its header");
-  if (h.id != "OcTree") {
-    throw std::runtime_error("'" + path + "' holds an octree of type '" + h.id +
-                             "'; only OcTree (occupancy) files are supported");
-  }
-  return h;
+  throw std::runtime_error("'" + path + "' has no 'data' line in its first " +
+                           std::to_string(kMaxHeaderLines) + " header lines");
 }
 
 // Walks the node stream of a .bt body: two bytes per inner node, 2 bits per child
-// (01 occupied leaf, 10 free leaf, 11 inner node).
+// (01 free leaf, 10 occupied leaf, 11 inner node). Counts the nodes it reads.
 class BinaryWalker {
  public:
   BinaryWalker(const std::string& bytes, size_t offset) : bytes_(bytes), pos_(offset) {}
+  /// False when the stream ends early or goes deeper than OctoMap's levels.
   bool walk(int depth) {
+    if (depth == 0) nodes_ = 1;
     if (pos_ + 2 > bytes_.size()) return false;
     const auto lo = static_cast<unsigned char>(bytes_[pos_]);
     const auto hi = static_cast<unsigned char>(bytes_[pos_ + 1]);
@@ -93,37 +158,70 @@ class BinaryWalker {
     const unsigned bits = lo | (hi << 8);
     for (int child = 0; child < 8; ++child) {
       const unsigned code = (bits >> (2 * child)) & 3u;
+      if (code != 0u) ++nodes_;
       if (code != 3u) continue;
       if (depth + 1 >= kMaxDepth || !walk(depth + 1)) return false;
     }
     return true;
   }
-  size_t position() const { return pos_; }
+  size_t nodes() const { return nodes_; }
 
  private:
   const std::string& bytes_;
   size_t pos_;
+  size_t nodes_ = 0;
 };
 
-// Walks the node stream of a .ot body: a float value and a child bitmask per node.
+// Walks the node stream of a .ot body: a float value and a child bitmask per node. Counts the
+// nodes it reads; a leaf's value must be finite.
 class FullWalker {
  public:
   FullWalker(const std::string& bytes, size_t offset) : bytes_(bytes), pos_(offset) {}
   bool walk(int depth) {
     if (pos_ + sizeof(float) + 1 > bytes_.size()) return false;
+    float value = 0.0f;
+    std::memcpy(&value, bytes_.data() + pos_, sizeof(float));
     pos_ += sizeof(float);
     const auto children = static_cast<unsigned char>(bytes_[pos_++]);
-    if (children != 0 && depth >= kMaxDepth) return false;
+    ++nodes_;
+    if (children == 0) return std::isfinite(value);
+    if (depth >= kMaxDepth) return false;
     for (int child = 0; child < 8; ++child) {
       if (((children >> child) & 1u) && !walk(depth + 1)) return false;
     }
     return true;
   }
+  size_t nodes() const { return nodes_; }
 
  private:
   const std::string& bytes_;
   size_t pos_;
+  size_t nodes_ = 0;
 };
+
+// Checks the node stream against the header: it ends inside the file, stays within OctoMap's
+// levels and holds exactly the header's number of nodes.
+template <class Walker>
+void check_nodes(const std::string& bytes, const Header& h, const std::string& name) {
+  const size_t body = bytes.size() - std::min(bytes.size(), h.data_offset);
+  if (h.num_nodes > 4 * body + 1) {  // a .bt node of 2 bytes announces at most 8 children
+    throw std::runtime_error("octree file '" + name + "' is truncated or corrupt: its header " +
+                             "declares " + std::to_string(h.num_nodes) + " nodes, more than " +
+                             std::to_string(body) + " bytes of node stream can hold");
+  }
+  if (h.num_nodes == 0) return;
+  Walker walker(bytes, h.data_offset);
+  if (!walker.walk(0)) {
+    throw std::runtime_error("octree file '" + name +
+                             "' is truncated or corrupt (its node stream ends early, goes deeper "
+                             "than 16 levels or holds a non-finite leaf)");
+  }
+  if (walker.nodes() != h.num_nodes) {
+    throw std::runtime_error("octree file '" + name + "' is corrupt: its header declares " +
+                             std::to_string(h.num_nodes) + " nodes, its node stream holds " +
+                             std::to_string(walker.nodes()));
+  }
+}
 
 // OctoMap's library reports every read on std::cerr ("Reading binary octree type ..."). While
 // a read runs, std::cerr writes into `text` instead, so a load is quiet and a failure can quote
@@ -152,41 +250,38 @@ class QuietOctomap {
 }  // namespace
 
 std::unique_ptr<octomap::OcTree> read_octree_file(const std::string& path) {
-  const std::string bytes = read_all(path);
-  if (bytes.empty()) throw std::runtime_error("octree file '" + path + "' is empty");
-  if (has_suffix(path, ".bt")) {
-    const Header h = parse_header(bytes, "# Octomap OcTree binary file", path);
-    BinaryWalker walker(bytes, h.data_offset);
-    if (h.num_nodes > 0 && !walker.walk(0)) {
-      throw std::runtime_error("octree file '" + path +
-                               "' is truncated or corrupt (node stream ends early)");
-    }
+  const bool binary = has_suffix(path, ".bt");
+  if (!binary && !has_suffix(path, ".ot")) {
+    throw std::invalid_argument("unsupported octree file extension for '" + path +
+                                "': use .bt or .ot");
+  }
+  return read_octree_bytes(read_all(path), binary, path);
+}
+
+std::unique_ptr<octomap::OcTree> read_octree_bytes(const std::string& bytes, bool binary,
+                                                   const std::string& name) {
+  if (bytes.empty()) throw std::runtime_error("octree file '" + name + "' is empty");
+  if (binary) {
+    const Header h = parse_header(bytes, "# Octomap OcTree binary file", name);
+    check_nodes<BinaryWalker>(bytes, h, name);
     auto tree = std::make_unique<octomap::OcTree>(h.resolution);
     std::istringstream stream(bytes);
     const QuietOctomap quiet;
     if (!tree->readBinary(stream))
-      throw std::runtime_error("OctoMap could not read '" + path + "'" + quiet.said());
+      throw std::runtime_error("OctoMap could not read '" + name + "'" + quiet.said());
     return tree;
   }
-  if (has_suffix(path, ".ot")) {
-    const Header h = parse_header(bytes, "# Octomap OcTree file", path);
-    FullWalker walker(bytes, h.data_offset);
-    if (h.num_nodes > 0 && !walker.walk(0)) {
-      throw std::runtime_error("octree file '" + path +
-                               "' is truncated or corrupt (node stream ends early)");
-    }
-    std::istringstream stream(bytes);
-    const QuietOctomap quiet;
-    std::unique_ptr<octomap::AbstractOcTree> abstract(octomap::AbstractOcTree::read(stream));
-    auto* tree = dynamic_cast<octomap::OcTree*>(abstract.get());
-    if (tree == nullptr) {
-      throw std::runtime_error("OctoMap could not read '" + path + "' as an OcTree" + quiet.said());
-    }
-    abstract.release();
-    return std::unique_ptr<octomap::OcTree>(tree);
+  const Header h = parse_header(bytes, "# Octomap OcTree file", name);
+  check_nodes<FullWalker>(bytes, h, name);
+  std::istringstream stream(bytes);
+  const QuietOctomap quiet;
+  std::unique_ptr<octomap::AbstractOcTree> abstract(octomap::AbstractOcTree::read(stream));
+  auto* tree = dynamic_cast<octomap::OcTree*>(abstract.get());
+  if (tree == nullptr) {
+    throw std::runtime_error("OctoMap could not read '" + name + "' as an OcTree" + quiet.said());
   }
-  throw std::invalid_argument("unsupported octree file extension for '" + path +
-                              "': use .bt or .ot");
+  abstract.release();
+  return std::unique_ptr<octomap::OcTree>(tree);
 }
 
 void write_octree_file(const octomap::OcTree& tree, const std::string& path) {

@@ -72,7 +72,7 @@ std::vector<Vec2> voxel_sample(const std::vector<Vec2>& points, double voxel_m,
   for (size_t i = 0; i < points.size(); ++i) {
     const int64_t ix = int64_t(std::floor(points[i].x() * inv)),
                   iy = int64_t(std::floor(points[i].y() * inv));
-    const int64_t key = (ix << 32) ^ (iy & 0xffffffff);
+    const int64_t key = int64_t((uint64_t(ix) << 32) ^ (uint64_t(iy) & 0xffffffffu));
     size_t h = size_t((uint64_t(key) * 0x9E3779B97F4A7C15ull) >> (64 - bits));  // Fibonacci hashing
     while (slot[h] >= 0 && keys[h] != key) h = (h + 1) & (capacity - 1);
     if (slot[h] < 0) {

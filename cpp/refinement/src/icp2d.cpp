@@ -131,7 +131,7 @@ std::vector<Vec2> project_dedup(const std::vector<Eigen::Vector3d>& points, doub
   for (size_t i = 0; i < points.size(); ++i) {
     const int64_t ix = int64_t(std::floor(points[i].x() / cell_m)),
                   iy = int64_t(std::floor(points[i].y() / cell_m));
-    keyed.emplace_back((ix << 32) ^ (iy & 0xffffffff), int32_t(i));
+    keyed.emplace_back(int64_t((uint64_t(ix) << 32) ^ (uint64_t(iy) & 0xffffffffu)), int32_t(i));
   }
   std::sort(keyed.begin(), keyed.end());
   std::vector<Vec2> out;
