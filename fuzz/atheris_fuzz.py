@@ -43,7 +43,7 @@ def main() -> None:
         try:
             targets.TARGETS[target].read(path)
         except targets.CLEAN as error:
-            if targets.verdict(error, str(path)) != "clean":
+            if targets.verdict(error, str(path), target) != "clean":
                 raise
 
     atheris.Setup(sys.argv, one_input)

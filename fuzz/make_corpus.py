@@ -3,7 +3,10 @@
 package's own writers (and by laspy, pye57 and rosbags for their formats), plus a few crafted
 layouts the writers never produce (ascii PLY and PCD, compressed PCD, CARMEN, KITTI).
 
-    python fuzz/make_corpus.py
+    python fuzz/make_corpus.py                         # every target
+    python fuzz/make_corpus.py cast_rays localizer     # the seeds of some binding targets
+
+A binding target's seeds are the first seeded random byte strings whose call succeeds.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import shutil
 import struct
 import sys
 import tempfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -242,14 +246,42 @@ def crafted_regressions() -> None:
         (found / name).write_bytes(data)
 
 
+def binding_seeds(out: dict[str, Path], per_target: int = 6) -> None:
+    """For each binding target, the first `per_target` seeded byte strings whose call succeeds."""
+    import bindings
+
+    for name, (call, _) in bindings.TARGETS.items():
+        if name not in out:
+            continue
+        rng = np.random.default_rng(zlib.crc32(name.encode()))
+        kept = 0
+        for _ in range(2000):
+            data = rng.integers(0, 256, 192, dtype=np.uint8).tobytes()
+            try:
+                call(bindings.Fuzzed(data))
+            except Exception:
+                continue
+            (out[name] / f"seed-{kept}.bin").write_bytes(data)
+            kept += 1
+            if kept == per_target:
+                break
+        if kept < per_target:
+            raise SystemExit(f"{name}: only {kept} of 2000 random calls succeeded")
+
+
 def main() -> None:
-    out = {name: HERE / "corpus" / name for name in TARGETS}
+    """Every seed (no arguments), or those of the binding targets named on the command line."""
+    only = set(sys.argv[1:])
+    out = {name: HERE / "corpus" / name for name in TARGETS if not only or name in only}
     for folder in out.values():
         shutil.rmtree(folder, ignore_errors=True)
         folder.mkdir(parents=True)
-    for make in (clouds, las, e57, octrees, dmap, trajectories, bags):
-        make(out)
-    crafted_regressions()
+    if not only:
+        for make in (clouds, las, e57, octrees, dmap, trajectories, bags):
+            make(out)
+    binding_seeds(out)
+    if not only:
+        crafted_regressions()
     total = sum(f.stat().st_size for f in (HERE / "corpus").rglob("*") if f.is_file())
     print(f"corpus: {sum(1 for _ in (HERE / 'corpus').rglob('*.*'))} files, {total} bytes")
 

@@ -3,6 +3,7 @@
 
     python fuzz/run.py --seconds 120                 # every target, 120 s each
     python fuzz/run.py --targets bt,dmap --seed 3    # some targets, another seed
+    python fuzz/run.py --targets cast_rays --seconds 1e9 --inputs 10000   # a count, not a time
 
 A worker process imports the package once and reads input after input, under an address-space
 limit (RLIMIT_AS, --memory-mb above what the worker holds after its imports); the parent gives
@@ -61,7 +62,9 @@ def worker(memory_mb: int, folder: Path) -> None:
     protocol = os.fdopen(os.dup(1), "w", buffering=1)
     os.dup2(os.open(os.devnull, os.O_WRONLY), 1)  # the C++ libraries' own prints go nowhere
     import dronument.io.carmen  # noqa: F401  (imports before the limit is set)
+    import dronument.localization  # noqa: F401
     import dronument.map  # noqa: F401
+    import dronument.map.prepare  # noqa: F401
     import laspy  # noqa: F401
     import pye57  # noqa: F401
     import rosbags.highlevel  # noqa: F401
@@ -81,7 +84,7 @@ def worker(memory_mb: int, folder: Path) -> None:
         try:
             targets.TARGETS[request["target"]].read(path)
         except BaseException as exc:  # every outcome is recorded, none escapes
-            outcome = targets.verdict(exc, str(path))
+            outcome = targets.verdict(exc, str(path), request["target"])
             error = f"{type(exc).__name__}: {str(exc)[:300]}"
             if outcome == "unclean":
                 error += " @ " + " < ".join(
@@ -168,7 +171,15 @@ def _signature(outcome: str, error: str) -> str:
     return outcome + ":" + re.sub(r"[0-9]+|'[^']*'", "#", error.split(" @ ")[-1][:120])
 
 
-def fuzz_target(target: str, guard: Guard, seconds: float, seed: int, save: bool, work: Path):
+def fuzz_target(
+    target: str,
+    guard: Guard,
+    seconds: float,
+    seed: int,
+    save: bool,
+    work: Path,
+    max_inputs: int = 0,
+):
     seeds = _seeds(target)
     if not seeds:
         raise SystemExit(f"no seeds for {target} in {CORPUS / target}: run fuzz/make_corpus.py")
@@ -179,7 +190,7 @@ def fuzz_target(target: str, guard: Guard, seconds: float, seed: int, save: bool
     data_file = work / "data.bin"
     end = time.monotonic() + seconds
     first = list(seeds)  # the seeds themselves first
-    while first or time.monotonic() < end:
+    while first or (time.monotonic() < end and (not max_inputs or counts["inputs"] < max_inputs)):
         data = first.pop(0) if first else mutate(rng.choice(seeds), TARGETS[target].kind, rng)
         data_file.write_bytes(data)
         outcome, error = guard.run(target, data_file)
@@ -204,6 +215,9 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0, help="time per target")
     parser.add_argument("--targets", default=",".join(TARGETS), help="comma-separated names")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--inputs", type=int, default=0, help="stop a target after this many inputs (0: no limit)"
+    )
     parser.add_argument("--timeout", type=float, default=10.0, help="seconds per input")
     parser.add_argument("--memory-mb", type=int, default=2048, help="address space per input")
     parser.add_argument("--no-save", action="store_true", help="keep no failing inputs")
@@ -223,7 +237,13 @@ def main() -> None:
         try:
             for name in names:
                 counts, examples = fuzz_target(
-                    name, guard, args.seconds, args.seed, not args.no_save, Path(scratch)
+                    name,
+                    guard,
+                    args.seconds,
+                    args.seed,
+                    not args.no_save,
+                    Path(scratch),
+                    args.inputs,
                 )
                 rows.append((name, counts, examples))
                 print(f"{name}: {dict(counts)}", file=sys.stderr)

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Optional
+
+import bindings
 
 HERE = Path(__file__).resolve().parent
 CORPUS = HERE / "corpus"
@@ -24,6 +26,8 @@ class Target:
     suffix: str
     read: Callable[[Path], Any]
     kind: str  #: "text" (a text header the header-field edits aim at), "binary" or "zip"
+    #: what a clean error names: the input file (None), or one of these arguments (bindings)
+    names: Optional[tuple[str, ...]] = None
 
 
 def _cloud(path: Path) -> Any:
@@ -83,6 +87,14 @@ TARGETS: dict[str, Target] = {
 }
 
 
+def _binding(call: Callable[[bindings.Fuzzed], None]) -> Callable[[Path], Any]:
+    return lambda path: call(bindings.Fuzzed(path.read_bytes()))
+
+
+for _name, (_call, _names) in bindings.TARGETS.items():
+    TARGETS[_name] = Target(".bin", _binding(_call), "binary", _names)
+
+
 def input_path(target: str, data: bytes, folder: Path) -> Path:
     """Write an input where its reader expects it: a file, or for ROS 2 bags (`bag2`) the MCAP
     file of a bag folder beside the corpus' metadata.yaml. Returns what the reader is given."""
@@ -104,11 +116,14 @@ def run(target: str, data: bytes, folder: Path) -> None:
     TARGETS[target].read(path)
 
 
-def verdict(error: BaseException, path_name: str) -> str:
-    """'clean' for an error a user can act on, else 'memory' or 'unclean'."""
+def verdict(error: BaseException, path_name: str, target: str = "") -> str:
+    """'clean' for an error a user can act on (it names the file, or for a binding target one
+    of its arguments), else 'memory' or 'unclean'."""
     if isinstance(error, MemoryError) or "bad_alloc" in str(error):
         return "memory"
-    if type(error) in CLEAN and path_name in str(error):
+    names = TARGETS[target].names if target in TARGETS else None
+    named = path_name in str(error) if names is None else any(n in str(error) for n in names)
+    if type(error) in CLEAN and named:
         return "clean"
     return "unclean"
 

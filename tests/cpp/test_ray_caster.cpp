@@ -1,11 +1,16 @@
 // SPDX-License-Identifier: BSD-3-Clause
 // The fast ray caster against OctoMap's castRay on the same octree.
+#include <array>
 #include <cmath>
+#include <cstdlib>
 #include <random>
+#include <string>
 
 #include <gtest/gtest.h>
 
+#include "dronument/core/empty_boxes.hpp"
 #include "dronument/map/occupancy_map.hpp"
+#include "dronument/map/voxel_grid.hpp"
 #include "dronument/world/church.hpp"
 #include "test_data.hpp"
 
@@ -131,4 +136,103 @@ TEST(RayCaster, AxisAlignedAndGrazingRaysTerminateAndAgree) {
     }
   }
   EXPECT_NEAR(fast.range_m[0], 5.1, 1e-9);  // wall face at x = 5.5
+}
+
+namespace {
+// The boxes as defined: the cube grown from radius 0, then the faces round robin.
+std::vector<EmptyBox> reference_boxes(const std::vector<uint8_t>& occupied, const Vec3i& n) {
+  const BoxSums sums(occupied, n);
+  std::vector<EmptyBox> boxes(occupied.size());
+  for (int z = 0; z < n.z(); ++z)
+    for (int y = 0; y < n.y(); ++y)
+      for (int x = 0; x < n.x(); ++x) {
+        const size_t index = (size_t(z) * n.y() + y) * n.x() + x;
+        if (occupied[index]) continue;
+        const Vec3i c(x, y, z);
+        int r = 0;
+        while (r < 255 && sums.empty(c.array() - (r + 1), c.array() + (r + 1))) ++r;
+        Vec3i lo = c.array() - r, hi = c.array() + r;
+        std::array<bool, 6> open{true, true, true, true, true, true};
+        for (bool grew = true; grew;) {
+          grew = false;
+          for (int f = 0; f < 6; ++f) {
+            if (!open[f]) continue;
+            const int axis = f / 2;
+            Vec3i slab_lo = lo, slab_hi = hi;
+            if (f % 2 == 0)
+              slab_lo[axis] = slab_hi[axis] = lo[axis] - 1;
+            else
+              slab_lo[axis] = slab_hi[axis] = hi[axis] + 1;
+            const int reach = f % 2 == 0 ? c[axis] - slab_lo[axis] : slab_hi[axis] - c[axis];
+            if (reach > 255 || !sums.empty(slab_lo, slab_hi)) {
+              open[f] = false;
+              continue;
+            }
+            lo = slab_lo.cwiseMin(lo);
+            hi = slab_hi.cwiseMax(hi);
+            grew = true;
+          }
+        }
+        for (int a = 0; a < 3; ++a) {
+          boxes[index].reach[2 * a] = uint8_t(c[a] - lo[a]);
+          boxes[index].reach[2 * a + 1] = uint8_t(hi[a] - c[a]);
+        }
+        boxes[index].leap = (hi - lo).maxCoeff() > 0;
+      }
+  return boxes;
+}
+}  // namespace
+
+TEST(EmptyBoxes, SameAsGrowingEveryCubeFromRadiusZero) {
+  std::mt19937 rng(5);
+  for (const double share : {0.0, 0.002, 0.02, 0.2}) {
+    const Vec3i n(37, 23, 19);
+    std::vector<uint8_t> occupied(size_t(n.prod()));
+    std::bernoulli_distribution hit(share);
+    for (auto& o : occupied) o = hit(rng);
+    const auto fast = empty_boxes(occupied, n), slow = reference_boxes(occupied, n);
+    ASSERT_EQ(fast.size(), slow.size());
+    for (size_t i = 0; i < fast.size(); ++i) {
+      ASSERT_EQ(fast[i].reach, slow[i].reach) << "cell " << i << " at occupied share " << share;
+      ASSERT_EQ(fast[i].leap, slow[i].leap);
+    }
+  }
+}
+
+TEST(VoxelGrid, ALargerGridThanTheLimitIsRefusedBeforeAllocation) {
+  EXPECT_EQ(max_grid_voxels(), kDefaultMaxGridVoxels);
+  OccupancyMap map(0.1);
+  Points two(2, 3);
+  two << 0.0, 0.0, 0.0, 200.0, 200.0, 10.0;  // 2000 x 2000 x 100 voxels: 4e8
+  map.insert_occupied(two);
+  try {
+    map.ray_caster();
+    FAIL() << "a grid of 4e8 voxels was built";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("DRONUMENT_MAX_GRID_VOXELS"), std::string::npos)
+        << error.what();
+  }
+  setenv("DRONUMENT_MAX_GRID_VOXELS", "1000", 1);
+  OccupancyMap small(0.1);
+  Points box(2, 3);
+  box << 0.0, 0.0, 0.0, 2.0, 2.0, 2.0;  // 21^3 voxels
+  small.insert_occupied(box);
+  EXPECT_THROW(small.ray_caster(), std::invalid_argument);
+  setenv("DRONUMENT_MAX_GRID_VOXELS", "ten", 1);
+  EXPECT_THROW(max_grid_voxels(), std::invalid_argument);
+  unsetenv("DRONUMENT_MAX_GRID_VOXELS");
+  EXPECT_NO_THROW(small.ray_caster());
+}
+
+TEST(OccupancyMap, CastRayStopsAtTheKnownSpaceWhateverRangeIsAsked) {
+  OccupancyMap map(0.1);
+  Points wall(1, 3);
+  wall << 3.0, 0.0, 1.0;
+  map.insert_occupied(wall);
+  Points origin(1, 3), dirs(2, 3);
+  origin << 0.0, 0.0, 1.0;
+  dirs << 1.0, 0.0, 0.0, 0.0, 1.0, 0.3;  // onto the voxel, and away into unknown space
+  const RayHits hits = map.cast_rays_octomap(origin, dirs, 1e18);
+  EXPECT_NEAR(hits.range_m[0], 3.0, 0.1);
+  EXPECT_TRUE(std::isinf(hits.range_m[1]));
 }

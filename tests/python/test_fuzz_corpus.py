@@ -41,4 +41,6 @@ def test_input_loads_or_fails_cleanly(target, path, tmp_path):
         targets.TARGETS[target].read(given)
     except BaseException as error:
         assert not seed, f"the seed {path.name} does not load: {type(error).__name__}: {error}"
-        assert targets.verdict(error, str(given)) == "clean", f"{type(error).__name__}: {error}"
+        assert targets.verdict(error, str(given), target) == "clean", (
+            f"{type(error).__name__}: {error}"
+        )

@@ -187,3 +187,38 @@ def test_damaged_ros1_bags(shared_data, tmp_path):
     (tmp_path / "flip.bag").write_bytes(bytes(flipped))
     with pytest.raises(ValueError, match="flip.bag"):
         read_flight(tmp_path / "flip.bag")
+
+
+def test_a_dense_grid_beyond_the_stated_limit_is_refused(monkeypatch):
+    sparse = OccupancyMap.from_points([[0.0, 0.0, 0.0], [200.0, 200.0, 10.0]], 0.1)
+    with pytest.raises(ValueError, match="DRONUMENT_MAX_GRID_VOXELS"):
+        sparse.prepare_fast_queries()  # 2000 x 2000 x 100 voxels for two points
+    monkeypatch.setenv("DRONUMENT_MAX_GRID_VOXELS", str(10**9))
+    assert OccupancyMap.from_points([[0.0, 0.0, 0.0], [2.0, 2.0, 2.0]], 0.1).occupancy(
+        [[0.0, 0.0, 0.0]]
+    ).tolist() == [1]
+
+
+def test_castray_of_a_huge_range_ends_at_the_known_space():
+    room = OccupancyMap.from_points([[3.0, 0.0, 1.0]], 0.1)
+    hits = room.cast_rays([0.0, 0.0, 1.0], [[1.0, 0.0, 0.0], [0.0, 1.0, 0.2]], 1e18, "octomap")
+    assert abs(hits.range_m[0] - 3.0) < 0.1 and np.isinf(hits.range_m[1])
+
+
+@pytest.mark.parametrize(
+    "points, message",
+    [
+        ([[0.0, 0.0, 0.0]], None),  # a list is taken
+        (np.zeros((4, 2)), "must be N x 3"),
+        (np.array([["a", "b", "c"]]), "must be numbers"),
+        (np.zeros(3), "must be N x 3"),
+    ],
+)
+def test_cloud_checks_its_arrays(points, message):
+    from dronument.io import Cloud
+
+    if message is None:
+        assert Cloud(points).points.dtype == np.float64
+    else:
+        with pytest.raises(ValueError, match=message):
+            Cloud(points)

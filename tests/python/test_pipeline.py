@@ -233,3 +233,41 @@ def test_an_endurance_run_localizes_every_piece_and_reports_each_window(church_w
         )
     with pytest.raises(ValueError, match="window_s"):
         endurance_run(church_world, church_map, duration_s=60.0, window_s=5.0, progress=False)
+
+
+def test_feed_refuses_what_is_not_messages_and_pieces_out_of_order(church_map, church_world):
+    from dronument.sim import LiveSensors
+
+    trajectory = paper_trial(3, church_world)
+    t0 = float(trajectory.t_s[0])
+    loc = Localizer(church_map, seed=2)
+    shift = np.asarray(church_map.origin_shift_m)
+    loc.set_initial_pose(trajectory.p_world[0] - shift, trajectory.yaw_rad[0], TAKEOFF_SIGMA)
+    with pytest.raises(TypeError, match="Flight"):
+        loc.feed({"scan_stamp_s": []})
+    live = LiveSensors(church_world, seed=4, t0_s=t0)
+    first = live.poll(trajectory, t0 + 2.0)
+    second = live.poll(trajectory, t0 + 4.0)
+    loc.feed(second)
+    with pytest.raises(ValueError, match="backwards"):
+        loc.feed(first)  # an earlier piece after a later one
+
+
+def test_message_arguments_are_checked_by_name(church_map):
+    loc = Localizer(church_map, seed=0)
+    with pytest.raises(ValueError, match="gyro_rps must have shape"):
+        loc.add_imu(0.0, [0.0, 0.0], [0.0, 0.0, 9.81])
+    with pytest.raises(ValueError, match="accel_mps2 must be numbers"):
+        loc.add_imu(0.0, [0.0, 0.0, 0.0], ["a", "b", "c"])
+    with pytest.raises(ValueError, match="t_s must be a number"):
+        loc.add_range("now", False, 1.0)
+    with pytest.raises(ValueError, match="range_m must be one number per beam"):
+        loc.add_scan(0.0, np.ones((4, 3)), -1.0, 0.1, 1e-4)
+    with pytest.raises(ValueError, match="particles must be a whole number"):
+        loc.set_initial_pose([0.0, 0.0, 1.0], 0.0, particles=float("inf"))
+    with pytest.raises(ValueError, match="kMaxParticles"):
+        loc.set_initial_pose([0.0, 0.0, 1.0], 0.0, particles=10**9)
+    with pytest.raises(ValueError, match="kMaxParticles"):
+        Localizer(church_map, global_settings={"global_particles": 10**9})
+    with pytest.raises(ValueError, match="global_particles' cannot be"):
+        Localizer(church_map, global_settings={"global_particles": 2**64})

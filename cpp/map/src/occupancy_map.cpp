@@ -155,6 +155,13 @@ void OccupancyMap::invalidate() {
   grid_.reset();
   field_.reset();
   caster_.reset();
+  known_box_.reset();
+}
+
+const Aabb& OccupancyMap::known_box() const {
+  std::lock_guard<std::mutex> lock(*cache_mutex_);
+  if (!known_box_) known_box_ = std::make_shared<const Aabb>(leaf_bounds(*tree_, false));
+  return *known_box_;
 }
 
 void OccupancyMap::insert_occupied(const PointsRef& p_map) {
@@ -238,12 +245,18 @@ OccupancyVector OccupancyMap::occupancy(const PointsRef& p_map) const {
 
 RayHits OccupancyMap::cast_rays_octomap(const PointsRef& origins_m, const PointsRef& directions,
                                         double max_range_m) const {
-  require_in_key_range(*tree_, origins_m, "origins");
+  require_in_key_range(*tree_, origins_m, "origins_m");
+  // castRay walks unknown space voxel by voxel up to the range asked for: no ray finds anything
+  // beyond the farthest corner of the known leaves, so it is not walked further.
+  const Aabb& box = known_box();
   return cast_batch(origins_m, directions, max_range_m,
                     [&](const Vec3& o, const Vec3& d, Vec3& hit) {
+                      if (box.empty()) return std::numeric_limits<double>::infinity();
+                      const Vec3 far = (o - box.min).cwiseAbs().cwiseMax((o - box.max).cwiseAbs());
+                      const double range = std::min(max_range_m, far.norm() + resolution_m());
                       octomap::point3d end;
                       if (!tree_->castRay(to_octomap(o), to_octomap(d), end,
-                                          /*ignoreUnknownCells=*/true, max_range_m)) {
+                                          /*ignoreUnknownCells=*/true, range)) {
                         return std::numeric_limits<double>::infinity();
                       }
                       hit = to_eigen(end);

@@ -1,21 +1,39 @@
 // SPDX-License-Identifier: BSD-3-Clause
 #include "dronument/map/voxel_grid.hpp"
 
+#include <cstdlib>
 #include <limits>
 #include <stdexcept>
 #include <string>
 
 namespace dronument {
 namespace {
-constexpr size_t kMaxCells = size_t{1} << 31;  // 2 GiB of states: beyond this use a coarser map
-constexpr int kKeyOffset = 1 << 15;            // OctoMap's tree_max_val at depth 16
+constexpr int kKeyOffset = 1 << 15;  // OctoMap's tree_max_val at depth 16
 }  // namespace
+
+size_t max_grid_voxels() {
+  const char* text = std::getenv("DRONUMENT_MAX_GRID_VOXELS");
+  if (text == nullptr || *text == '\0') return kDefaultMaxGridVoxels;
+  char* end = nullptr;
+  const unsigned long long value = std::strtoull(text, &end, 10);
+  if (*end != '\0' || value == 0) {
+    throw std::invalid_argument("DRONUMENT_MAX_GRID_VOXELS must be a positive integer, got '" +
+                                std::string(text) + "'");
+  }
+  return size_t(value);
+}
 
 void VoxelGrid::allocate() {
   const double cells = static_cast<double>(dims_.x()) * dims_.y() * dims_.z();
-  if (cells > static_cast<double>(kMaxCells)) {
-    throw std::invalid_argument("the map is too large for a dense grid (" + std::to_string(cells) +
-                                " voxels); use a coarser resolution");
+  const size_t limit = max_grid_voxels();
+  if (cells > static_cast<double>(limit)) {
+    throw std::invalid_argument(
+        "the dense grid over the map would hold " + std::to_string(size_t(cells)) + " voxels (" +
+        std::to_string(dims_.x()) + " x " + std::to_string(dims_.y()) + " x " +
+        std::to_string(dims_.z()) + " of " + std::to_string(resolution_m_) +
+        " m), above the limit of " + std::to_string(limit) +
+        " (DRONUMENT_MAX_GRID_VOXELS): use a coarser resolution, crop the map to the "
+        "building, or raise the limit");
   }
   // Key k has its voxel center at (k - tree_max_val + 0.5) * res, so its lower corner is:
   origin_m_ = (first_key_.array() - kKeyOffset).cast<double>().matrix() * resolution_m_;

@@ -28,7 +28,9 @@ Mat3 SensorMount::R_body_sensor() const {
 GlobalLocalizer::GlobalLocalizer(const OccupancyMap& map, const GlobalLocalizerParams& params,
                                  uint64_t seed)
     : map_(map), params_(params), mcl_(map, params.mcl, seed), navigator_(params.inertial) {
-  require(params.global_particles >= 1, "global localizer: global_particles must be at least 1");
+  require(params.global_particles >= 1 && params.global_particles <= kMaxParticles,
+          "global localizer: global_particles must lie in [1, " + std::to_string(kMaxParticles) +
+              "] (kMaxParticles)");
   require(params.scan_beams >= 1, "global localizer: scan_beams must be at least 1");
   require(params.update_interval_s >= 0 && std::isfinite(params.update_interval_s),
           "global localizer: update_interval_s must be >= 0");
@@ -45,8 +47,10 @@ void GlobalLocalizer::set_initial_pose(const Pose4& pose, const Eigen::Vector4d&
                                        int particles) {
   require(!mcl_started_, "global localizer: set the initial pose before the first scan");
   require(pose.p.allFinite() && std::isfinite(pose.yaw) && sigma.allFinite() &&
-              (sigma.array() > 0).all() && particles >= 1,
-          "global localizer: the initial pose must be finite, its sigmas positive, particles >= 1");
+              (sigma.array() > 0).all() && particles >= 1 && particles <= kMaxParticles,
+          "global localizer: the initial pose must be finite, its sigmas positive, particles in "
+          "[1, " +
+              std::to_string(kMaxParticles) + "] (kMaxParticles)");
   have_initial_pose_ = true;
   initial_pose_ = pose;
   initial_sigma_ = sigma;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <string>
 
 #include "dronument/core/check.hpp"
 
@@ -42,10 +43,14 @@ MonteCarloLocalizer::MonteCarloLocalizer(const OccupancyMap& map, const MclParam
     : map_(map), params_(params), field_(map, params.field), rng_(seed) {
   require(params.min_particles >= 1 && params.max_particles >= params.min_particles,
           "mcl: need 1 <= min_particles <= max_particles");
+  require(params.max_particles <= kMaxParticles && params.search_min_particles >= 0 &&
+              params.search_min_particles <= kMaxParticles,
+          "mcl: max_particles and search_min_particles may be at most " +
+              std::to_string(kMaxParticles) + " (kMaxParticles)");
   require(params.kld_epsilon > 0 && params.kld_z > 0,
           "mcl: kld_epsilon and kld_z must be positive");
   require(params.bin_xy_m > 0 && params.bin_z_m > 0 && params.bin_yaw_rad > 0,
-          "mcl: bin sizes must be positive");
+          "mcl: bin_xy_m, bin_z_m and bin_yaw_rad must be positive");
   require(params.alpha_slow >= 0 && params.alpha_fast > params.alpha_slow && params.alpha_fast <= 1,
           "mcl: need 0 <= alpha_slow < alpha_fast <= 1");
   require(params.likelihood_exponent > 0, "mcl: likelihood_exponent must be positive");

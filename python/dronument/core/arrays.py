@@ -42,3 +42,43 @@ def positive(value: float, name: str) -> float:
     if not np.isfinite(number) or number <= 0.0:
         raise ValueError(f"{name} must be a positive finite number, got {value!r}")
     return number
+
+
+def vector(value: Any, name: str, size: int) -> FloatArray:
+    """Return `value` as a float64 array of `size` finite numbers, or raise ValueError."""
+    array = np.asarray(value)
+    if array.dtype == object or not (
+        np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)
+    ):
+        raise ValueError(f"{name} must be numbers, got dtype {array.dtype}")
+    if array.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
+    array = array.astype(np.float64)
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} has a non-finite value (NaN or inf): {array.tolist()}")
+    return array
+
+
+def number(value: Any, name: str) -> float:
+    """Return `value` as a float (NaN and inf allowed, the callee decides), or raise ValueError
+    for what is not a real number."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        raise ValueError(f"{name} must be a number, got {type(value).__name__} {value!r}")
+    if isinstance(value, (complex, np.complexfloating)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    return float(value)
+
+
+def count(value: Any, name: str) -> int:
+    """Return `value` as an int if it is a whole number, or raise ValueError."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        if not (isinstance(value, (float, np.floating)) and float(value).is_integer()):
+            raise ValueError(f"{name} must be a whole number, got {value!r}")
+    number_ = int(value)
+    if abs(number_) > 2**31 - 1:
+        raise ValueError(f"{name} is out of range: {value!r}")
+    return number_

@@ -72,7 +72,7 @@ def to_native(settings: Any, native: Any, where: str = "") -> Any:
             value = members[value]
         try:
             setattr(native, f.name, value)
-        except TypeError as error:
+        except (TypeError, OverflowError) as error:
             raise ValueError(f"setting '{name}' cannot be {value!r}: {error}") from None
     return native
 

@@ -26,9 +26,23 @@ class Cloud:
     source: str = ""
 
     def __post_init__(self) -> None:
+        for name, cols in (("points", 3), ("station_origins_m", 3)):
+            value = np.asarray(getattr(self, name))
+            if value.dtype == object or not (
+                np.issubdtype(value.dtype, np.floating) or np.issubdtype(value.dtype, np.integer)
+            ):
+                raise ValueError(f"a cloud's {name} must be numbers, got dtype {value.dtype}")
+            if value.ndim != 2 or value.shape[1] != cols:
+                raise ValueError(f"a cloud's {name} must be N x {cols}, got {value.shape}")
+            object.__setattr__(self, name, np.asarray(value, np.float64))
+        station = np.asarray(self.station)
+        if station.ndim != 1 or not (station.size == 0 or np.issubdtype(station.dtype, np.integer)):
+            raise ValueError(
+                f"a cloud's station must be one integer per point, got {station.dtype} "
+                f"{station.shape}"
+            )
+        object.__setattr__(self, "station", station.astype(np.int32, copy=False))
         n = len(self.points)
-        if self.points.ndim != 2 or self.points.shape[1] != 3:
-            raise ValueError(f"a cloud's points must be N x 3, got {self.points.shape}")
         if len(self.station) == 0 and n:
             object.__setattr__(self, "station", np.full(n, -1, np.int32))
         for name, value in (

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from tqdm.auto import tqdm
 
+from dronument.core.arrays import count, number, vector
 from dronument.io.flight import Flight
 
 if TYPE_CHECKING:
@@ -50,21 +51,21 @@ class MessageFed:
     ) -> None:
         """Track from a known pose (1-sigma of x, y, z, yaw) instead of searching globally."""
         self._native.set_initial_pose(
-            np.asarray(p_map, np.float64),
-            float(yaw_rad),
-            np.asarray(sigma, np.float64),
-            int(particles),
+            vector(p_map, "p_map", 3),
+            number(yaw_rad, "yaw_rad"),
+            vector(sigma, "sigma", 4),
+            count(particles, "particles"),
         )
 
     def add_imu(self, t_s: float, gyro_rps: ArrayLike, accel_mps2: ArrayLike) -> None:
         """The mean reading of the IMUs (rad/s, m/s^2, body frame) at `t_s`."""
         self._native.add_imu(
-            float(t_s), np.asarray(gyro_rps, np.float64), np.asarray(accel_mps2, np.float64)
+            number(t_s, "t_s"), vector(gyro_rps, "gyro_rps", 3), vector(accel_mps2, "accel_mps2", 3)
         )
 
     def add_range(self, t_s: float, up: bool, range_m: float) -> None:
         """A rangefinder reading; NaN or out-of-range readings are invalid."""
-        self._native.add_range(float(t_s), bool(up), float(range_m))
+        self._native.add_range(number(t_s, "t_s"), bool(up), number(range_m, "range_m"))
 
     def add_scan(
         self,
@@ -75,13 +76,19 @@ class MessageFed:
         time_increment_s: float,
     ) -> Any:
         """A lidar scan whose first beam is at `t_s`."""
-        r = np.asarray(range_m, np.float32).reshape(-1)
+        r = np.asarray(range_m)
+        if r.ndim != 1 or not (
+            np.issubdtype(r.dtype, np.floating) or np.issubdtype(r.dtype, np.integer)
+        ):
+            raise ValueError(
+                f"range_m must be one number per beam (a 1-D array), got {r.dtype} {r.shape}"
+            )
         return self._native.add_scan(
-            float(t_s),
-            r.tolist(),
-            float(angle_min_rad),
-            float(angle_increment_rad),
-            float(time_increment_s),
+            number(t_s, "t_s"),
+            r.astype(np.float32).tolist(),
+            number(angle_min_rad, "angle_min_rad"),
+            number(angle_increment_rad, "angle_increment_rad"),
+            number(time_increment_s, "time_increment_s"),
         )
 
     def feed(
@@ -90,6 +97,13 @@ class MessageFed:
         """Every stream of a flight, or of one poll of live sensors, in time order, `chunk_s` at
         a time. A long flight may come in consecutive pieces, each fed in turn (its messages
         after the last piece's); a piece may hold no scan."""
+        from dronument.sim.live import SensorMessages
+
+        if not isinstance(messages, (Flight, SensorMessages)):
+            raise TypeError(
+                "feed takes a Flight (dronument.io.read_flight) or a LiveSensors poll "
+                f"(SensorMessages), got {type(messages).__name__}"
+            )
         self._feed(messages, progress, chunk_s, need_scans=False)
 
     def _feed(

@@ -48,6 +48,29 @@ class PrepareParams:
     origin_shift: Union[str, Sequence[float]] = "auto"  #: "auto", "none" or an explicit (x, y, z)
 
     def __post_init__(self) -> None:
+        for name in ("median_k", "outlier_k"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise ValueError(f"{name} must be a whole number, got {value!r}")
+        for name in (
+            "granularity_m",
+            "outlier_std",
+            "ground_band_m",
+            "ground_max_tilt_deg",
+            "max_beam_m",
+            "presample_m",
+            "ground_inlier_m",
+        ):
+            value = getattr(self, name)
+            if value is None and name in ("presample_m", "ground_inlier_m"):
+                continue
+            if isinstance(value, bool) or not isinstance(
+                value, (int, float, np.floating, np.integer)
+            ):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+            unbounded = name in ("outlier_std", "max_beam_m")  # inf: no outlier removal, no cap
+            if np.isnan(value) or value <= 0 or (np.isinf(value) and not unbounded):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
         if not np.isfinite(self.granularity_m) or self.granularity_m <= 0:
             raise ValueError(
                 f"granularity_m must be a positive number of metres, got {self.granularity_m}"
@@ -117,6 +140,15 @@ def prepare_map(
     cloud = cloud.shifted(shift)
     g = params.granularity_m
     fine_m = params.presample_m or g / 2.0
+    if len(cloud):
+        span_m = float(np.max(np.ptp(cloud.points, axis=0)))
+        reach_m = 65535 * fine_m  # voxel keys of 16 bits per axis
+        if span_m > reach_m:
+            raise ValueError(
+                f"the survey spans {span_m:.1f} m, more than a map of granularity_m {g:g} m can "
+                f"address ({reach_m:.1f} m): crop the survey to the building or use a coarser "
+                "granularity_m"
+            )
     labels = np.where(cloud.station >= 0, cloud.station, len(cloud.station_origins_m)).astype(
         np.int32
     )

@@ -2,6 +2,7 @@
 // Empty boxes around the empty cells of a 3-D grid: what a ray may leap across in one step.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <vector>
@@ -67,13 +68,20 @@ inline std::vector<EmptyBox> empty_boxes(const std::vector<uint8_t>& occupied, c
   const BoxSums sums(occupied, n);
   std::vector<EmptyBox> boxes(occupied.size());
   for (int z = 0; z < n.z(); ++z)
-    for (int y = 0; y < n.y(); ++y)
+    for (int y = 0; y < n.y(); ++y) {
+      // The empty cube of radius r around cell x - 1 holds the cube of radius r - 1 around x:
+      // the search starts there (the same radius as growing from 0, in amortized O(1) steps).
+      int previous_r = 0;
       for (int x = 0; x < n.x(); ++x) {
         const size_t index = (size_t(z) * n.y() + y) * n.x() + x;
-        if (occupied[index]) continue;
+        if (occupied[index]) {
+          previous_r = 0;
+          continue;
+        }
         const Vec3i c(x, y, z);
-        int r = 0;
+        int r = std::max(previous_r - 1, 0);
         while (r < 255 && sums.empty(c.array() - (r + 1), c.array() + (r + 1))) ++r;
+        previous_r = r;
         Vec3i lo = c.array() - r, hi = c.array() + r;
         std::array<bool, 6> open{true, true, true, true, true, true};
         for (bool grew = true; grew;) {
@@ -103,6 +111,7 @@ inline std::vector<EmptyBox> empty_boxes(const std::vector<uint8_t>& occupied, c
         }
         box.leap = (hi - lo).maxCoeff() > 0;
       }
+    }
   return boxes;
 }
 

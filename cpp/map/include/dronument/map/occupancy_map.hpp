@@ -80,6 +80,10 @@ class OccupancyMap {
   mutable std::shared_ptr<const VoxelGrid> grid_;
   mutable std::shared_ptr<const DistanceField> field_;
   mutable std::shared_ptr<const RayCaster> caster_;
+  mutable std::shared_ptr<const Aabb> known_box_;  ///< bounds of the known leaves, for castRay
+
+  /// Bounds of every known leaf, computed once per edit.
+  const Aabb& known_box() const;
 };
 
 }  // namespace dronument

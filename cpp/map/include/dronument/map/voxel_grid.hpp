@@ -13,6 +13,15 @@ namespace dronument {
 
 enum class CellState : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
 
+/// Default of the largest dense grid a map may ask for: 2^28 voxels (a 0.1 m grid over about
+/// 100 x 60 x 45 m; the states alone take 256 MiB, the distance field 1 GiB more).
+constexpr size_t kDefaultMaxGridVoxels = size_t{1} << 28;
+
+/// The largest dense grid allowed, in voxels: the environment variable
+/// DRONUMENT_MAX_GRID_VOXELS, else kDefaultMaxGridVoxels. A larger grid is refused with a
+/// std::invalid_argument naming the limit before anything is allocated.
+size_t max_grid_voxels();
+
 /// Dense grid over the known part of an octree (plus a margin), voxels of the octree's
 /// resolution. Cell (i, j, k) spans [origin_m + (i, j, k) * resolution_m, ... + resolution_m).
 class VoxelGrid {

@@ -40,6 +40,10 @@ struct BeamModelParams {
 
 enum class MclStatus : int { kUninitialized = 0, kSearching = 1, kConverged = 2, kLost = 3 };
 
+/// The most particles any setting may ask for (min, max, search and global counts, an initial
+/// pose's cloud): a larger count is refused with a std::invalid_argument naming it.
+constexpr int kMaxParticles = 2'000'000;
+
 struct MclParams {
   // KLD sampling (Fox 2001, 2003): bins and bound.
   int min_particles = 300;
