@@ -15,11 +15,11 @@ PY_TOOLS := "scikit-build-core>=0.10" "pybind11>=2.12" "cmake>=3.18" ninja
 SOURCES := $(shell find cpp bindings python -type f -not -path '*/__pycache__/*') CMakeLists.txt pyproject.toml
 CPP_TEST_SOURCES := $(shell find tests/cpp -type f)
 
-.PHONY: help setup demo test lint test-cpp test-sanitize test-python bench campaigns fuzz fuzz-cpp format clean
+.PHONY: help setup demo test lint test-cpp test-sanitize test-sanitize-quick test-python bench campaigns fuzz fuzz-cpp format clean
 
 help:
 	@echo "make demo   set up, then run the demo on the default church (output in out/demo)"
-	@echo "make test   set up, then lint and run the C++ (ctest) and Python (pytest) tests"
+	@echo "make test   set up, then lint and run the C++ tests (ctest, and the readers, map and localization tests again under ASan+UBSan) and the Python tests (pytest)"
 	@echo "make test-sanitize  the C++ tests built with AddressSanitizer and UndefinedBehaviorSanitizer"
 	@echo "make bench  set up, then run the benchmarks into bench/results.json"
 	@echo "make campaigns  set up, then fly the closed-loop and fault campaigns into bench/"
@@ -77,9 +77,29 @@ $(STAMPS)/cpp-sanitize: $(STAMPS)/venv $(SOURCES) $(CPP_TEST_SOURCES)
 	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) -j2
 	@touch $@
 
+SANITIZE_ENV := ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
+  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 DRONUMENT_SOURCE_DIR=$(CURDIR)
+
 test-sanitize: $(STAMPS)/cpp-sanitize
-	cd $(SANITIZE_BUILD) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
-	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ../../$(VENV)/bin/ctest --output-on-failure -j2
+	cd $(SANITIZE_BUILD) && $(SANITIZE_ENV) ../../$(VENV)/bin/ctest --output-on-failure -j2
+
+# What `make test` runs under the sanitizers: the tests of the code that takes outside input or
+# indexes memory by it (file readers, octree and grids, ray casting, worlds, map preparation,
+# sensors, localization, planning). `make test-sanitize` runs every C++ test.
+SANITIZE_QUICK := test_octree_file test_occupancy_map test_distance_field test_ray_caster \
+  test_world test_prep test_sensors test_localization test_planning
+
+$(STAMPS)/cpp-sanitize-quick: $(STAMPS)/venv $(SOURCES) $(CPP_TEST_SOURCES)
+	$(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_MAKE_PROGRAM=$(CURDIR)/$(VENV)/bin/ninja \
+	  -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS=-g1 -DDRONUMENT_SANITIZE=ON -DDRONUMENT_BUILD_TESTS=ON >/dev/null
+	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) -j2 --target $(SANITIZE_QUICK)
+	@touch $@
+
+test-sanitize-quick: $(STAMPS)/cpp-sanitize-quick
+	@for t in $(SANITIZE_QUICK); do \
+	  echo "sanitized: $$t"; \
+	  $(SANITIZE_ENV) $(SANITIZE_BUILD)/tests/cpp/$$t --gtest_brief=1 || exit 1; \
+	done
 
 test-python: setup
 	$(PY) -m pytest
@@ -92,7 +112,7 @@ lint: $(STAMPS)/venv
 	$(VENV)/bin/ruff format --check $(PY_DIRS)
 	clang-format --dry-run -Werror $(CPP_FILES)
 
-test: setup lint test-cpp test-python
+test: setup lint test-cpp test-sanitize-quick test-python
 
 BENCH_BASELINES := rotorpy==3.0.0 osqp==1.1.3
 
