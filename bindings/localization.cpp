@@ -55,6 +55,26 @@ Points flight_space(const LikelihoodField& field, double clearance_m, double min
 
 }  // namespace
 
+namespace {
+
+// Hypotheses as rows (x, y, z, yaw, score).
+Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> hypotheses_rows(
+    const std::vector<Hypothesis>& hs) {
+  Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> out(Eigen::Index(hs.size()), 5);
+  for (size_t k = 0; k < hs.size(); ++k)
+    out.row(Eigen::Index(k)) << hs[k].pose.p.x(), hs[k].pose.p.y(), hs[k].pose.p.z(),
+        hs[k].pose.yaw, hs[k].score;
+  return out;
+}
+
+Points points_of(const std::vector<Vec3>& v) {
+  Points out(Eigen::Index(v.size()), 3);
+  for (size_t k = 0; k < v.size(); ++k) out.row(Eigen::Index(k)) = v[k].transpose();
+  return out;
+}
+
+}  // namespace
+
 py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from) {
   return Columns<GlobalEstimate>(all, from)
       .add("t_s", [](const GlobalEstimate& g) { return g.t_s; })
@@ -70,6 +90,7 @@ py::dict estimates_dict(const std::vector<GlobalEstimate>& all, size_t from) {
       .add("injected", [](const GlobalEstimate& g) { return g.mcl.injected; })
       .add("exponent", [](const GlobalEstimate& g) { return g.mcl.exponent; })
       .add("fit", [](const GlobalEstimate& g) { return g.mcl.fit; })
+      .add("hypotheses", [](const GlobalEstimate& g) { return int(g.hypotheses.size()); })
       .dict();
 }
 
@@ -268,6 +289,26 @@ void define_global_localizer(py::module_& m) {
       .def_property_readonly("num_estimates",
                              [](const GlobalLocalizer& g) { return g.estimates().size(); })
       .def("particles", [](const GlobalLocalizer& g) { return g.mcl().particles(); })
+      .def("recent_points", [](const GlobalLocalizer& g) { return points_of(g.recent_points()); })
+      .def(
+          "global_match",
+          [](const GlobalLocalizer& g, const PointsRef& points_h, double z_above_floor_m,
+             double z_hint_m) {
+            require(points_h.rows() > 0 && points_h.allFinite(),
+                    "global_match: points_h must be finite and not empty");
+            std::vector<Vec3> q(size_t(points_h.rows()));
+            for (Eigen::Index i = 0; i < points_h.rows(); ++i) q[size_t(i)] = points_h.row(i);
+            py::gil_scoped_release unlocked;
+            return hypotheses_rows(g.matcher().search(q, z_above_floor_m, z_hint_m));
+          },
+          py::arg("points_h"), py::arg("z_above_floor_m"), py::arg("z_hint_m"))
+      .def(
+          "hypotheses",
+          [](const GlobalLocalizer& g, size_t k) {
+            require(k < g.estimates().size(), "hypotheses: no estimate with that index");
+            return hypotheses_rows(g.estimates()[k].hypotheses);
+          },
+          py::arg("index"))
       .def("navigator_state",
            [](const GlobalLocalizer& g) {
              const InertialNavigator& n = g.navigator();

@@ -3,5 +3,5 @@
 # Augmented MCL) and its message-driven front end (inertial navigation, de-skewed scans,
 # rangefinders).
 dronument_block(mcl
-  SOURCES src/likelihood_field.cpp src/mcl.cpp src/global_localizer.cpp
+  SOURCES src/likelihood_field.cpp src/mcl.cpp src/scan_matcher.cpp src/global_localizer.cpp
   PUBLIC dronument::map dronument::estimation)

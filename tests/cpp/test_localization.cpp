@@ -7,13 +7,16 @@
 #include "dronument/estimation/odometry.hpp"
 #include "dronument/mcl/global_localizer.hpp"
 #include "dronument/mcl/mcl.hpp"
+#include "dronument/mcl/scan_matcher.hpp"
 #include "dronument/refinement/scan_target.hpp"
 
 namespace dronument {
 namespace {
 
-// A closed 10 x 8 x 4 m box room: walls, floor and ceiling occupied, the inside free.
-OccupancyMap box_room() {
+// A closed 10 x 8 x 4 m box room: walls, floor and ceiling occupied, the inside free; with an
+// L-shaped pillar unless `symmetric` (then a half turn about the room's centre maps it onto
+// itself).
+OccupancyMap box_room(bool symmetric = false) {
   OccupancyMap map(0.1);
   std::vector<Vec3> occupied, free;
   for (double x = -0.05; x <= 10.05; x += 0.1)
@@ -23,7 +26,7 @@ OccupancyMap box_room() {
         (wall ? occupied : free).push_back({x, y, z});
       }
   // An L-shaped pillar so that the room is not symmetric.
-  for (double z = 0.05; z < 4.0; z += 0.1)
+  for (double z = 0.05; z < 4.0 && !symmetric; z += 0.1)
     for (double x = 2.05; x < 2.6; x += 0.1)
       occupied.push_back({x, 5.55, z}), occupied.push_back({x + 0.5, 5.55, z});
   map.insert_free(Eigen::Map<const Points>(free.data()->data(), Eigen::Index(free.size()), 3));
@@ -106,6 +109,101 @@ TEST(Mcl, TrackedEstimateStaysOnTheTruthAndGlobalSearchFindsIt) {
   EXPECT_LT(std::abs(wrap_angle(mcl.estimate().pose.yaw - truth.yaw)), 0.05);
   BeamSet empty;
   EXPECT_THROW(mcl.update(empty), std::invalid_argument);
+}
+
+// The lidar endpoints of room_scan, heading frame.
+std::vector<Vec3> endpoints(const BeamSet& beams) {
+  std::vector<Vec3> out;
+  for (size_t i = 0; i < beams.size(); ++i)
+    if (beams.weight[i] == 1.0f && std::isfinite(beams.range_m[i]))
+      out.push_back(beams.offset_h[i] + beams.range_m[i] * beams.dir_h[i]);
+  return out;
+}
+
+TEST(CorrelativeMatcher, FindsThePoseAndItsTwinInASymmetricRoom) {
+  const Pose4 truth{{3.5, 3.6, 1.5}, 0.4};  // the pillar 2 m away, in view
+  const OccupancyMap asymmetric = box_room();
+  MclParams params;
+  params.max_height_m = 3.0;
+  const MonteCarloLocalizer mcl(asymmetric, params, 1);
+  const CorrelativeMatcher matcher(mcl.field(), mcl.flight_space());
+  const std::vector<Vec3> points = endpoints(room_scan(truth, asymmetric.ray_caster()));
+  const std::vector<Hypothesis> found = matcher.search(points, 1.5, std::nan(""));
+  ASSERT_GE(found.size(), 2u);
+  EXPECT_LT((found[0].pose.p.head<2>() - truth.p.head<2>()).norm(), 0.1);
+  EXPECT_LT(std::abs(wrap_angle(found[0].pose.yaw - truth.yaw)), 0.035);
+  EXPECT_NEAR(found[0].pose.p.z(), 1.5, 0.35);
+  for (size_t k = 1; k < found.size(); ++k) EXPECT_LE(found[k].score, found[0].score);
+  // The pillar breaks the half-turn symmetry: the twin pose fits clearly worse.
+  const Pose4 twin{{10.0 - truth.p.x(), 8.0 - truth.p.y(), 1.5}, wrap_angle(truth.yaw + M_PI)};
+  EXPECT_LT(matcher.refine(points, twin).score, found[0].score - 5.0);
+
+  // Without the pillar the twin explains the scan as well: both come out on top.
+  const OccupancyMap symmetric = box_room(true);
+  const MonteCarloLocalizer mcl2(symmetric, params, 1);
+  const CorrelativeMatcher matcher2(mcl2.field(), mcl2.flight_space());
+  const std::vector<Vec3> points2 = endpoints(room_scan(truth, symmetric.ray_caster()));
+  const std::vector<Hypothesis> both = matcher2.search(points2, 1.5, std::nan(""));
+  ASSERT_GE(both.size(), 2u);
+  const auto near = [](const Hypothesis& h, const Pose4& p) {
+    return (h.pose.p.head<2>() - p.p.head<2>()).norm() < 0.15 &&
+           std::abs(wrap_angle(h.pose.yaw - p.yaw)) < 0.05;
+  };
+  EXPECT_TRUE((near(both[0], truth) && near(both[1], twin)) ||
+              (near(both[0], twin) && near(both[1], truth)));
+  EXPECT_NEAR(both[0].score, both[1].score, 2.0);
+  EXPECT_THROW(matcher.search({}, 1.5, 1.5), std::invalid_argument);
+  MatcherParams bad;
+  bad.coarse_xy_m = 0.0;
+  EXPECT_THROW(CorrelativeMatcher(mcl.field(), mcl.flight_space(), bad), std::invalid_argument);
+}
+
+// A level vehicle hovering at `truth`, fed IMU at rest, the down rangefinder and room scans for
+// `seconds`; the MCL's estimates.
+std::vector<GlobalEstimate> hover(const OccupancyMap& map, const Pose4& truth,
+                                  GlobalLocalizerParams params, double seconds) {
+  params.mcl.max_height_m = 3.0;
+  params.lidar.p_body_m.setZero();
+  params.global_particles = 20000;
+  GlobalLocalizer loc(map, params, 5);
+  const RayCaster& caster = map.ray_caster();
+  for (int k = 0; k <= int(seconds * 100); ++k) {
+    const double t = 0.01 * k;
+    loc.add_range(t, false, truth.p.z());
+    loc.add_odometry(t, truth);
+    if (k % 10 == 0) {
+      std::vector<float> ranges(360);
+      for (int i = 0; i < 360; ++i) {
+        const double a = -M_PI + i * M_PI / 180.0;
+        ranges[size_t(i)] = float(
+            caster.cast(truth.p, rot_z(truth.yaw) * Vec3(std::cos(a), std::sin(a), 0.0), 25.0));
+      }
+      loc.add_scan(t, ranges, -M_PI, M_PI / 180.0, 0.0);
+    }
+  }
+  return loc.estimates();
+}
+
+TEST(GlobalLocalizer, ASymmetricRoomIsAmbiguousNeverConverged) {
+  const Pose4 truth{{6.3, 2.7, 1.5}, 0.4};
+  const std::vector<GlobalEstimate> twin_room = hover(box_room(true), truth, {}, 8.0);
+  int ambiguous = 0;
+  for (const GlobalEstimate& g : twin_room) {
+    EXPECT_NE(g.mcl.status, MclStatus::kConverged) << "at " << g.t_s << " s";
+    if (g.mcl.status == MclStatus::kAmbiguous) {
+      ++ambiguous;
+      EXPECT_GE(g.hypotheses.size(), 2u);
+    }
+  }
+  EXPECT_GT(ambiguous, 0);
+  // The same hover without the check claims one of the twins.
+  GlobalLocalizerParams unchecked;
+  unchecked.check_ambiguity = false;
+  EXPECT_EQ(hover(box_room(true), truth, unchecked, 8.0).back().mcl.status, MclStatus::kConverged);
+  // With the pillar it converges, on the truth.
+  const GlobalEstimate last = hover(box_room(), truth, {}, 8.0).back();
+  EXPECT_EQ(last.mcl.status, MclStatus::kConverged);
+  EXPECT_LT((last.mcl.pose.p.head<2>() - truth.p.head<2>()).norm(), 0.1);
 }
 
 TEST(GlobalLocalizer, OdometryInsteadOfImusTracksSparseScans) {

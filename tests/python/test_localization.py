@@ -50,10 +50,12 @@ def global_success(world, lmap, seeds) -> float:
 
 @pytest.mark.slow
 def test_global_localization_in_the_church_from_uniform_starts(church_world, church_mcl_map):
-    # 100 independent seeds (`dronument campaign`, kind global) succeed at 89 %: the failures lock
-    # onto the church's near 180-degree mirror image on these short flights. On the 40 seeds
-    # 0..39 the rate must stay within 3 binomial sigmas of that (0.89 - 3 * 0.049 = 0.74).
-    assert global_success(church_world, church_mcl_map, range(40)) >= 0.74
+    # 100 independent seeds (`dronument campaign`, kind global) succeed at 92 % with the
+    # ambiguity check (89 % without): the failures lock onto places the survey map explains
+    # better than the true one, or onto the church's near mirror image, on these short flights.
+    # On the 40 seeds 0..39 the rate must stay within 3 binomial sigmas of that
+    # (0.92 - 3 * 0.043 = 0.79).
+    assert global_success(church_world, church_mcl_map, range(40)) >= 0.79
 
 
 @pytest.mark.slow
@@ -208,3 +210,45 @@ def test_icp_target_is_the_visible_slab_and_agrees_with_octree_rays(church_mcl_m
 def dronument_rotation_x(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def test_a_half_turn_symmetric_room_is_reported_ambiguous_with_both_poses():
+    # The 10 x 6 m box room maps onto itself under a half turn about its centre: a hovering
+    # vehicle cannot tell its pose from the twin's. The check must say "ambiguous" and name
+    # both; without it the MCL claims one of them.
+    from conftest import box_room_primitives
+
+    room = dronument.World(box_room_primitives("wall"), "room")
+    stations = [[2.5, 3.0, 1.5], [7.5, 3.0, 1.5]]  # symmetric too
+    lmap = prepare_map(
+        [simulate_survey(room, stations, SCANNER, seed=0, progress=False)], progress=False
+    )
+    truth_p, truth_yaw = np.array([3.2, 2.1, 1.4]), 0.5
+    flight = simulate_flight(
+        room,
+        plan(
+            [truth_p, truth_p + [0.01, 0.0, 0.0]],
+            0.2,
+            hover_s=[4.0, 4.0],
+            yaw_rad=[truth_yaw, truth_yaw],
+        ),
+        seed=3,
+    )
+    checked = GlobalLocalizer(lmap, LocalizerSettings(global_particles=20000), seed=0)
+    track = checked.run(flight, progress=False)
+    assert not (track.status == MclStatus.CONVERGED).any()
+    ambiguous = np.flatnonzero(track.status == MclStatus.AMBIGUOUS)
+    assert len(ambiguous) > 0
+    shift = lmap.origin_shift_m
+    twin_p = np.array([10.0, 6.0]) - truth_p[:2]
+    rows = checked.hypotheses(int(ambiguous[-1]))
+    assert rows.shape[1] == 5 and len(rows) >= 2
+    xy = rows[:, :2] + np.asarray(shift)[:2]
+    assert np.min(np.linalg.norm(xy - truth_p[:2], axis=1)) < 0.3
+    assert np.min(np.linalg.norm(xy - twin_p, axis=1)) < 0.3
+    with pytest.raises(ValueError, match="index"):
+        checked.hypotheses(len(track))
+    unchecked = GlobalLocalizer(
+        lmap, LocalizerSettings(global_particles=20000, check_ambiguity=False), seed=0
+    ).run(flight, progress=False)
+    assert unchecked.status[-1] == MclStatus.CONVERGED

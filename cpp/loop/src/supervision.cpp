@@ -266,9 +266,9 @@ SafetyInputs ClosedLoop::safety_inputs(const StateEstimate& e) const {
   const auto& mcl = localizer_.global().estimates();
   if (!mcl.empty()) {
     const MclStatus s = mcl.back().mcl.status;
-    in.mcl = s == MclStatus::kLost        ? MclHealth::kLost
-             : s == MclStatus::kSearching ? MclHealth::kAmbiguous
-                                          : MclHealth::kOk;
+    in.mcl = s == MclStatus::kLost                                      ? MclHealth::kLost
+             : s == MclStatus::kSearching || s == MclStatus::kAmbiguous ? MclHealth::kAmbiguous
+                                                                        : MclHealth::kOk;
   }
   for (auto it = localizer_.local().rbegin();
        it != localizer_.local().rend() && it->status == LocalStatus::kRejected; ++it)

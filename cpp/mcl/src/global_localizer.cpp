@@ -27,7 +27,11 @@ Mat3 SensorMount::R_body_sensor() const {
 
 GlobalLocalizer::GlobalLocalizer(const OccupancyMap& map, const GlobalLocalizerParams& params,
                                  uint64_t seed)
-    : map_(map), params_(params), mcl_(map, params.mcl, seed), navigator_(params.inertial) {
+    : map_(map),
+      params_(params),
+      mcl_(map, params.mcl, seed),
+      matcher_(mcl_.field(), mcl_.flight_space(), params.matcher),
+      navigator_(params.inertial) {
   require(params.global_particles >= 1 && params.global_particles <= kMaxParticles,
           "global localizer: global_particles must lie in [1, " + std::to_string(kMaxParticles) +
               "] (kMaxParticles)");
@@ -41,6 +45,15 @@ GlobalLocalizer::GlobalLocalizer(const OccupancyMap& map, const GlobalLocalizerP
           "global localizer: sensor max ranges must exceed their min ranges");
   require(params.track_restart_s >= 0 && std::isfinite(params.track_restart_s),
           "global localizer: track_restart_s must be finite and >= 0");
+  require(params.check_bundle_s >= 0 && std::isfinite(params.check_bundle_s) &&
+              params.check_points >= 1 && params.check_scans >= 1 &&
+              params.ambiguity_log_odds >= 0 && std::isfinite(params.ambiguity_log_odds),
+          "global localizer: need check_bundle_s >= 0, check_points and check_scans >= 1, "
+          "ambiguity_log_odds finite and >= 0");
+  require(params.proposal_interval_s >= 0 && std::isfinite(params.proposal_interval_s) &&
+              params.proposal_particles >= 0 && params.proposal_particles <= kMaxParticles,
+          "global localizer: need proposal_interval_s finite and >= 0, proposal_particles in [0, " +
+              std::to_string(kMaxParticles) + "]");
 }
 
 void GlobalLocalizer::set_initial_pose(const Pose4& pose, const Eigen::Vector4d& sigma,
@@ -190,6 +203,7 @@ int GlobalLocalizer::process_ready_scans() {
         mcl_.init_pose(initial_pose_, initial_sigma_, initial_particles_);
       } else {
         mcl_.init_global(params_.global_particles, z_down);
+        searching_globally_ = true;
       }
       mcl_started_ = true;
     } else {
@@ -197,8 +211,14 @@ int GlobalLocalizer::process_ready_scans() {
     }
     last_update_odometry_ = odo;
     last_update_t_ = scan.t_end_s;
-    const MclEstimate& e = mcl_.update(beams_, z_down);
-    estimates_.push_back({scan.t_end_s, e, int(beams_.size())});
+    mcl_.update(beams_, z_down);
+    std::vector<Hypothesis> hypotheses;
+    if (params_.check_ambiguity) {
+      remember_scan(scan.t_end_s, odo);
+      hypotheses = judge(scan.t_end_s, odo, z_down);
+    }
+    const MclEstimate& e = mcl_.estimate();
+    estimates_.push_back({scan.t_end_s, e, int(beams_.size()), std::move(hypotheses)});
     ++updates;
     if (e.status != MclStatus::kConverged) {
       if (e.status == MclStatus::kLost) {
@@ -207,11 +227,13 @@ int GlobalLocalizer::process_ready_scans() {
           // The local refinement holds the pose: search around it.
           const Pose4 then = track_pose_.compose(odometry_.at(track_t_).inverse().compose(odo));
           mcl_.init_pose(then, track_sigma_, params_.mcl.search_min_particles);
+          searching_globally_ = false;
           ++track_restarts_;
         } else {
           // Search the whole map again, as at the start (injection alone refills a large
           // building too slowly).
           mcl_.init_global(params_.global_particles, z_down);
+          searching_globally_ = true;
         }
       }
       continue;
@@ -225,6 +247,90 @@ int GlobalLocalizer::process_ready_scans() {
                       params_.fix_inflation * e.covariance(3, 3));
   }
   return updates;
+}
+
+void GlobalLocalizer::remember_scan(double t_s, const Pose4& odometry) {
+  BundleScan scan{t_s, odometry, {}};
+  for (size_t j = 0; j < beams_.size(); ++j) {
+    if (beams_.weight[j] != 1.0f || !std::isfinite(beams_.range_m[j])) continue;  // lidar only
+    scan.points_h.push_back(beams_.offset_h[j] + beams_.range_m[j] * beams_.dir_h[j]);
+  }
+  bundle_.push_back(std::move(scan));
+  while (int(bundle_.size()) > params_.check_scans &&
+         t_s - bundle_.front().t_s > params_.check_bundle_s)
+    bundle_.pop_front();
+}
+
+std::vector<Vec3> GlobalLocalizer::bundle_points(const Pose4& odometry_now) const {
+  size_t total = 0;
+  for (const BundleScan& b : bundle_) total += b.points_h.size();
+  const size_t want = std::min(total, size_t(params_.check_points));
+  std::vector<Vec3> out;
+  out.reserve(want);
+  const Pose4 now_inv = odometry_now.inverse();
+  size_t seen = 0, next = 0;
+  for (const BundleScan& b : bundle_) {
+    const Pose4 rel = now_inv.compose(b.odometry);
+    const Mat3 turn = rot_z(rel.yaw);
+    for (const Vec3& q : b.points_h) {
+      // Endpoint k of `total` is kept when it reaches the next of `want` evenly spaced slots.
+      if (out.size() < want && seen * want >= next * total) {
+        out.push_back(rel.p + turn * q);
+        ++next;
+      }
+      ++seen;
+    }
+  }
+  return out;
+}
+
+std::vector<Hypothesis> GlobalLocalizer::judge(double t_s, const Pose4& odometry_now,
+                                               double z_down_m) {
+  const MclEstimate& e = mcl_.estimate();
+  // A search started from a known pose (the initial one, or the held track's) has a prior that
+  // rules out the twins elsewhere in the building: only a global search is checked.
+  if (!searching_globally_) return {};
+  if (e.status != MclStatus::kConverged) confirmed_ = false;
+  if (confirmed_) return {};
+  const bool claim = e.status == MclStatus::kConverged;
+  const bool propose = !claim && params_.proposal_interval_s > 0 &&
+                       t_s - last_proposal_t_ >= params_.proposal_interval_s;
+  if (!claim && !propose) return {};
+  const std::vector<Vec3> points = bundle_points(odometry_now);
+  if (points.empty()) return {};
+  last_proposal_t_ = t_s;
+  std::vector<Hypothesis> found = matcher_.search(points, z_down_m, e.pose.p.z());
+  const double gamma = params_.mcl.likelihood_exponent;
+  const Eigen::Vector4d sigma(0.5 * params_.matcher.coarse_xy_m, 0.5 * params_.matcher.coarse_xy_m,
+                              0.05, 0.5 * params_.matcher.coarse_yaw_rad);
+  std::vector<Hypothesis> out;
+  std::vector<Pose4> seeds;
+  if (claim) {
+    // The cluster's own pose against every other pose the scans fit as well.
+    const Hypothesis own = matcher_.refine(points, e.pose);
+    out.push_back(own);
+    for (const Hypothesis& h : found) {
+      if (matcher_.same_hypothesis(h.pose, own.pose) ||
+          gamma * (h.score - own.score) < -params_.ambiguity_log_odds)
+        continue;
+      out.push_back(h);
+      seeds.push_back(h.pose);
+    }
+    if (seeds.empty()) {
+      confirmed_ = true;
+      return out;
+    }
+    mcl_.mark_ambiguous();
+  } else {
+    // Proposals: the poses within twice the ambiguity margin of the best match.
+    for (const Hypothesis& h : found) {
+      if (gamma * (h.score - found.front().score) < -2.0 * params_.ambiguity_log_odds) break;
+      out.push_back(h);
+      seeds.push_back(h.pose);
+    }
+  }
+  mcl_.inject(seeds, sigma, params_.proposal_particles);
+  return out;
 }
 
 void GlobalLocalizer::hold_track(double t_s, const Pose4& pose, const Eigen::Vector4d& sigma) {

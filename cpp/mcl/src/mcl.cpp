@@ -570,6 +570,43 @@ void MonteCarloLocalizer::compute_estimate() {
   }
 }
 
+void MonteCarloLocalizer::mark_ambiguous() {
+  was_converged_ = false;
+  tight_updates_ = 0;
+  if (estimate_.status == MclStatus::kConverged) estimate_.status = MclStatus::kAmbiguous;
+}
+
+void MonteCarloLocalizer::inject(const std::vector<Pose4>& poses, const Eigen::Vector4d& sigma,
+                                 int per_pose) {
+  require(sigma.allFinite() && (sigma.array() >= 0).all() && per_pose >= 0,
+          "mcl: inject needs finite sigmas >= 0 and per_pose >= 0");
+  for (const Pose4& pose : poses)
+    require(pose.p.allFinite() && std::isfinite(pose.yaw), "mcl: inject needs finite poses");
+  const size_t n = x_.size();
+  if (poses.empty() || n == 0 || per_pose == 0) return;
+  // At most half of the particles are replaced, spread evenly over the set.
+  const size_t each = std::min(size_t(per_pose), n / (2 * poses.size()));
+  if (each == 0) return;
+  const size_t stride = n / (each * poses.size());
+  size_t i = size_t(rng_.uniform() * double(stride)) % stride;
+  double mean_w = 0.0;
+  for (double w : w_) mean_w += w;
+  mean_w /= double(n);
+  for (const Pose4& pose : poses) {
+    for (size_t k = 0; k < each; ++k, i += stride) {
+      x_[i] = pose.p.x() + sigma[0] * rng_.normal();
+      y_[i] = pose.p.y() + sigma[1] * rng_.normal();
+      z_[i] = pose.p.z() + sigma[2] * rng_.normal();
+      yaw_[i] = wrap_angle(pose.yaw + sigma[3] * rng_.normal());
+      w_[i] = mean_w;
+    }
+  }
+  double sum = 0.0;
+  for (double w : w_) sum += w;
+  for (double& w : w_) w /= sum;
+  estimate_.injected += int(each * poses.size());
+}
+
 Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> MonteCarloLocalizer::particles() const {
   Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> out(Eigen::Index(x_.size()), 5);
   for (size_t i = 0; i < x_.size(); ++i)

@@ -12,15 +12,19 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
+def is_numeric(array: np.ndarray) -> bool:
+    """Whether an array holds real numbers (floats or integers; not objects, strings, booleans
+    or complex numbers)."""
+    return np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)
+
+
 def points(value: Any, name: str, *, allow_single: bool = False) -> FloatArray:
     """Return `value` as a C-contiguous float64 N x 3 array, or raise ValueError.
 
     With `allow_single`, a single point of shape (3,) becomes a 1 x 3 array.
     """
     array = np.asarray(value)
-    if array.dtype == object or not (
-        np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)
-    ):
+    if not is_numeric(array):
         raise ValueError(f"{name} must be a numeric array, got dtype {array.dtype}")
     if allow_single and array.shape == (3,):
         array = array.reshape(1, 3)
@@ -47,9 +51,7 @@ def positive(value: float, name: str) -> float:
 def vector(value: Any, name: str, size: int) -> FloatArray:
     """Return `value` as a float64 array of `size` finite numbers, or raise ValueError."""
     array = np.asarray(value)
-    if array.dtype == object or not (
-        np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)
-    ):
+    if not is_numeric(array):
         raise ValueError(f"{name} must be numbers, got dtype {array.dtype}")
     if array.shape != (size,):
         raise ValueError(f"{name} must have shape ({size},), got {array.shape}")

@@ -135,9 +135,12 @@ def tracking_trial(
     )
 
 
-def random_start_trajectory(world: World, lmap: LocalizationMap, rng: np.random.Generator):
+def random_start_trajectory(
+    world: World, lmap: LocalizationMap, rng: np.random.Generator, end_hover_s: float = 3.0
+):
     """A short flight from a uniform start in the map's flight space: hover 1 s, move 1-2.5 m
-    while turning up to 45 degrees, hover 3 s; collision-free in the world, at least 6 s long."""
+    while turning up to 45 degrees, hover `end_hover_s`; collision-free in the world, at least
+    3 s longer than the final hover."""
     from dronument.sim.trajectory import collisions, plan
 
     space = flight_space(lmap, clearance_m=0.5, min_height_m=0.5, max_height_m=6.0)
@@ -150,10 +153,10 @@ def random_start_trajectory(world: World, lmap: LocalizationMap, rng: np.random.
         traj = plan(
             np.array([p0, p0 + step]),
             0.5,
-            hover_s=[1.0, 3.0],
+            hover_s=[1.0, end_hover_s],
             yaw_rad=[yaw0, yaw0 + rng.uniform(-0.8, 0.8)],
         )
-        if len(collisions(world, traj)) == 0 and traj.duration_s >= 6.0:
+        if len(collisions(world, traj)) == 0 and traj.duration_s >= end_hover_s + 3.0:
             return traj
     raise ValueError(
         "no collision-free random flight found in 1000 draws: is the map's flight space inside the "
@@ -169,12 +172,18 @@ def global_start_trial(
     after_s: float = 5.0,
     max_error_m: float = 0.3,
     max_yaw_error_deg: float = 5.0,
+    end_hover_s: float = 3.0,
+    wrong_m: float = 1.0,
 ) -> dict[str, Any]:
     """MCL from an unknown start on a random short flight (seed `seed` for the start, the sensors
-    and the filter). Success: `after_s` after the first scan the estimate is within
-    `max_error_m` and `max_yaw_error_deg` of the truth."""
+    and the filter; the flight ends with an `end_hover_s` hover). Success: `after_s` after the
+    first scan the estimate is within `max_error_m` and `max_yaw_error_deg` of the truth. Also
+    counted: estimates reported converged while more than `wrong_m` off (confidently wrong),
+    the longest such stretch, and the ambiguous estimates."""
     rng = np.random.default_rng(seed)
-    flight = simulate_flight(world, random_start_trajectory(world, lmap, rng), seed=seed)
+    flight = simulate_flight(
+        world, random_start_trajectory(world, lmap, rng, end_hover_s), seed=seed
+    )
     t0 = time.perf_counter()
     track = GlobalLocalizer(lmap, settings, seed=seed).run(flight, progress=False)
     seconds = time.perf_counter() - t0
@@ -184,8 +193,12 @@ def global_start_trial(
     err, yaw_err = np.linalg.norm(dp, axis=1), np.abs(dyaw)
     k = min(int(np.searchsorted(track.t_s, track.t_s[0] + after_s)), len(track) - 1)
     converged = np.flatnonzero(track.status == MclStatus.CONVERGED)
+    wrong = (track.status == MclStatus.CONVERGED) & (err > wrong_m)
     return {
         "seed": int(seed),
+        "converged_wrong": int(wrong.sum()),
+        "converged_wrong_s": _longest_run_s(track.t_s, wrong),
+        "ambiguous": int((track.status == MclStatus.AMBIGUOUS).sum()),
         "success": bool(err[k] < max_error_m and yaw_err[k] < np.radians(max_yaw_error_deg)),
         "error_m": float(err[k]),
         "yaw_error_deg": float(np.degrees(yaw_err[k])),
@@ -194,6 +207,12 @@ def global_start_trial(
         else None,
         "realtime_factor": flight.duration_s / seconds,
     }
+
+
+def _longest_run_s(t_s: np.ndarray, mask: np.ndarray) -> float:
+    """Seconds of the longest stretch of consecutive rows where `mask` holds (0 when none)."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return max((float(t_s[b - 1] - t_s[a]) for a, b in zip(edges[::2], edges[1::2])), default=0.0)
 
 
 def success_rate(rows: list[dict[str, Any]]) -> float:

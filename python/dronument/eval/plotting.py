@@ -235,6 +235,7 @@ def localization_figure(
         1: ("tab:orange", "searching"),
         2: ("tab:green", "converged"),
         3: ("tab:red", "lost"),
+        4: ("tab:purple", "ambiguous"),
     }
     reference = _as_reference(truth) if truth is not None else None
     if reference is not None:

@@ -9,6 +9,8 @@ from typing import Optional, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from dronument.core.arrays import is_numeric
+
 
 @dataclass(frozen=True)
 class Cloud:
@@ -28,9 +30,7 @@ class Cloud:
     def __post_init__(self) -> None:
         for name, cols in (("points", 3), ("station_origins_m", 3)):
             value = np.asarray(getattr(self, name))
-            if value.dtype == object or not (
-                np.issubdtype(value.dtype, np.floating) or np.issubdtype(value.dtype, np.integer)
-            ):
+            if not is_numeric(value):
                 raise ValueError(f"a cloud's {name} must be numbers, got dtype {value.dtype}")
             if value.ndim != 2 or value.shape[1] != cols:
                 raise ValueError(f"a cloud's {name} must be N x {cols}, got {value.shape}")

@@ -102,6 +102,15 @@ class GlobalLocalizer(MessageFed):
         """Every estimate so far."""
         return from_columns(GlobalTrack, self._native.estimates(0))
 
+    def hypotheses(self, index: int) -> FloatArray:
+        """The poses a global scan match found at estimate `index` (a convergence check or a
+        proposal), rows (x, y, z, yaw, score), best first; for a check the cluster's own pose comes
+        first. No rows where no match was made (the track's ``extra["hypotheses"]`` counts them)."""
+        n = self._native.num_estimates
+        if not isinstance(index, (int, np.integer)) or not -n <= int(index) < n:
+            raise ValueError(f"index must be an estimate's index in [{-n}, {n}), got {index!r}")
+        return np.asarray(self._native.hypotheses(int(index) % n))
+
     def particles(self) -> FloatArray:
         """Current particles as rows (x, y, z, yaw, weight), map frame."""
         return np.asarray(self._native.particles())

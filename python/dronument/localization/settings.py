@@ -113,6 +113,26 @@ class InertialSettings:
 
 
 @dataclass(frozen=True)
+class MatcherSettings:
+    """The global scan match: a coarse grid over the flight space (one layer at the vehicle's
+    height above the floor, every heading) scored on a widened likelihood field, the best distinct
+    poses refined on the narrow one."""
+
+    coarse_xy_m: float = 0.5
+    coarse_yaw_rad: float = 0.0873
+    coarse_sigma_m: float = 0.5
+    fine_xy_m: float = 0.05
+    fine_yaw_rad: float = 0.0175
+    coarse_points: int = 90
+    candidates: int = 32
+    coarse_distinct_m: float = 2.0
+    distinct_m: float = 1.0
+    distinct_yaw_rad: float = 0.35
+    layer_m: float = 0.3
+    refine_z_m: float = 0.3
+
+
+@dataclass(frozen=True)
 class LocalizerSettings:
     """Everything the global localizer needs; defaults match SensorConfig's mounts."""
 
@@ -131,6 +151,16 @@ class LocalizerSettings:
     feed_back: bool = True
     fix_inflation: float = 4.0
     track_restart_s: float = 1.0  # a lost MCL restarts around a pose the ICP held this recently
+    # Never confidently wrong: a tight cluster is matched against the whole map before it is
+    # reported converged; a rival pose within ambiguity_log_odds makes it "ambiguous".
+    check_ambiguity: bool = True
+    matcher: MatcherSettings = MatcherSettings()
+    check_bundle_s: float = 2.0  # the scans of the last 2 s, and at least the last check_scans
+    check_scans: int = 5
+    check_points: int = 180
+    ambiguity_log_odds: float = 3.0
+    proposal_interval_s: float = 1.0  # while searching, the global match seeds MCL this often
+    proposal_particles: int = 500
     lidar: Mount = Mount((0.0, 0.0, 0.12))
     range_up: Mount = Mount((0.0, 0.0, 0.10))
     range_down: Mount = Mount((0.0, 0.0, -0.08))

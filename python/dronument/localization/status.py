@@ -25,12 +25,14 @@ class Status(enum.IntEnum):
 
 
 class MclStatus(Status):
-    """Monte Carlo localization: not started, searching globally, converged, or lost."""
+    """Monte Carlo localization: not started, searching globally, converged, lost, or ambiguous
+    (a tight cluster that another pose of the map explains as well: a self-similar building)."""
 
     UNINITIALIZED = 0
     SEARCHING = 1
     CONVERGED = 2
     LOST = 3
+    AMBIGUOUS = 4
 
 
 class IcpStatus(Status):

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from tqdm.auto import tqdm
 
-from dronument.core.arrays import count, number, vector
+from dronument.core.arrays import count, is_numeric, number, vector
 from dronument.io.flight import Flight
 
 if TYPE_CHECKING:
@@ -77,9 +77,7 @@ class MessageFed:
     ) -> Any:
         """A lidar scan whose first beam is at `t_s`."""
         r = np.asarray(range_m)
-        if r.ndim != 1 or not (
-            np.issubdtype(r.dtype, np.floating) or np.issubdtype(r.dtype, np.integer)
-        ):
+        if r.ndim != 1 or not is_numeric(r):
             raise ValueError(
                 f"range_m must be one number per beam (a 1-D array), got {r.dtype} {r.shape}"
             )

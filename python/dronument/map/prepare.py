@@ -71,16 +71,10 @@ class PrepareParams:
             unbounded = name in ("outlier_std", "max_beam_m")  # inf: no outlier removal, no cap
             if np.isnan(value) or value <= 0 or (np.isinf(value) and not unbounded):
                 raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-        if not np.isfinite(self.granularity_m) or self.granularity_m <= 0:
-            raise ValueError(
-                f"granularity_m must be a positive number of metres, got {self.granularity_m}"
-            )
         if self.presample_m is not None and not 0 < self.presample_m <= self.granularity_m:
             raise ValueError("presample_m must lie in (0, granularity_m]")
         if self.median_k < 2 or self.outlier_k < 2:
             raise ValueError("median_k and outlier_k must be at least 2")
-        if self.outlier_std <= 0:
-            raise ValueError("outlier_std must be positive")
 
 
 def _describe(source: Source, cloud: Cloud) -> dict:

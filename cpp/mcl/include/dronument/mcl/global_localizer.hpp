@@ -11,6 +11,7 @@
 #include "dronument/estimation/inertial_navigator.hpp"
 #include "dronument/estimation/odometry.hpp"
 #include "dronument/mcl/mcl.hpp"
+#include "dronument/mcl/scan_matcher.hpp"
 
 namespace dronument {
 
@@ -41,6 +42,23 @@ struct GlobalLocalizerParams {
   /// (see `hold_track`), not over the whole map: an unmapped occluder that spoils the fit must
   /// not send the particles to a twin of the place in a self-similar building. 0: always global.
   double track_restart_s = 1.0;
+  /// Never confidently wrong: after a global start (not from a known pose), before a tight
+  /// cluster is reported converged, the lidar endpoints of the last check_bundle_s, and of at
+  /// least the last check_scans scans (sparse scans of a slow robot), stitched by the odometry,
+  /// check_points of them, are matched over the whole map. Another pose within
+  /// ambiguity_log_odds of the cluster's own (scores tempered by the MCL's likelihood exponent)
+  /// makes the status kAmbiguous and seeds proposal_particles particles there; the cluster must
+  /// then converge and pass again.
+  bool check_ambiguity = true;
+  MatcherParams matcher;
+  double check_bundle_s = 2.0;
+  int check_scans = 5;
+  int check_points = 180;
+  double ambiguity_log_odds = 3.0;
+  /// While searching (or ambiguous), the same global match seeds the MCL with its best poses
+  /// this often (0: never): a fix in a large building does not wait for a particle to land there.
+  double proposal_interval_s = 1.0;
+  int proposal_particles = 500;  ///< particles drawn around each proposed pose
 };
 
 /// One MCL update's output, map frame.
@@ -48,6 +66,9 @@ struct GlobalEstimate {
   double t_s = 0.0;
   MclEstimate mcl;
   int beams = 0;
+  /// The poses of a global match made at this update (a convergence check or a proposal),
+  /// best first; for a check the cluster's own refined pose comes first. Empty otherwise.
+  std::vector<Hypothesis> hypotheses;
 };
 
 class GlobalLocalizer {
@@ -96,6 +117,12 @@ class GlobalLocalizer {
   const BeamSet& last_beams() const { return beams_; }
   /// The local refinement holds `pose` (map frame) at `t_s` with 1-sigma `sigma` (x, y, z, yaw).
   void hold_track(double t_s, const Pose4& pose, const Eigen::Vector4d& sigma);
+  /// The lidar endpoints of the bundle (check_bundle_s, check_scans; check_points of them), in the
+  /// heading frame of the body at the last update: what a convergence check matches.
+  std::vector<Vec3> recent_points() const {
+    return bundle_.empty() ? std::vector<Vec3>{} : bundle_points(bundle_.back().odometry);
+  }
+  const CorrelativeMatcher& matcher() const { return matcher_; }
   /// How many times a lost MCL restarted around the held track rather than globally.
   int track_restarts() const { return track_restarts_; }
 
@@ -105,12 +132,22 @@ class GlobalLocalizer {
     std::vector<float> range_m;
     double angle_min_rad, angle_increment_rad, time_increment_s;
   };
+  struct BundleScan {
+    double t_s;
+    Pose4 odometry;              // at the scan's end
+    std::vector<Vec3> points_h;  // lidar endpoints, heading frame of the body at the scan's end
+  };
   int process_ready_scans();
   void build_beams(const Scan& scan);
+  void remember_scan(double t_s, const Pose4& odometry);
+  std::vector<Vec3> bundle_points(const Pose4& odometry_now) const;
+  /// Checks a claimed convergence and makes proposals while searching (check_ambiguity).
+  std::vector<Hypothesis> judge(double t_s, const Pose4& odometry_now, double z_down_m);
 
   const OccupancyMap& map_;
   GlobalLocalizerParams params_;
   MonteCarloLocalizer mcl_;
+  CorrelativeMatcher matcher_;
   InertialNavigator navigator_;
   Odometry odometry_;
   std::deque<Scan> pending_;
@@ -129,6 +166,10 @@ class GlobalLocalizer {
   Pose4 track_pose_;
   Eigen::Vector4d track_sigma_ = Eigen::Vector4d::Zero();
   int track_restarts_ = 0;
+  std::deque<BundleScan> bundle_;
+  bool confirmed_ = false;
+  bool searching_globally_ = false;  // the MCL was last started over the whole map
+  double last_proposal_t_ = -1e300;
 };
 
 }  // namespace dronument

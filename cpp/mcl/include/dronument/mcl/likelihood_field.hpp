@@ -38,6 +38,7 @@ class LikelihoodField {
   /// Rebuilds the 256-entry table for a likelihood of width `sigma_m` (the grid stays).
   void set_sigma(double sigma_m);
   double sigma_m() const { return sigma_m_; }
+  const FieldParams& params() const { return params_; }
   /// Log-likelihood of an endpoint at `p_map`.
   float log_likelihood(const Vec3& p_map) const { return table_[code_at(p_map)]; }
   /// Log penalty of the vehicle being at `p_map` (0 in free space).

@@ -38,7 +38,16 @@ struct BeamModelParams {
   double lambda_short = 0.5;  ///< 1/m
 };
 
-enum class MclStatus : int { kUninitialized = 0, kSearching = 1, kConverged = 2, kLost = 3 };
+/// kAmbiguous: the particles formed a tight cluster, but another pose explains the recent scans
+/// about as well or better (a self-similar building); the competing poses are kept as
+/// hypotheses and the search goes on.
+enum class MclStatus : int {
+  kUninitialized = 0,
+  kSearching = 1,
+  kConverged = 2,
+  kLost = 3,
+  kAmbiguous = 4
+};
 
 /// The most particles any setting may ask for (min, max, search and global counts, an initial
 /// pose's cloud): a larger count is refused with a std::invalid_argument naming it.
@@ -124,6 +133,15 @@ class MonteCarloLocalizer {
   /// for the injected particles' heights. Throws std::invalid_argument for an empty beam set.
   const MclEstimate& update(const BeamSet& beams,
                             double z_down_m = std::numeric_limits<double>::quiet_NaN());
+
+  /// The tight cluster is not to be trusted (another pose fits as well): the status becomes
+  /// kAmbiguous and convergence must be earned again.
+  void mark_ambiguous();
+  /// Replaces `per_pose` particles for each of `poses` by draws around it (1-sigma x, y, z,
+  /// yaw), at the mean weight: a proposal from outside the filter (a global scan match).
+  void inject(const std::vector<Pose4>& poses, const Eigen::Vector4d& sigma, int per_pose);
+  /// Voxel indices (of the likelihood field's grid) where the vehicle may be.
+  const std::vector<uint32_t>& flight_space() const { return flight_space_; }
 
   /// Per-particle log-likelihood of `beams` (no state change): the observation model alone.
   std::vector<double> log_likelihoods(const BeamSet& beams) const;
