@@ -259,7 +259,10 @@ void define_pipeline_params(py::module_& m) {
       .def_readwrite("target_cell_m", &SupervisorParams::target_cell_m)
       .def_readwrite("raster_cell_m", &SupervisorParams::raster_cell_m)
       .def_readwrite("normal_radius_m", &SupervisorParams::normal_radius_m)
-      .def_readwrite("fused_feeds_navigator", &SupervisorParams::fused_feeds_navigator);
+      .def_readwrite("fused_feeds_navigator", &SupervisorParams::fused_feeds_navigator)
+      .def_readwrite("fit_distance_m", &SupervisorParams::fit_distance_m)
+      .def_readwrite("min_fit", &SupervisorParams::min_fit)
+      .def_readwrite("diverge_after", &SupervisorParams::diverge_after);
   params<PipelineParams>(m, "PipelineParams")
       .def_readwrite("global_localizer", &PipelineParams::global)
       .def_readwrite("bundle", &PipelineParams::bundle)
@@ -297,7 +300,8 @@ void define_statuses(py::module_& m) {
       .value("uninitialized", FusedStatus::kUninitialized)
       .value("global", FusedStatus::kGlobal)
       .value("local", FusedStatus::kLocal)
-      .value("dead_reckoning", FusedStatus::kDeadReckoning);
+      .value("dead_reckoning", FusedStatus::kDeadReckoning)
+      .value("diverged", FusedStatus::kDiverged);
 }
 
 }  // namespace

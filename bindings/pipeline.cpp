@@ -45,6 +45,7 @@ py::dict local_dict(const std::vector<LocalEstimate>& all) {
       .add("covariance", [](const E& e) { return e.covariance; })
       .add("eps_m2", [](const E& e) { return e.eps_m2; })
       .add("disagreement_m", [](const E& e) { return e.disagreement_m; })
+      .add("fit", [](const E& e) { return e.fit; })
       .add("status", [](const E& e) { return e.status; })
       .add("icp_status", [](const E& e) { return e.icp_status; })
       .add("points", [](const E& e) { return e.points; })

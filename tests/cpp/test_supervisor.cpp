@@ -26,6 +26,9 @@ SupervisorParams params() {
   p.target_refresh_z_m = 0.1;
   p.target_refresh_rad = 0.02;
   p.fused_feeds_navigator = true;
+  p.fit_distance_m = 0.3;
+  p.min_fit = 0.5;
+  p.diverge_after = 3;
   return p;
 }
 
@@ -55,6 +58,17 @@ TEST(Supervisor, RejectsBadSettings) {
   EXPECT_THROW((Supervisor{p, stages()}), std::invalid_argument);
   p = params();
   p.target_refresh_m = -1.0;
+  EXPECT_THROW((Supervisor{p, stages()}), std::invalid_argument);
+  for (double bad : {-0.1, 1.5, kNaN}) {
+    p = params();
+    p.min_fit = bad;
+    EXPECT_THROW((Supervisor{p, stages()}), std::invalid_argument) << bad;
+  }
+  p = params();
+  p.diverge_after = 0;
+  EXPECT_THROW((Supervisor{p, stages()}), std::invalid_argument);
+  p = params();
+  p.fit_distance_m = 0.0;
   EXPECT_THROW((Supervisor{p, stages()}), std::invalid_argument);
 }
 
@@ -375,6 +389,50 @@ TEST(SupervisorFused, LocalThenGlobalThenDeadReckoning) {
   EXPECT_EQ(s.fused_status(3.5), FusedStatus::kGlobal);
   s.reset(5.0, false);  // a reset to nothing does not
   EXPECT_EQ(s.fused_status(5.0), FusedStatus::kDeadReckoning);
+}
+
+// ---- Divergence: the fit of the scans at the fused pose ----
+
+TEST(SupervisorFused, DivergedAfterPoorFitsInARowUntilAScanFitsAgain) {
+  Supervisor s(params(), stages());
+  s.after_icp(true, 1.0, true);
+  EXPECT_FALSE(s.fit_seen(0.2));
+  EXPECT_FALSE(s.fit_seen(0.1));
+  EXPECT_FALSE(s.fit_seen(kNaN));  // nothing to judge: neither counts nor breaks the run
+  EXPECT_FALSE(s.diverged());
+  EXPECT_EQ(s.fused_status(1.2), FusedStatus::kLocal);
+  EXPECT_TRUE(s.fit_seen(0.49));  // the third in a row: diverged now ...
+  EXPECT_TRUE(s.diverged());
+  EXPECT_FALSE(s.fit_seen(0.0));                           // ... and only once
+  EXPECT_EQ(s.fused_status(1.3), FusedStatus::kDiverged);  // over a fresh local fix
+  s.after_icp(true, 1.3, true);
+  EXPECT_EQ(s.fused_status(1.3), FusedStatus::kDiverged);  // an accepted ICP does not clear it
+  EXPECT_FALSE(s.fit_seen(0.5));                           // a fit at min_fit does
+  EXPECT_EQ(s.fused_status(1.4), FusedStatus::kLocal);
+}
+
+TEST(SupervisorFused, AGoodFitOrAResetRestartsTheCount) {
+  Supervisor s(params(), stages());
+  s.fit_seen(0.1);
+  s.fit_seen(0.1);
+  s.fit_seen(0.9);  // a good fit between: the run starts again
+  EXPECT_FALSE(s.fit_seen(0.1));
+  EXPECT_FALSE(s.fit_seen(0.1));
+  EXPECT_TRUE(s.fit_seen(0.1));
+  s.reset(2.0, true);  // a reset to MCL starts the fused state afresh
+  EXPECT_FALSE(s.diverged());
+  for (int k = 0; k < 5; ++k) EXPECT_FALSE(s.fit_seen(0.1, true));  // MCL confirms the pose
+  EXPECT_FALSE(s.diverged());
+  s.fit_seen(0.1);
+  s.fit_seen(0.1);
+  EXPECT_TRUE(s.fit_seen(0.1));
+  EXPECT_FALSE(s.fit_seen(0.1, true));  // a confirmation clears a divergence
+  EXPECT_FALSE(s.diverged());
+  EXPECT_EQ(s.fused_status(2.5), FusedStatus::kGlobal);
+  SupervisorParams p = params();
+  p.diverge_after = 1;
+  Supervisor t(p, stages());
+  EXPECT_TRUE(t.fit_seen(0.3));
 }
 
 }  // namespace

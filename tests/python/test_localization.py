@@ -4,14 +4,12 @@ Worlds are never the maps: each map is prepared from a simulated TLS survey of i
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import dronument
 import numpy as np
 import pytest
 from dronument import _core
 from dronument.core.settings import to_native
-from dronument.eval.experiments import global_start_trial, success_rate
+from dronument.eval.experiments import global_start_trial, kidnap_trial, success_rate
 from dronument.eval.reference import Reference, truth_in_map
 from dronument.localization import GlobalLocalizer, LocalizerSettings, MclSettings, MclStatus
 from dronument.map import OccupancyMap, prepare_map
@@ -65,18 +63,6 @@ def test_global_localization_in_geb079_from_uniform_starts(geb079_world_and_map)
     assert global_success(world, lmap, range(20)) >= 0.9
 
 
-def shifted(flight, dt_s: float):
-    """The flight with every stream moved later by dt_s."""
-    return replace(
-        flight,
-        scan_stamp_s=flight.scan_stamp_s + dt_s,
-        range_down_stamp_s=flight.range_down_stamp_s + dt_s,
-        range_up_stamp_s=flight.range_up_stamp_s + dt_s,
-        truth_stamp_s=flight.truth_stamp_s + dt_s,
-        imu=[{**d, "stamp_s": d["stamp_s"] + dt_s} for d in flight.imu],
-    )
-
-
 def test_kidnapped_vehicle_is_reported_lost_and_recovers(church_world, church_mcl_map):
     first = plan(
         np.array([[8.0, 1.0, 2.5], [10.0, 1.5, 2.5]]), 0.5, hover_s=[1.0, 4.0], yaw_rad=[0.3, 0.5]
@@ -89,7 +75,7 @@ def test_kidnapped_vehicle_is_reported_lost_and_recovers(church_world, church_mc
     )
     a = simulate_flight(church_world, first, seed=1)
     teleport_s = a.duration_s + 0.01
-    b = shifted(simulate_flight(church_world, second, seed=2), teleport_s)
+    b = simulate_flight(church_world, second, seed=2).delayed(teleport_s)
     loc = GlobalLocalizer(church_mcl_map, seed=0)
     loc.run(a, progress=False)
     track = loc.run(b, progress=False)
@@ -114,6 +100,16 @@ def test_kidnapped_vehicle_is_reported_lost_and_recovers(church_world, church_mc
         if err[k] < 0.3 and yaw_err[k] < np.radians(5) and track.status[k] == MclStatus.CONVERGED
     ]
     assert ok and track.t_s[ok[0]] - teleport_s < 10.0  # and recovered to the same tolerance
+
+
+def test_a_kidnapped_vehicle_is_flagged_diverged_at_once_and_recovers(church_world, church_lmap):
+    # The full pipeline tracking from a known start, then carried unseen 10+ m away (seed 0;
+    # bench/trust/kidnap.py measures many seeds).
+    run = kidnap_trial(church_world, church_lmap, seed=0)
+    assert run["carried_m"] > 5.0 and run["error_before_m"] < 0.1
+    assert run["flagged_after_s"] is not None and run["flagged_after_s"] < 1.0
+    assert run["wrong_claimed_s"] < 1.0  # no fix claimed while wrong beyond the first moments
+    assert run["recovered_after_s"] is not None and run["recovered_after_s"] < 10.0
 
 
 def test_tracking_estimate_is_consistent_with_its_covariance(church_world, church_mcl_map):

@@ -206,9 +206,14 @@ int GlobalLocalizer::process_ready_scans() {
         searching_globally_ = true;
       }
       mcl_started_ = true;
+    } else if (relocalize_) {
+      mcl_.init_global(params_.global_particles, z_down);
+      searching_globally_ = true;
+      anchored_ = false;
     } else {
       mcl_.predict(last_update_odometry_.inverse().compose(odo), scan.t_end_s - last_update_t_);
     }
+    relocalize_ = false;
     last_update_odometry_ = odo;
     last_update_t_ = scan.t_end_s;
     mcl_.update(beams_, z_down);

@@ -204,8 +204,9 @@ void Localizer::reset_to_global(double t_s) {
   if (have_global_) {
     Pose4 pose = carried(last_global_, last_global_t_);
     Eigen::Matrix4d cov = params_.supervisor.mcl_inflation * last_global_cov_;
-    if (filter_.initialized() && supervisor_.vertical_holds_z(t_s)) {
-      // The rangefinders hold the height: keep it.
+    if (filter_.initialized() && supervisor_.vertical_holds_z(t_s) && !supervisor_.diverged()) {
+      // The rangefinders hold the height: keep it (not from a diverged state: the height it
+      // held may be that of another floor).
       pose.p.z() = filter_.pose().p.z();
       cov.row(2).setZero();
       cov.col(2).setZero();
@@ -295,6 +296,8 @@ void Localizer::refine(double t_end_s) {
   const Pose4 guess = filter_.pose().compose(odo.pose().inverse().compose(odo_end));
   update_target(guess);
   const IcpResult res = align_bundle(odo_end, guess, le);
+  le.fit = scan_fit(guess);
+  judge_fit(le.fit);
   // The latest converged MCL estimate at the scan's end, against the ICP's pose.
   double disagree_yaw = 0.0;
   if (have_global_) {
@@ -338,6 +341,37 @@ void Localizer::rebuild_target(const Vec3& origin_map, const Vec3& normal_map) {
   supervisor_.target_built(origin_map, normal_map);
 }
 
+double Localizer::scan_fit(const Pose4& guess) const {
+  if (reference_.empty() || target_.empty()) return kNaN;
+  const double c = std::cos(guess.yaw), s = std::sin(guess.yaw);
+  const double reach = params_.supervisor.fit_distance_m;
+  size_t near = 0;
+  for (const Vec2& q : reference_) {
+    const Vec2 p(guess.p.x() + c * q.x() - s * q.y(), guess.p.y() + s * q.x() + c * q.y());
+    double d2 = 0.0;
+    near += target_.nearest(p, reach, d2) >= 0;
+  }
+  return double(near) / double(reference_.size());
+}
+
+void Localizer::judge_fit(double fit) {
+  if (std::isfinite(fit) && fit < params_.supervisor.min_fit) global_.release_track();
+  const bool converged = global_.mcl().estimate().status == MclStatus::kConverged;
+  bool agrees = false;
+  if (have_global_ && converged) {
+    const Pose4 mcl_now = carried(last_global_, last_global_t_);
+    agrees =
+        !supervisor_.disagrees_with_mcl((mcl_now.p.head<2>() - filter_.pose().p.head<2>()).norm(),
+                                        std::abs(wrap_angle(mcl_now.yaw - filter_.pose().yaw)));
+  }
+  if (!supervisor_.fit_seen(fit, agrees)) return;
+  // Diverged: the track is no claim to a known start any more, and an MCL that searches
+  // around the fused pose starts over the whole map (one that sees the vehicle elsewhere
+  // resets the filter by the usual rules).
+  track_from_known_start_ = false;
+  if (!converged) global_.relocalize();
+}
+
 IcpResult Localizer::align_bundle(const Pose4& odo_end, const Pose4& guess, LocalEstimate& le) {
   bundle_.reference(odo_end, reference_, weights_);
   le.points = int(reference_.size());
@@ -376,7 +410,8 @@ LocalStatus Localizer::gate_icp(const IcpResult& res, const Pose4& guess, double
 }
 
 void Localizer::conclude_icp(LocalEstimate& le) {
-  if (le.status == LocalStatus::kOk && track_from_known_start_) {
+  const bool fits = !(le.fit < params_.supervisor.min_fit);  // NaN: nothing against it
+  if (le.status == LocalStatus::kOk && track_from_known_start_ && fits) {
     // A restart spread that covers the filter's uncertainty with room for the ICP's own errors.
     const Eigen::Vector4d sd = filter_.covariance().diagonal().cwiseMax(0.0).cwiseSqrt();
     const Eigen::Vector4d floor(0.3, 0.3, 0.3, 0.1);

@@ -17,10 +17,11 @@ Supervisor::Supervisor(const SupervisorParams& params, const SupervisedStages& s
               s.max_disagreement_m > 0 && s.max_disagreement_yaw_rad > 0 && s.reset_after >= 1 &&
               s.mcl_inflation > 0 && s.mcl_gate > 0 && s.icp_gate > 0 && s.target_refresh_m >= 0 &&
               s.target_refresh_z_m >= 0 && s.target_refresh_rad >= 0 && s.target_cell_m > 0 &&
-              s.raster_cell_m > 0 && s.normal_radius_m > 0,
-          "supervisor settings: intervals and refresh distances must be >= 0, gates, factors and "
-          "cells positive, "
-          "reset_after >= 1");
+              s.raster_cell_m > 0 && s.normal_radius_m > 0 && s.fit_distance_m > 0 &&
+              s.min_fit >= 0 && s.min_fit <= 1 && s.diverge_after >= 1,
+          "supervisor settings: intervals and refresh distances must be >= 0, gates, factors, "
+          "cells and fit_distance_m positive, reset_after and diverge_after >= 1, min_fit in "
+          "[0, 1]");
 }
 
 bool Supervisor::icp_due(double t_end_s) const {
@@ -81,6 +82,18 @@ SupervisorAction Supervisor::after_icp(bool accepted, double t_s, bool have_glob
   return SupervisorAction::kContinue;
 }
 
+bool Supervisor::fit_seen(double fit, bool confirmed) {
+  if (!std::isfinite(fit)) return false;
+  if (fit >= params_.min_fit || confirmed) {
+    poor_fits_ = 0;
+    diverged_ = false;
+    return false;
+  }
+  if (++poor_fits_ < params_.diverge_after || diverged_) return false;
+  diverged_ = true;
+  return true;
+}
+
 SupervisorAction Supervisor::compare_with_mcl(double distance_m, double yaw_rad) const {
   return disagrees_with_mcl(distance_m, yaw_rad) ? SupervisorAction::kResetToGlobal
                                                  : SupervisorAction::kContinue;
@@ -108,6 +121,8 @@ void Supervisor::reset(double t_s, bool to_global) {
   local_failures_ = 0;
   global_disagreements_ = 0;
   icp_holds_ = false;
+  poor_fits_ = 0;
+  diverged_ = false;
   target_origin_ = Vec3::Constant(1e300);
 }
 
@@ -141,6 +156,7 @@ bool Supervisor::range_stuck(bool up) const {
 }
 
 FusedStatus Supervisor::fused_status(double t_s) const {
+  if (diverged_) return FusedStatus::kDiverged;
   return t_s - last_local_ok_t_ <= kLocalFresh_s     ? FusedStatus::kLocal
          : t_s - last_global_ok_t_ <= kGlobalFresh_s ? FusedStatus::kGlobal
                                                      : FusedStatus::kDeadReckoning;

@@ -20,7 +20,7 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from dronument.eval.paper_table import TrialMetrics, evaluate_result
-from dronument.eval.reference import Reference
+from dronument.eval.reference import Reference, truth_in_map
 from dronument.io.flight import Flight
 from dronument.localization.mcl import GlobalLocalizer, flight_space
 from dronument.localization.pipeline import Localizer, PipelineResult
@@ -206,6 +206,79 @@ def global_start_trial(
         if len(converged)
         else None,
         "realtime_factor": flight.duration_s / seconds,
+    }
+
+
+def kidnap_trial(
+    world: World,
+    lmap: LocalizationMap,
+    seed: int,
+    settings: Union[PipelineSettings, dict[str, Any], None] = None,
+    global_settings: Union[LocalizerSettings, dict[str, Any], None] = None,
+    before_hover_s: float = 6.0,
+    after_hover_s: float = 15.0,
+    max_error_m: float = 0.3,
+    wrong_m: float = 1.0,
+) -> dict[str, Any]:
+    """The full pipeline tracks the vehicle from a known start over one random short flight
+    (ending in a `before_hover_s` hover); then the vehicle is carried, unseen by its sensors, to
+    the start of another (ending in an `after_hover_s` hover), flown by the same IMUs (the same
+    turn-on biases; seed `seed` for both starts, the sensors and the filters).
+
+    Returned: how far it was carried; the fused error just before; after the kidnap, when the
+    fused status first stops claiming a fix (`flagged_after_s`: neither local nor global), when
+    the fused state is back within `max_error_m` with a local fix for good
+    (`recovered_after_s`, None if never), and the longest stretch of fused estimates that claim a
+    fix while more than `wrong_m` off (`wrong_claimed_s`; the moments right after the kidnap,
+    before anything could notice, count too)."""
+    rng = np.random.default_rng(seed)
+    first = simulate_flight(
+        world, random_start_trajectory(world, lmap, rng, before_hover_s), seed=seed
+    )
+    second_path = random_start_trajectory(world, lmap, rng, after_hover_s)
+    kidnap_s = first.truth_stamp_s[-1] + 0.01
+    second = simulate_flight(world, second_path, seed=seed).delayed(kidnap_s)
+    t_ref, p_ref, yaw_ref = (
+        np.concatenate(parts)
+        for parts in zip(
+            truth_in_map(first, lmap.origin_shift_m), truth_in_map(second, lmap.origin_shift_m)
+        )
+    )
+    # Truth at 100 Hz: the kidnap is the one gap it has, where nothing is judged.
+    reference = Reference(t_ref, p_ref, yaw_ref, max_gap_s=0.015)
+    loc = Localizer(lmap, settings, global_settings, seed=seed)
+    loc.set_initial_pose(p_ref[0], float(yaw_ref[0]))  # the known start
+    t0 = time.perf_counter()
+    loc.run(first, progress=False)
+    loc.run(second, progress=False)
+    seconds = time.perf_counter() - t0
+    fused = loc.result().fused
+    valid, dp, _ = reference.errors(fused.t_s, fused.p_map, fused.yaw_rad)
+    err = np.where(valid, np.linalg.norm(dp[:, :2], axis=1), np.nan)
+    claimed = np.isin(fused.status, [FusedStatus.LOCAL, FusedStatus.GLOBAL])
+    before, after = fused.t_s < kidnap_s, fused.t_s >= kidnap_s
+    t_after = fused.t_s[after] - kidnap_s
+    flagged = np.flatnonzero(~claimed[after])
+    fine = (err[after] < max_error_m) & (fused.status[after] == FusedStatus.LOCAL)
+    not_fine = np.flatnonzero(~fine)
+    recovered = (
+        0.0
+        if not len(not_fine)
+        else float(t_after[not_fine[-1] + 1])
+        if not_fine[-1] + 1 < len(fine)
+        else None
+    )
+    wrong = claimed[after] & (err[after] > wrong_m)
+    return {
+        "seed": int(seed),
+        "carried_m": float(
+            np.linalg.norm(second.truth_p_world[0, :2] - first.truth_p_world[-1, :2])
+        ),
+        "error_before_m": float(err[before][-1]) if before.any() else None,
+        "flagged_after_s": float(t_after[flagged[0]]) if len(flagged) else None,
+        "recovered_after_s": recovered,
+        "wrong_claimed_s": _longest_run_s(t_after, wrong),
+        "realtime_factor": (first.duration_s + second.duration_s) / seconds,
     }
 
 

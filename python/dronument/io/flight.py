@@ -4,7 +4,7 @@ quantity; what the flight-log readers return and the localizers take."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -41,6 +41,21 @@ class Flight:
     #: Odometry instead of IMUs (a level vehicle): stamps, and poses x, y, z, yaw in its own frame.
     odom_stamp_s: FloatArray = field(default_factory=lambda: np.zeros(0))
     odom_pose: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
+
+    def delayed(self, dt_s: float) -> "Flight":
+        """The same flight with every stream's times moved later by `dt_s` seconds."""
+        if not np.isfinite(dt_s):
+            raise ValueError(f"a flight can only be delayed by a finite time, got {dt_s}")
+        return replace(
+            self,
+            scan_stamp_s=self.scan_stamp_s + dt_s,
+            range_down_stamp_s=self.range_down_stamp_s + dt_s,
+            range_up_stamp_s=self.range_up_stamp_s + dt_s,
+            imu=[{**d, "stamp_s": d["stamp_s"] + dt_s} for d in self.imu],
+            depth_stamp_s=self.depth_stamp_s + dt_s,
+            truth_stamp_s=self.truth_stamp_s + dt_s,
+            odom_stamp_s=self.odom_stamp_s + dt_s,
+        )
 
     @property
     def duration_s(self) -> float:

@@ -32,6 +32,8 @@ class LocalTrack:
     covariance: FloatArray  #: N x 3 x 3
     eps_m2: FloatArray  #: mean square distance of the final pairs
     disagreement_m: FloatArray  #: from the latest converged MCL estimate
+    #: share of the bundle within fit_distance_m of the visible map at the fused pose (NaN: none)
+    fit: FloatArray
     status: NDArray[np.int32]  #: LocalStatus codes
     icp_status: NDArray[np.int32]  #: IcpStatus codes
     points: NDArray[np.int32]

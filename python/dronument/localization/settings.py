@@ -280,6 +280,11 @@ class SupervisorSettings:
     raster_cell_m: float = 0.05
     normal_radius_m: float = 0.15
     fused_feeds_navigator: bool = True
+    # Divergence: the share of the scan bundle within fit_distance_m of the visible map at the
+    # fused pose (before each ICP run); diverge_after fits in a row below min_fit: diverged.
+    fit_distance_m: float = 0.3
+    min_fit: float = 0.5
+    diverge_after: int = 3
 
 
 @dataclass(frozen=True)

@@ -65,10 +65,11 @@ class VerticalStatus(Status):
 
 
 class FusedStatus(Status):
-    """The fused state: not started, last corrected by MCL, by the local refinement, or dead
-    reckoning since."""
+    """The fused state: not started, last corrected by MCL, by the local refinement, dead
+    reckoning since, or diverged (the scans do not fit the map at the fused pose)."""
 
     UNINITIALIZED = 0
     GLOBAL = 1
     LOCAL = 2
     DEAD_RECKONING = 3
+    DIVERGED = 4

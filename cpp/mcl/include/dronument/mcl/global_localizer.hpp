@@ -117,6 +117,17 @@ class GlobalLocalizer {
   const BeamSet& last_beams() const { return beams_; }
   /// The local refinement holds `pose` (map frame) at `t_s` with 1-sigma `sigma` (x, y, z, yaw).
   void hold_track(double t_s, const Pose4& pose, const Eigen::Vector4d& sigma);
+  /// The local refinement no longer holds the pose (the scans do not fit the map there): a
+  /// lost MCL searches the whole map.
+  void release_track() { track_t_ = -1e300; }
+  /// Starts the MCL over the whole map again at its next update (the pose it tracks, or the
+  /// one it searches around, no longer fits the scans), unless it already searches globally.
+  void relocalize() {
+    release_track();
+    if (!searching_globally_) relocalize_ = true;
+  }
+  /// The MCL was last started over the whole map (its convergence is checked for ambiguity).
+  bool searching_globally() const { return searching_globally_; }
   /// The lidar endpoints of the bundle (check_bundle_s, check_scans; check_points of them), in the
   /// heading frame of the body at the last update: what a convergence check matches.
   std::vector<Vec3> recent_points() const {
@@ -169,6 +180,7 @@ class GlobalLocalizer {
   std::deque<BundleScan> bundle_;
   bool confirmed_ = false;
   bool searching_globally_ = false;  // the MCL was last started over the whole map
+  bool relocalize_ = false;          // start over the whole map at the next update
   double last_proposal_t_ = -1e300;
 };
 

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <deque>
+#include <limits>
 #include <vector>
 
 #include "dronument/estimation/pose_filter.hpp"
@@ -36,6 +37,9 @@ struct LocalEstimate {
   double eps_m2 = 0.0;
   int points = 0, target_points = 0, correspondences = 0, iterations = 0;
   double disagreement_m = 0.0;  ///< from the latest converged MCL estimate
+  /// Share of the bundle's points within fit_distance_m of the visible map at the fused pose,
+  /// before the ICP (NaN without points or target).
+  double fit = std::numeric_limits<double>::quiet_NaN();
   LocalStatus status = LocalStatus::kWaiting;
   IcpStatus icp_status = IcpStatus::kTooFewPoints;
 };
@@ -129,6 +133,11 @@ class Localizer {
   void update_target(const Pose4& guess);
   void rebuild_target(const Vec3& origin_map, const Vec3& normal_map);
   IcpResult align_bundle(const Pose4& odo_end, const Pose4& guess, LocalEstimate& le);
+  /// The share of the reference set within fit_distance_m of the target at `guess`.
+  double scan_fit(const Pose4& guess) const;
+  /// Divergence: a poor fit releases the held track; diverge_after of them in a row end the
+  /// track's claim to an unbroken known start.
+  void judge_fit(double fit);
   LocalStatus gate_icp(const IcpResult& res, const Pose4& guess, double t_end_s, double disagree_m,
                        double disagree_yaw);
   void conclude_icp(LocalEstimate& le);

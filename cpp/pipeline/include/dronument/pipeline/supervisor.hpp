@@ -33,6 +33,14 @@ struct SupervisorParams {
   double normal_radius_m = 0.15;  ///< neighbourhood of the target normals
   bool fused_feeds_navigator =
       true;  ///< the fused state (not raw MCL fixes) corrects the navigator
+  /// Divergence: the scan bundle is laid on the map at the fused pose before each ICP run; its
+  /// fit is the share of its points within fit_distance_m of the visible map. The fused state
+  /// is diverged after diverge_after fits in a row below min_fit while MCL does not confirm the
+  /// pose, until a fit reaches min_fit, MCL confirms the pose or the filter is reset. (A sparse
+  /// map fits poorly where it missed what the lidar sees: a poor fit alone is no divergence.)
+  double fit_distance_m = 0.3;
+  double min_fit = 0.5;
+  int diverge_after = 3;
 };
 
 /// Settings of the supervised stages that the supervisor's rules read.
@@ -44,7 +52,15 @@ struct SupervisedStages {
   int stuck_readings = 20;            ///< VerticalParams::stuck_readings
 };
 
-enum class FusedStatus { kUninitialized = 0, kGlobal = 1, kLocal = 2, kDeadReckoning = 3 };
+/// The fused state: not started, last corrected by MCL or by the local refinement, dead
+/// reckoning since, or diverged (the scans do not fit the map at the fused pose).
+enum class FusedStatus {
+  kUninitialized = 0,
+  kGlobal = 1,
+  kLocal = 2,
+  kDeadReckoning = 3,
+  kDiverged = 4
+};
 
 /// What the supervisor makes of one ICP result before the filter's own gate sees it.
 enum class IcpVerdict {
@@ -81,7 +97,7 @@ class Supervisor {
   static constexpr double kVerticalFresh_s = 2.0;
 
   /// Throws std::invalid_argument for negative intervals or distances, non-positive gates,
-  /// factors or cells, or reset_after < 1.
+  /// factors or cells, reset_after or diverge_after < 1, or min_fit outside [0, 1].
   explicit Supervisor(const SupervisorParams& params, const SupervisedStages& stages = {});
 
   // Scheduling.
@@ -125,6 +141,12 @@ class Supervisor {
   /// After kCompareWithMcl: the filter is reset when MCL sees the vehicle elsewhere.
   SupervisorAction compare_with_mcl(double distance_m, double yaw_rad) const;
 
+  /// Records the fit of the scans at the fused pose (NaN: nothing to judge, no change) and
+  /// whether a converged MCL estimate agrees with that pose (`confirmed`); returns true when the
+  /// fused state has just diverged.
+  bool fit_seen(double fit, bool confirmed = false);
+  bool diverged() const { return diverged_; }
+
   // Global localization.
   MclUse use_mcl(MclStatus status) const;
   /// Records an MCL fix the filter took (or was initialized with) or rejected, at `t_s`.
@@ -148,8 +170,9 @@ class Supervisor {
   void range_reading(double t_s, bool up, double range_m);
   bool range_stuck(bool up) const;
 
-  /// The fused state's status at `t_s`: local within kLocalFresh_s of an accepted ICP fix, else
-  /// global within kGlobalFresh_s of an MCL fix, else dead reckoning.
+  /// The fused state's status at `t_s`: diverged while the scans do not fit, else local within
+  /// kLocalFresh_s of an accepted ICP fix, else global within kGlobalFresh_s of an MCL fix, else
+  /// dead reckoning.
   FusedStatus fused_status(double t_s) const;
 
   int icp_failures() const { return local_failures_; }
@@ -164,6 +187,8 @@ class Supervisor {
   double last_local_ok_t_ = -1e300, last_global_ok_t_ = -1e300, last_vertical_ok_t_ = -1e300;
   int local_failures_ = 0, global_disagreements_ = 0;
   bool icp_holds_ = false;  // the last ICP result was accepted (MCL at global_interval_s)
+  int poor_fits_ = 0;       // fits below min_fit in a row
+  bool diverged_ = false;
   Vec3 target_origin_ = Vec3::Constant(1e300);
   Vec3 target_normal_ = Vec3::UnitZ();
   float stuck_value_[2] = {-1.0f, -1.0f};
