@@ -1025,3 +1025,46 @@ def mission_fly(
 
 if __name__ == "__main__":
     app()
+
+
+@app.command("error-budget")
+def error_budget_command(
+    output: Path = typer.Option(..., "-o", "--output", help="Folder for budget.json/.md/.png."),
+    trials: str = typer.Option("1,2,3", help="Comma-separated paper trials to fly."),
+    seed: int = typer.Option(0, help="Seed of the procedural church and of the error draws."),
+) -> None:
+    """Fly the paper's trials in the default church with each error source of a real deployment
+    (lidar miscalibration, time offsets and jitter, survey registration error, moved pews, IMU
+    vibration) at three sizes, one at a time and then all at once; the localizer assumes the
+    nominal set-up. Writes DIR/budget.json (every case and trial), DIR/budget.md and
+    DIR/budget.png."""
+    import json
+
+    from dronument.eval.error_budget import budget_figure, budget_table_markdown, error_budget
+    from dronument.eval.experiments import church_survey_map
+    from dronument.sim.world import ChurchParams, church
+
+    try:
+        numbers = [int(t) for t in trials.split(",") if t.strip()]
+        if not numbers or any(n not in (1, 2, 3) for n in numbers):
+            raise ValueError(f"--trials must name paper trials 1, 2 or 3, got {trials!r}")
+    except ValueError as error:
+        _fail(error)
+    world = church(ChurchParams(seed=seed))
+    lmap = church_survey_map(world)
+    rows = error_budget(world, lmap, trials=tuple(numbers), seed=seed)
+    output.mkdir(parents=True, exist_ok=True)
+    command = f"dronument error-budget -o {output} --trials {trials} --seed {seed}"
+    (output / "budget.json").write_text(json.dumps({"command": command, "rows": rows}, indent=1))
+    table = budget_table_markdown(rows)
+    (output / "budget.md").write_text(
+        f"# Error budget\n\nMade by `{command}`: fused errors, means over trials {trials}.\n\n"
+        + table
+    )
+    import matplotlib.pyplot as plt
+
+    fig = budget_figure(rows)
+    fig.savefig(output / "budget.png", dpi=100)
+    plt.close(fig)
+    typer.echo(table)
+    typer.echo(f"written to {output.resolve()}")

@@ -40,11 +40,18 @@ def test_demo_writes_the_report_with_the_numbers_the_tests_measure(tmp_path, pap
     fused1 = metrics["trials"][0]["stages"]["fused"]
     assert f"{fused1['rmse_translation_m']:.3f} (0.179)" in report  # ours beside the paper's
     assert "| RMSE absolute orientation [deg] |" in report and "From an unknown start" in report
-    for name in ("paths", "trial1", "trial2", "trial3", "global_start", "nees_fused", "nees_local"):
+    names = ("paths", "trial1", "trial2", "trial3", "global_start", "nees_fused", "nees_local")
+    for name in (*names, "error_budget"):
         png = (out / f"{name}.png").read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000, name
         assert f"]({name}.png)" in report
     assert metrics["global_start"]["held_within_0.3_m_after_s"] is not None
+    # The error budget: the plain case (trial 1 as tested), each source once, all at once.
+    budget = metrics["error_budget"]
+    assert [r["source"] for r in budget][:2] == ["none", "lidar_yaw_deg"] and len(budget) == 10
+    plain = paper_runs[1].metrics.stages["fused"].rmse_translation_m
+    assert budget[0]["rmse_translation_m"] == pytest.approx(plain, rel=1e-9)
+    assert "## Error budget" in report and "the paper's real flights" in report
     assert "report:" in result.output and "fused RMSE" in result.output
 
 

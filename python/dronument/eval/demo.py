@@ -62,18 +62,29 @@ def run(
     trials: tuple[int, ...] = (1, 2, 3),
     global_start: bool = True,
     progress: bool = True,
+    error_budget: bool = True,
 ) -> DemoResult:
-    """Run the demo into `output_dir` (created); `seed` is the procedural church's."""
+    """Run the demo into `output_dir` (created); `seed` is the procedural church's. With
+    `error_budget`, the first trial is flown again with each real-world error source at a
+    typical size (`dronument.eval.error_budget`; `dronument error-budget` runs every size on
+    every trial)."""
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     steps = tqdm(
-        total=2 + len(trials) + int(global_start), desc="demo", unit="step", disable=not progress
+        total=2 + len(trials) + int(global_start) + int(error_budget),
+        desc="demo",
+        unit="step",
+        disable=not progress,
     )
     params, world, lmap, map_s = _map_step(seed, steps)
     runs, figures = _tracking_trials(world, lmap, trials, output_dir, steps)
     global_info: dict[str, Any] = {}
     if global_start:
         global_info, figure = _global_start_trial(world, lmap, trials[0], output_dir, steps)
+        figures.append(figure)
+    budget: list[dict[str, Any]] = []
+    if error_budget:
+        budget, figure = _error_budget_step(world, lmap, trials[0], output_dir, steps)
         figures.append(figure)
     steps.set_postfix_str("figures and report")
     figures = [_paths_figure(lmap, runs, output_dir), *figures, *_nees_figures(runs, output_dir)]
@@ -83,7 +94,7 @@ def run(
     metrics = [r.metrics for r in runs.values()]
     setup = _setup(params, lmap, map_s, localize_s, flight_s)
     metrics_path, report = _write_metrics_and_report(
-        output_dir, metrics, runs, realtime_factor, setup, global_info, figures
+        output_dir, metrics, runs, realtime_factor, setup, global_info, figures, budget
     )
     steps.update()
     steps.close()
@@ -160,6 +171,21 @@ def _global_start_trial(
     return global_info, figure
 
 
+def _error_budget_step(world, lmap, trial: int, output_dir: Path, steps):
+    """Trial `trial` with each error source at its middle size, and with all of them."""
+    from dronument.eval.error_budget import DEFAULT_GRID, budget_figure, error_budget
+
+    steps.set_postfix_str("error budget")
+    grid = tuple(
+        (name, (sizes[len(sizes) // 2],), unit, label) for name, sizes, unit, label in DEFAULT_GRID
+    )
+    rows = error_budget(world, lmap, grid, trials=(trial,), progress=False)
+    fig = budget_figure(rows, f"Error budget, trial {trial}: one real-world error source at a time")
+    path = _save(fig, output_dir / "error_budget.png")
+    steps.update()
+    return rows, path
+
+
 def _stages_after_fix(g: TrialRun, fix_s: float | None) -> dict[str, Any]:
     """Each stage's metrics from the first global fix on (none without a fix)."""
     if fix_s is None:
@@ -229,6 +255,7 @@ def _write_metrics_and_report(
     setup: dict,
     global_info: dict,
     figures: list[Path],
+    budget: list[dict[str, Any]],
 ) -> tuple[Path, Path]:
     """OUTPUT_DIR/metrics.json and OUTPUT_DIR/report.md."""
     metrics_path = write_metrics(
@@ -238,10 +265,11 @@ def _write_metrics_and_report(
         setup=setup,
         global_start=global_info,
         paper=PAPER_TABLE,
+        error_budget=budget,
     )
     report = output_dir / "report.md"
     report.write_text(
-        _report(metrics, runs, realtime_factor, setup, global_info, figures, output_dir)
+        _report(metrics, runs, realtime_factor, setup, global_info, figures, output_dir, budget)
     )
     return metrics_path, report
 
@@ -254,6 +282,7 @@ def _report(
     global_info: dict,
     figures: list[Path],
     output_dir: Path,
+    budget: list[dict[str, Any]],
 ) -> str:
     lines = [
         *_intro_lines(setup),
@@ -261,6 +290,7 @@ def _report(
         *_speed_lines(runs, realtime_factor, setup),
         *_figure_lines(figures, output_dir),
         *_global_start_lines(global_info),
+        *_budget_lines(budget),
         *_REPRODUCE_LINES,
     ]
     return "\n".join(lines)
@@ -334,7 +364,44 @@ _CAPTIONS = {
     "global_start.png": "Trial 1 again, from an unknown start: MCL must first find the vehicle.",
     "nees_fused.png": "Consistency of the fused state: NEES (4 DoF) against the chi-square band.",
     "nees_local.png": "Consistency of the ICP covariance: NEES (3 DoF) of the accepted results.",
+    "error_budget.png": "Error budget: the fused error of trial 1 with each real-world error "
+    "source alone (blue) and all at once (purple), beside the plain simulation (dashed) and the "
+    "paper's real flights (red).",
 }
+
+
+def _budget_lines(budget: list[dict[str, Any]]) -> list[str]:
+    """The error budget's table and what it says."""
+    if not budget:
+        return []
+    from dronument.eval.error_budget import budget_table_markdown
+
+    trial = budget[0]["trials"][0]["trial"]
+    ranked = sorted(
+        (r for r in budget if r["source"] not in ("none", "combined")),
+        key=lambda r: -r["rmse_translation_m"],
+    )
+    combined = next((r for r in budget if r["source"] == "combined"), None)
+    lines = [
+        "",
+        "## Error budget",
+        "",
+        f"Trial {trial} flown again with one error source of a real deployment at a typical "
+        "size; the localizer assumes the nominal set-up throughout (see "
+        "`dronument.eval.error_budget`; `dronument error-budget -o DIR` runs three sizes of each "
+        "on every trial). Fused errors:",
+        "",
+        budget_table_markdown(budget),
+        f"Largest alone: {ranked[0]['label']} ({ranked[0]['rmse_translation_m']:.3f} m)"
+        + (
+            f"; all at once: {combined['rmse_translation_m']:.3f} m, against the paper's "
+            "0.140-0.230 m on its real flights."
+            if combined
+            else "."
+        ),
+        "",
+    ]
+    return lines
 
 
 def _figure_lines(figures: list[Path], output_dir: Path) -> list[str]:
