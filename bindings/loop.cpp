@@ -100,7 +100,8 @@ void define_loop(py::module_& m) {
       .value("battery_sag", FaultKind::kBatterySag)
       .value("motor_loss", FaultKind::kMotorLoss)
       .value("reference_runaway", FaultKind::kReferenceRunaway)
-      .value("stream_rate_drop", FaultKind::kStreamRateDrop);
+      .value("stream_rate_drop", FaultKind::kStreamRateDrop)
+      .value("false_fix", FaultKind::kFalseFix);
   py::enum_<SensorStream>(m, "SensorStream")
       .value("lidar", SensorStream::kLidar)
       .value("imu", SensorStream::kImu)
@@ -204,6 +205,7 @@ void define_loop(py::module_& m) {
       .def_property_readonly("flown_set_point",
                              [](const ClosedLoop& l) { return Vec3(l.flown_set_point()); })
       .def_property_readonly("set_point_limited", &ClosedLoop::set_point_limited)
+      .def_property_readonly("landing_replans", &ClosedLoop::landing_replans)
       .def_property_readonly("landing_spot_map",
                              [](const ClosedLoop& l) { return Vec3(l.landing_spot_map()); })
       .def_property_readonly("desired_t_end_s",

@@ -361,6 +361,42 @@ TEST(SafetySupervisor, MclAmbiguousWarnsAndLostLandsAfterASecond) {
   EXPECT_EQ(f.supervisor.status().action, A::kLand);
 }
 
+TEST(SafetySupervisor, ADivergedEstimateWarnsAndLandsWithoutPositionIfItStaysDiverged) {
+  // Recovered within the grace time: a warning only, cleared with the flag.
+  Flight brief;
+  brief.in.estimate_diverged = true;
+  EXPECT_EQ(brief.step().action, A::kWarn);
+  EXPECT_TRUE(has_cause(brief.supervisor.status(), SafetyCheck::kEstimateDiverged));
+  EXPECT_EQ(brief.run(1.5).action, A::kWarn);
+  brief.in.estimate_diverged = false;
+  EXPECT_EQ(brief.step().action, A::kNone);
+  // Diverged for diverged_s (2 s): the position is not to be trusted.
+  Flight f;
+  f.in.estimate_diverged = true;
+  const double onset = f.t();
+  const double landed = f.until_not(A::kWarn, 3.0);
+  EXPECT_NEAR(landed - onset, 2.0, 1e-9);
+  EXPECT_EQ(f.supervisor.status().action, A::kFailsafeLand);
+  EXPECT_TRUE(has_cause(f.supervisor.status(), SafetyCheck::kEstimateDiverged));
+  // An MCL estimate far from a state flagged diverged is the recovery: a warning, and the
+  // diverged rule's clock keeps running.
+  Flight recovering;
+  recovering.in.estimate_diverged = true;
+  recovering.in.mcl_fused_disagreement_m = 3.0;
+  EXPECT_EQ(recovering.step().action, A::kWarn);
+  EXPECT_TRUE(has_cause(recovering.supervisor.status(), SafetyCheck::kDisagreement));
+  recovering.in.estimate_diverged = false;  // not flagged: the position is not to be trusted
+  EXPECT_EQ(recovering.step().action, A::kFailsafeLand);
+  // The reaction is a setting.
+  SafetyParams p;
+  p.diverged_s = 0.5;
+  p.diverged_action = A::kLand;
+  Flight quick(p);
+  quick.in.estimate_diverged = true;
+  EXPECT_NEAR(quick.until_not(A::kWarn, 3.0), 0.5, 1e-9);
+  EXPECT_EQ(quick.supervisor.status().action, A::kLand);
+}
+
 TEST(SafetySupervisor, RunsOfRejectedIcpResults) {
   Flight f;
   f.in.icp_rejected_run = 4;

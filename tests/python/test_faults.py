@@ -147,6 +147,35 @@ def test_a_scenario_gets_its_expected_reaction(church_world, church_lmap, defaul
         assert row["reaction"] in ("none", "warn") and row["height_error_max_m"] < 0.1
 
 
+def test_a_false_fix_in_the_localizer_is_flagged_diverged_and_recovered(church_world, church_lmap):
+    # Every stage of the localizer takes a fix 1 m off (below the position-error landing): the
+    # MCL agrees with the fused state, so only the fit of the scans can show it.
+    fault = Fault("false_fix", onset_s=14.0, size=1.0, direction=(1.0, 1.0, 0.0))
+    scenario = Scenario("false_fix", fault, "warn", ("estimate_diverged",), 1.0)
+    run = fly_scenario(church_world, church_lmap, scenario, seed=0)
+    row = run.row
+    assert row["detected"] and row["detection_latency_s"] < 1.0, row
+    assert row["correct"] and row["reaction"] == "warn" and not row["collision"], row
+    r = run.result
+    after = r.t_s >= run.onset_t_s
+    status = np.array(r.fused_status_names())
+    diverged = r.t_s[after & (status == "diverged")] - run.onset_t_s
+    assert 0.0 < diverged.min() < 1.0 and diverged.max() < 2.0  # within the supervisor's grace
+    assert np.nanmax(r.fused_error_m[after][:10]) > 0.9  # the fix was false
+    assert np.nanmax(r.fused_error_m[r.t_s > run.onset_t_s + 3.0]) < 0.3  # and is undone
+
+
+def test_a_landing_is_laid_out_again_when_the_estimate_jumps(church_world, church_lmap):
+    # A false fix 2 m off: the position error lands the vehicle at once, from the false
+    # position; the localizer recovers during the descent, and the landing is laid out again
+    # from the recovered estimate (laid out only once, this landing crossed a pew).
+    fault = Fault("false_fix", onset_s=14.0, size=2.0, direction=(0.0052, -1.0, 0.0))
+    scenario = Scenario("false_fix_2m", fault, "land", ("position_error",), 0.5)
+    row = fly_scenario(church_world, church_lmap, scenario, seed=12).row
+    assert row["reaction"] == "land" and row["landing_replans"] >= 1, row
+    assert not row["collision"] and row["end"] == "touchdown", row
+
+
 def test_a_nominal_flight_has_no_false_alarm_and_the_summary_counts(church_world, church_lmap):
     nominal = Scenario("nominal", None, trial=2, gust_mps=2.0)
     row = fly_scenario(church_world, church_lmap, nominal, seed=3).row

@@ -181,6 +181,12 @@ def test_sensors_mcl_battery_and_obstacles():
     g = Flight()
     g.set(mcl=MclHealth.AMBIGUOUS)
     assert g.step().has(SafetyCheck.MCL_AMBIGUOUS)
+    d = Flight(SafetySettings(diverged_s=1.0, diverged_action="land"))
+    d.set(estimate_diverged=True)
+    warned = d.step()
+    assert warned.action == SafetyAction.WARN and warned.has(SafetyCheck.ESTIMATE_DIVERGED)
+    assert d.run(0.99).action == SafetyAction.WARN  # t = 0.99 s
+    assert d.step().action == SafetyAction.LAND  # t = 1 s: diverged_s
     h = Flight()
     h.set(height_above_ground_m=4.0, distance_to_takeoff_m=20.0)
     h.set(battery=replace(h.inputs.battery, remaining_time_s=57.0))

@@ -241,6 +241,7 @@ bool ClosedLoop::step() {
     if (seen->frozen) readings->stamp_s.resize(0), readings->range_m.resize(0);
   }
   feed(messages);
+  if (!faults_.empty()) apply_false_fixes();
   estimate_map_ = estimate_from(localizer_, gyro_mean_, t_s_, estimate_map_);
   return true;
 }

@@ -32,6 +32,8 @@ const char* name(FaultKind kind) {
       return "reference_runaway";
     case FaultKind::kStreamRateDrop:
       return "stream_rate_drop";
+    case FaultKind::kFalseFix:
+      return "false_fix";
   }
   return "unknown";
 }
@@ -60,6 +62,7 @@ void validate(const FaultDrill& f) {
   switch (f.kind) {
     case FaultKind::kEstimateDrift:
     case FaultKind::kEstimateJump:
+    case FaultKind::kFalseFix:
     case FaultKind::kReferenceRunaway:
       require(f.direction.allFinite() && f.direction.norm() > 1e-9,
               who + "direction must be a finite non-zero vector");

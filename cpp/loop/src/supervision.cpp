@@ -19,6 +19,9 @@ namespace {
 
 constexpr double kHoldHorizonS = 3600.0;
 constexpr double kFailsafeBrakeMps2 = 3.0;  // the failsafe landing's horizontal braking limit
+// An estimate that moves this far in one cycle beyond its velocity (a reset of the localizer, a
+// height read from another surface) lays a landing out again.
+constexpr double kLandingReplanJumpM = 0.3;
 
 // The newest message of a row-per-message stream (a scan, a depth image) as doubles.
 std::vector<double> last_row(const FloatRows& rows) {
@@ -270,6 +273,7 @@ SafetyInputs ClosedLoop::safety_inputs(const StateEstimate& e) const {
              : s == MclStatus::kSearching || s == MclStatus::kAmbiguous ? MclHealth::kAmbiguous
                                                                         : MclHealth::kOk;
   }
+  in.estimate_diverged = localizer_.supervisor().diverged();
   for (auto it = localizer_.local().rbegin();
        it != localizer_.local().rend() && it->status == LocalStatus::kRejected; ++it)
     ++in.icp_rejected_run;
@@ -351,6 +355,13 @@ SafetyInputs ClosedLoop::safety_inputs(const StateEstimate& e) const {
 
 bool ClosedLoop::supervise(const StateEstimate& estimate) {
   if (link_up_) last_heartbeat_s_ = t_s_;
+  // How far the estimate moved since the last cycle beyond its own velocity (a reset of the
+  // localizer shows here).
+  const double jump_m =
+      (estimate.p_world - supervised_p_ - supervised_v_ * (t_s_ - supervised_t_)).norm();
+  supervised_p_ = estimate.p_world;
+  supervised_v_ = estimate.v_world;
+  supervised_t_ = t_s_;
   const SafetyInputs in = safety_inputs(estimate);
   obstacle_m_ = in.obstacle_distance_m;
   disagreement_m_ = in.mcl_fused_disagreement_m;
@@ -381,6 +392,13 @@ bool ClosedLoop::supervise(const StateEstimate& estimate) {
     replaced = true;
   }
   have_set_point_ = false;
+  if (status.action == reaction_ && reaction_ == SafetyAction::kLand &&
+      jump_m > kLandingReplanJumpM && phase_ == FlightPhase::kFlying) {
+    // The landing was laid out from where the vehicle was thought to be: lay it out again
+    // from where the estimate now puts it, the spot checked again under it.
+    replan_landing(estimate);
+    return true;
+  }
   if (status.action == reaction_ || status.action < SafetyAction::kHold) return replaced;
   react(status.action, estimate);
   return true;
@@ -523,11 +541,24 @@ void ClosedLoop::replace_desired(Trajectory desired) {
 // return flies the desired trajectory flown so far backwards and lands at its start; land
 // descends in place through the floor until the touchdown; a failsafe landing flies level
 // without position feedback; disarm stops the motors.
+double ClosedLoop::landing_bottom_map() const {
+  const double floor_map = params_.floor_height_world_m - params_.map_origin_world_m.z();
+  return (std::isfinite(floor_map) ? floor_map : rest_z_map_) - 0.3;
+}
+
+void ClosedLoop::replan_landing(const StateEstimate& estimate) {
+  if (!estimate.p_world.allFinite()) return;
+  const Vec3 from = estimate.p_world;
+  landing_spot_map_ = landing_spot(from);
+  replace_desired(landing_path(t_s_, from, landing_spot_map_, landing_bottom_map(),
+                               params_.safety.land_speed_mps, reference_.heading_rad));
+  ++landing_replans_;
+}
+
 void ClosedLoop::react(SafetyAction action, const StateEstimate& estimate) {
   reaction_ = action;
   const double yaw = reference_.heading_rad;
-  const double floor_map = params_.floor_height_world_m - params_.map_origin_world_m.z();
-  const double bottom = (std::isfinite(floor_map) ? floor_map : rest_z_map_) - 0.3;
+  const double bottom = landing_bottom_map();
   const double land_speed = params_.safety.land_speed_mps;
   switch (action) {
     case SafetyAction::kHold:
@@ -722,6 +753,17 @@ void ClosedLoop::apply_faults() {
   for (int k = 0; k < params_.vehicle.rotor_count; ++k)
     if (vehicle_.rotor_efficiency()[k] != efficiency[k])
       vehicle_.set_rotor_efficiency(k, efficiency[k]);
+}
+
+// A false fix is taken once, at its onset, between the localizer's messages and the estimate
+// formed from its outputs.
+void ClosedLoop::apply_false_fixes() {
+  for (size_t i = 0; i < faults_.size(); ++i) {
+    const FaultDrill& f = faults_[i];
+    if (f.kind != FaultKind::kFalseFix || !f.active(t_s_) || fault_started_[i]) continue;
+    fault_started_[i] = 1;
+    localizer_.take_false_fix(f.direction * f.size);
+  }
 }
 
 void ClosedLoop::fault_estimate(StateEstimate& e) const {

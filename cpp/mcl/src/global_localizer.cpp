@@ -347,6 +347,18 @@ void GlobalLocalizer::hold_track(double t_s, const Pose4& pose, const Eigen::Vec
   track_sigma_ = sigma;
 }
 
+void GlobalLocalizer::take_false_fix(const Vec3& dp_map) {
+  require(dp_map.allFinite(), "false fix: the displacement must be finite");
+  if (navigator_.initialized()) navigator_.shift(dp_map);
+  if (mcl_started_ && mcl_.size() > 0) {
+    Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> rows = mcl_.particles();
+    rows.leftCols<3>().rowwise() += dp_map.transpose();
+    mcl_.set_particles(rows);
+  }
+  track_pose_.p += dp_map;
+  if (!estimates_.empty()) estimates_.back().mcl.pose.p += dp_map;  // the false fix itself
+}
+
 void GlobalLocalizer::correct_navigator(const Pose4& now, const Mat3& cov, double var_yaw) {
   if (external_odometry_) return;  // odometry is relative motion: there is no navigator to correct
   if (!now.p.allFinite() || !std::isfinite(now.yaw) || !cov.allFinite() || !std::isfinite(var_yaw))

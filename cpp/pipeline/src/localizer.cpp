@@ -199,6 +199,20 @@ bool Localizer::correct_with_global(const Pose4& now, const Eigen::Matrix4d& R) 
                                params_.supervisor.mcl_gate);
 }
 
+void Localizer::take_false_fix(const Vec3& dp_map) {
+  require(dp_map.allFinite(), "false fix: the displacement must be finite");
+  global_.take_false_fix(dp_map);
+  if (filter_.initialized()) {
+    Pose4 pose = filter_.pose();
+    pose.p += dp_map;
+    filter_.init(filter_.t_s(), pose, filter_.covariance());
+  }
+  last_global_.p += dp_map;
+  // The newest estimate of each stage is the false fix.
+  if (!local_.empty()) local_.back().pose.head<2>() += dp_map.head<2>();
+  if (!fused_.empty()) fused_.back().pose.p += dp_map;
+}
+
 void Localizer::reset_to_global(double t_s) {
   track_from_known_start_ = false;
   if (have_global_) {
@@ -462,6 +476,10 @@ void Localizer::estimate_vertical(double t_s) {
                                   g.offset_up, g.axis_up, r_up, gated, &surface_);
   if (res.status == VerticalStatus::kPropagated && supervisor_.vertical_reacquire_due(t_s))
     res = reacquire_z(g, r_down, r_up, res);
+  // The height is read off the map's surfaces under the fused position: under a diverged one
+  // they are another place's (a pew for the floor, another span of the vault), so the filter
+  // keeps the height it has until the state is trusted again.
+  if (supervisor_.diverged()) res.status = VerticalStatus::kPropagated;
   ve.z_m = res.z_m;
   ve.status = res.status;
   ve.obstacle_below = res.obstacle_below;

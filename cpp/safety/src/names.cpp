@@ -48,7 +48,8 @@ const char* name(SafetyCheck check) {
                                       "battery_low",         "battery_critical",  "battery_sag",
                                       "battery_return_time", "battery_land_time", "safety_area",
                                       "height_limit",        "obstacle",          "operator_link",
-                                      "operator_command",    "touchdown",         "sensor_blank"};
+                                      "operator_command",    "touchdown",         "sensor_blank",
+                                      "estimate_diverged"};
   return lookup(names, check);
 }
 

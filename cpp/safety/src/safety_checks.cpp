@@ -111,6 +111,13 @@ void SafetySupervisor::check_estimation(double t_s, const SafetyInputs& in,
     add(out, SafetyCheck::kMclLost, p.mcl_lost_action,
         describe("MCL lost for", t_s - mcl_lost_.since_s, ">=", p.mcl_lost_s, "s"));
   }
+  if (diverged_.update(in.estimate_diverged, t_s, p.diverged_s)) {
+    add(out, SafetyCheck::kEstimateDiverged, p.diverged_action,
+        describe("fused state diverged for", t_s - diverged_.since_s, ">=", p.diverged_s, "s"));
+  } else if (in.estimate_diverged) {
+    add(out, SafetyCheck::kEstimateDiverged, SafetyAction::kWarn,
+        "fused state diverged (the scans do not fit the map there)");
+  }
   if (in.icp_rejected_run >= p.icp_rejected_warn) {
     const bool land = in.icp_rejected_run >= p.icp_rejected_land;
     add(out, SafetyCheck::kIcpRejected, land ? SafetyAction::kLand : SafetyAction::kWarn,
@@ -135,7 +142,9 @@ void SafetySupervisor::check_estimation(double t_s, const SafetyInputs& in,
   }
   const double gap = in.mcl_fused_disagreement_m;
   if (above(gap, p.disagreement_warn_m)) {
-    const bool land = above(gap, p.disagreement_land_m);
+    // A fused state flagged diverged is the localizer's own finding: an MCL estimate elsewhere
+    // is its recovery under way, and the diverged rule bounds how long that may take.
+    const bool land = above(gap, p.disagreement_land_m) && !in.estimate_diverged;
     add(out, SafetyCheck::kDisagreement, land ? p.disagreement_action : SafetyAction::kWarn,
         describe("MCL against fused", gap, ">",
                  land ? p.disagreement_land_m : p.disagreement_warn_m, "m"));

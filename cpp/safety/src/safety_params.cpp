@@ -46,6 +46,8 @@ void validate(const SafetyParams& p) {
   require_positive(p.estimate_timeout_s, "estimate_timeout_s");
   require_non_negative(p.mcl_lost_s, "mcl_lost_s");
   require_reaction(p.mcl_lost_action, "mcl_lost_action");
+  require_non_negative(p.diverged_s, "diverged_s");
+  require_reaction(p.diverged_action, "diverged_action");
   require(p.icp_rejected_warn > 0, "icp_rejected_warn must be a positive count");
   require(p.icp_rejected_land >= p.icp_rejected_warn,
           "icp_rejected_land must not be below icp_rejected_warn");

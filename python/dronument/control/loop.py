@@ -77,6 +77,7 @@ class FaultKind(LabelledEnum):
     MOTOR_LOSS = 8  # rotor `rotor` loses `size` (0..1) of its thrust
     REFERENCE_RUNAWAY = 9  # the desired trajectory runs off along `direction` at `size` m/s
     STREAM_RATE_DROP = 10  # the stream delivers only a `size` (0..1) share of its messages
+    FALSE_FIX = 11  # the localizer itself jumps `size` m along `direction` (a false fix)
 
 
 class SensorStream(LabelledEnum):
@@ -483,6 +484,12 @@ class ClosedLoop:
         vehicle when the map knows the column there to be clear for the guard, else the nearest
         clear spot within 2 m; a failsafe landing's is where it began."""
         return np.asarray(self._loop.landing_spot_map)
+
+    @property
+    def landing_replans(self) -> int:
+        """How often a controlled landing was laid out again, over a spot checked again, because
+        the estimate jumped (a reset of the localizer) while it was under way."""
+        return int(self._loop.landing_replans)
 
     @property
     def set_point_limited(self) -> bool:

@@ -17,7 +17,7 @@ A spec is YAML (the default ships with the package, ``dronument/eval/data/faults
 
 Fault kinds: those of `FaultKind` (stream_loss, stream_freeze, stream_blank, stream_rate_drop,
 estimate_drift, estimate_jump, estimate_nan, covariance_growth, battery_sag, motor_loss,
-reference_runaway)
+reference_runaway, false_fix)
 and five that act on the flight around the loop: ``operator_command`` (the operator sends
 `command` at the onset), ``link_loss`` (the operator link goes silent), ``battery_soc`` (the
 pack starts at state of charge `size`), ``geofence`` (the height limit is set `size` m above
@@ -33,7 +33,8 @@ expected reaction to enforcing it (0 within the 10 ms cycle), the time to safe (
 landings and returns, the vehicle at rest for holds), the landing error of in-place landings
 (touchdown against the true position at the reaction, or against the clear spot a controlled
 landing moved to when the map shows furniture under the vehicle; the move is
-`landing_moved_m`), the least clearance of the true path
+`landing_moved_m`; `landing_replans`: how often a controlled landing was laid out again after
+the estimate jumped), the least clearance of the true path
 from the mapped surfaces (guard radius off, evaluation only) and collisions."""
 
 from __future__ import annotations
@@ -334,6 +335,7 @@ def fly_scenario(world: World, lmap: LocalizationMap, scenario: Scenario, seed: 
                 loop.operator_link(True)
     result = loop.run(until_s=end)
     row = evaluate_run(scenario, seed, result, onset, lmap, loop.landing_spot_map)
+    row["landing_replans"] = loop.landing_replans
     return FaultRun(scenario, seed, result, onset, row)
 
 

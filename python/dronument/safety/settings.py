@@ -43,6 +43,8 @@ class SafetySettings:
     estimate_timeout_s: float = 0.1
     mcl_lost_s: float = 1.0
     mcl_lost_action: str = "land"
+    diverged_s: float = 2.0  # a fused state diverged this long: `diverged_action`
+    diverged_action: str = "failsafe_land"
     icp_rejected_warn: int = 5
     icp_rejected_land: int = 20
     innovation_land_m: float = 1.5

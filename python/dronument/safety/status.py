@@ -71,6 +71,7 @@ class SafetyCheck(LabelledEnum):
     OPERATOR_COMMAND = 24
     TOUCHDOWN = 25
     SENSOR_BLANK = 26  # a message without valid values (depth-camera blackout)
+    ESTIMATE_DIVERGED = 27  # the localizer flags its fused state diverged
 
 
 class MclHealth(LabelledEnum):

@@ -65,6 +65,7 @@ class SafetyInputs:
     estimate_time_s: float = 0.0
     estimate_valid: bool = True
     mcl: MclHealth = MclHealth.OK
+    estimate_diverged: bool = False  # the localizer flags its fused state diverged
     icp_rejected_run: int = 0
     innovation_m: float = 0.0
     innovation_heading_rad: float = 0.0

@@ -41,6 +41,8 @@ class InertialNavigator {
   /// (velocity turned with it), with new 1-sigma uncertainties of position and heading: how a
   /// global fix re-anchors dead reckoning that ran in its own frame.
   void reanchor(const Vec3& p_world, double yaw_rad, double sigma_p_m, double sigma_yaw_rad);
+  /// Moves the position by `dp_world`, everything else kept (a fault drill's false fix).
+  void shift(const Vec3& dp_world) { p_ += dp_world; }
 
   /// Propagates to `t_s` with the mean gyro (rad/s) and specific force (m/s^2) of the IMUs.
   /// Throws std::invalid_argument if time goes backwards or a reading is not finite.

@@ -235,6 +235,8 @@ class ClosedLoop {
   /// when the map knows the guard's column there to be clear, else the nearest clear spot
   /// within 2 m; a failsafe landing's is where it began.
   const Vec3& landing_spot_map() const { return landing_spot_map_; }
+  /// How often a controlled landing was laid out again after the estimate jumped.
+  int landing_replans() const { return landing_replans_; }
   /// The semi-autonomous filter: walking the straight way from `from` to `to` (5 cm steps),
   /// the first point where a mapped surface comes within the guard's radius plus
   /// `obstacle_margin_m` and closer than it is at `from`, or six or more points of the newest depth
@@ -266,6 +268,9 @@ class ClosedLoop {
   /// Steps the supervisor; true when a new reaction replaced the reference stage.
   bool supervise(const StateEstimate& estimate);
   void react(SafetyAction action, const StateEstimate& estimate);
+  /// A controlled landing laid out again from `estimate` (after the estimate jumped).
+  void replan_landing(const StateEstimate& estimate);
+  double landing_bottom_map() const;  ///< where a landing's descent ends (through the floor)
   /// The supervisor's mode changed (takeover, resume): what the loop flies follows it.
   bool follow_mode(FlightMode mode, const StateEstimate& estimate);
   bool depth_blocked(const Vec3& p_map) const;
@@ -276,6 +281,7 @@ class ClosedLoop {
   void mission_at(double t_s, Vec3& p, Vec3& v, Vec3& a, double& yaw) const;
   /// The faults acting on the vehicle, the battery and the desired trajectory at this step.
   void apply_faults();
+  void apply_false_fixes();
   void fault_estimate(StateEstimate& estimate) const;
   /// The obstacle check's distance ahead (see ClosedLoopRecord::obstacle_distance_m).
   double obstacle_distance(const StateEstimate& estimate) const;
@@ -316,6 +322,9 @@ class ClosedLoop {
   Vec3 flown_set_point_ = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
   bool set_point_limited_ = false;
   Vec3 landing_spot_map_ = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
+  Vec3 supervised_p_ = Vec3::Zero(), supervised_v_ = Vec3::Zero();  // the last cycle's estimate
+  double supervised_t_ = 0.0;
+  int landing_replans_ = 0;
   FlightMode mode_seen_ = FlightMode::kAutonomous;
   bool link_up_ = true;
   double last_heartbeat_s_ = 0.0;

@@ -27,6 +27,9 @@ enum class FaultKind : int {
   /// where the reference is (a planner's or an operator's wrong set-point)
   kReferenceRunaway = 9,
   kStreamRateDrop = 10,  ///< the stream delivers only a `size` (0..1) share of its messages
+  /// A false fix inside the localizer: at the onset its fused state, navigator and MCL particles
+  /// all jump `size` m along `direction` (unlike kEstimateJump, which the localizer never sees)
+  kFalseFix = 11,
 };
 
 enum class SensorStream : int { kLidar = 0, kImu = 1, kRangeDown = 2, kRangeUp = 3, kDepth = 4 };

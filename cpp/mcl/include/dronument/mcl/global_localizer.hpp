@@ -120,6 +120,9 @@ class GlobalLocalizer {
   /// The local refinement no longer holds the pose (the scans do not fit the map there): a
   /// lost MCL searches the whole map.
   void release_track() { track_t_ = -1e300; }
+  /// Fault drill: the navigator, the particles, a held track and the newest estimate all move
+  /// by `dp_map`, as though that estimate had been a false fix; only the scans can show it.
+  void take_false_fix(const Vec3& dp_map);
   /// Starts the MCL over the whole map again at its next update (the pose it tracks, or the
   /// one it searches around, no longer fits the scans), unless it already searches globally.
   void relocalize() {

@@ -97,6 +97,10 @@ class Localizer {
   const std::vector<double>& last_weights() const { return weights_; }
   /// The gating and reset rules and their state (times, failure counts).
   const Supervisor& supervisor() const { return supervisor_; }
+  /// Fault drill: every stage (the fused filter, the navigator, the MCL particles, each stage's
+  /// newest estimate) moves by `dp_map` at once, a false relocalization taken by all of them.
+  /// Only the scans can show it.
+  void take_false_fix(const Vec3& dp_map);
 
  private:
   struct Scan {

@@ -33,6 +33,10 @@ struct SafetyParams {
   double estimate_timeout_s = 0.1;  ///< estimate older than this, or invalid: failsafe landing
   double mcl_lost_s = 1.0;          ///< MCL lost for this long: `mcl_lost_action`
   SafetyAction mcl_lost_action = SafetyAction::kLand;
+  /// A fused state flagged diverged warns at once; still diverged after this long, the
+  /// localizer has not recovered and the position is not to be trusted: `diverged_action`.
+  double diverged_s = 2.0;
+  SafetyAction diverged_action = SafetyAction::kFailsafeLand;
   int icp_rejected_warn = 5;   ///< consecutive rejected ICP results: warn
   int icp_rejected_land = 20;  ///< ... and land (2 s at 10 Hz)
   double innovation_land_m = 1.5;
@@ -42,7 +46,8 @@ struct SafetyParams {
   double disagreement_warn_m = 0.5;  ///< MCL against the fused state
   double disagreement_land_m = 1.0;
   /// Beyond `disagreement_land_m` the position is not to be trusted: a landing without
-  /// position feedback by default.
+  /// position feedback by default (a warning while the fused state is flagged diverged: the
+  /// localizer knows, and `diverged_s` bounds its recovery).
   SafetyAction disagreement_action = SafetyAction::kFailsafeLand;
 
   // Control (muted for `mute_after_switch_s` after a controller or tracker switch).

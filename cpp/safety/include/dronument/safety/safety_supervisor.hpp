@@ -113,7 +113,7 @@ class SafetySupervisor {
   double muted_until_s_ = 0.0;
   double last_contact_s_;
   double time_to_land_s_ = 0.0, time_to_return_s_ = 0.0;
-  Persistence tilt_error_, throttle_, mcl_lost_;
+  Persistence tilt_error_, throttle_, mcl_lost_, diverged_;
 };
 
 }  // namespace dronument

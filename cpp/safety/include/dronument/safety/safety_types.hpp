@@ -71,9 +71,10 @@ enum class SafetyCheck : int {
   kOperatorCommand = 24,
   kTouchdown = 25,
   kSensorBlank = 26,
+  kEstimateDiverged = 27,
 };
 /// The last SafetyCheck (for loops over all of them).
-constexpr SafetyCheck kLastSafetyCheck = SafetyCheck::kSensorBlank;
+constexpr SafetyCheck kLastSafetyCheck = SafetyCheck::kEstimateDiverged;
 
 /// The global localization's health as the supervisor sees it (the loop maps MclStatus onto
 /// it: converged is ok, searching ambiguous, lost lost).
@@ -115,6 +116,9 @@ struct SafetyInputs {
   double estimate_time_s = 0.0;  ///< time of the newest fused state estimate
   bool estimate_valid = true;    ///< every value of the estimate finite
   MclHealth mcl = MclHealth::kOk;
+  /// The localizer flags its fused state diverged: the scans stop fitting the map there and
+  /// the global localization does not vouch for it.
+  bool estimate_diverged = false;
   int icp_rejected_run = 0;   ///< consecutive rejected ICP results
   double innovation_m = 0.0;  ///< filter innovation, position
   double innovation_heading_rad = 0.0;
