@@ -59,6 +59,13 @@ scenarios:
     expect: failsafe_land
     detect: [disagreement, position_error, innovation, safety_area]
     deadline_s: 0.5
+  # A wrong relocalization taken by every stage of the localizer (MCL agrees with it): the
+  # reference is suddenly 2 m away, and the scans stop fitting the map at the fused pose.
+  - name: false_fix
+    fault: {kind: false_fix, onset_s: 14, size: 2.0, direction: [0.6, -0.8, 0.0]}
+    expect: land
+    detect: [position_error, estimate_diverged]
+    deadline_s: 0.5
   - name: covariance_growth
     fault: {kind: covariance_growth, onset_s: 14, size: 0.5}
     expect: land
