@@ -206,6 +206,7 @@ void define_loop(py::module_& m) {
                              [](const ClosedLoop& l) { return Vec3(l.flown_set_point()); })
       .def_property_readonly("set_point_limited", &ClosedLoop::set_point_limited)
       .def_property_readonly("landing_replans", &ClosedLoop::landing_replans)
+      .def_property_readonly("landing_holds", &ClosedLoop::landing_holds)
       .def_property_readonly("landing_spot_map",
                              [](const ClosedLoop& l) { return Vec3(l.landing_spot_map()); })
       .def_property_readonly("desired_t_end_s",

@@ -13,9 +13,11 @@ stays quiet; only the fit of the scans at the fused pose can show the fault.
 Per run: when the fused status first says "diverged" (`flagged_after_s`), how long it says so,
 when the fused state is back within 0.3 m with a local fix for good (`recovered_after_s`), the
 longest stretch in which it claims a fix (local or global) while more than 0.5 m off
-(`wrong_claimed_s`), the supervisor's first and final reactions, collisions. The nominal flights (the fault campaign's
-first ones: trials 1-3 in turn, a 2 m/s gust every fourth) count how often a healthy flight is
-flagged diverged."""
+(`wrong_claimed_s`), the supervisor's first and final reactions, how often a landing held level
+on the estimate in doubt, how far its spot lay from the vehicle at the reaction, the least
+clearance of the true path (less the guard radius), collisions. The nominal flights (the fault
+campaign's first ones: trials 1-3 in turn, a 2 m/s gust every fourth) count how often a healthy
+flight is flagged diverged."""
 
 from __future__ import annotations
 
@@ -78,6 +80,9 @@ def false_fix_row(world, lmap, size_m: float, seed: int) -> dict:
         "wrong_claimed_s": round(longest * 0.01, 2),
         "reaction": row["reaction"],
         "final_reaction": row["final_reaction"],
+        "landing_holds": row["landing_holds"],
+        "landing_moved_m": row["landing_moved_m"],
+        "min_clearance_m": row["min_clearance_m"],
         "collision": row["collision"],
         "end": row["end"],
     }
@@ -115,6 +120,10 @@ def summary(rows: list[dict]) -> dict:
         "longest_wrong_claimed_s": max(r["wrong_claimed_s"] for r in rows),
         "median_wrong_claimed_s": float(np.median([r["wrong_claimed_s"] for r in rows])),
         "first_reactions": reactions,
+        "max_landing_moved_m": max(
+            (r["landing_moved_m"] for r in rows if r["landing_moved_m"] is not None), default=None
+        ),
+        "min_clearance_m": min(r["min_clearance_m"] for r in rows),
         "collisions": sum(bool(r["collision"]) for r in rows),
     }
 

@@ -165,14 +165,18 @@ def test_a_false_fix_in_the_localizer_is_flagged_diverged_and_recovered(church_w
     assert np.nanmax(r.fused_error_m[r.t_s > run.onset_t_s + 3.0]) < 0.3  # and is undone
 
 
-def test_a_landing_is_laid_out_again_when_the_estimate_jumps(church_world, church_lmap):
-    # A false fix 2 m off: the position error lands the vehicle at once, from the false
-    # position; the localizer recovers during the descent, and the landing is laid out again
-    # from the recovered estimate (laid out only once, this landing crossed a pew).
+def test_a_landing_holds_on_a_false_fix_and_is_laid_out_again(church_world, church_lmap):
+    # A false fix 2 m off: the position error lands the vehicle at once. The landing does not
+    # descend on the jumped estimate: it holds level without position feedback until the
+    # localizer has pulled the estimate back, then goes down from where the vehicle is (laid
+    # out from the false position, it flew 0.5-0.8 m towards it and passed a pew).
     fault = Fault("false_fix", onset_s=14.0, size=2.0, direction=(0.0052, -1.0, 0.0))
     scenario = Scenario("false_fix_2m", fault, "land", ("position_error",), 0.5)
     row = fly_scenario(church_world, church_lmap, scenario, seed=12).row
-    assert row["reaction"] == "land" and row["landing_replans"] >= 1, row
+    assert row["reaction"] == "land" and row["final_reaction"] == "land", row
+    assert row["landing_holds"] >= 1 and row["landing_replans"] >= 1, row
+    assert row["landing_moved_m"] < 0.3 and row["landing_error_m"] < 0.15, row
+    assert row["min_clearance_m"] > 0.0, row
     assert not row["collision"] and row["end"] == "touchdown", row
 
 

@@ -197,7 +197,9 @@ bool ClosedLoop::step() {
     out.rotor_speed_cmd_rad_s = idle;
     out.status = finite(estimate) ? ControlStatus::kOk : ControlStatus::kInvalidInput;
   } else if (reaction_ == SafetyAction::kFailsafeLand) {
-    out = failsafe_command(estimate);
+    out = failsafe_command(estimate, params_.failsafe_descent_mps);
+  } else if (reaction_ == SafetyAction::kLand && landing_held_) {
+    out = failsafe_command(estimate, 0.0);
   } else {
     out = control_.step(estimate, reference_, params_.dt_s);
   }

@@ -22,6 +22,9 @@ constexpr double kFailsafeBrakeMps2 = 3.0;  // the failsafe landing's horizontal
 // An estimate that moves this far in one cycle beyond its velocity (a reset of the localizer, a
 // height read from another surface) lays a landing out again.
 constexpr double kLandingReplanJumpM = 0.3;
+// After such a jump a landing holds this long (and as long as the fused state is diverged)
+// before it is laid out again.
+constexpr double kLandingDoubtS = 0.5;
 
 // The newest message of a row-per-message stream (a scan, a depth image) as doubles.
 std::vector<double> last_row(const FloatRows& rows) {
@@ -362,6 +365,7 @@ bool ClosedLoop::supervise(const StateEstimate& estimate) {
   supervised_p_ = estimate.p_world;
   supervised_v_ = estimate.v_world;
   supervised_t_ = t_s_;
+  if (jump_m > kLandingReplanJumpM) jump_t_s_ = t_s_;
   const SafetyInputs in = safety_inputs(estimate);
   obstacle_m_ = in.obstacle_distance_m;
   disagreement_m_ = in.mcl_fused_disagreement_m;
@@ -392,16 +396,32 @@ bool ClosedLoop::supervise(const StateEstimate& estimate) {
     replaced = true;
   }
   have_set_point_ = false;
+  // A landing does not descend on an estimate in doubt (the fused state diverged, or just
+  // jumped): it holds level without position feedback, and once the estimate is trusted again
+  // it is laid out from where the estimate now puts the vehicle, the spot checked under it.
+  const bool doubt = in.estimate_diverged || t_s_ - jump_t_s_ < kLandingDoubtS;
   if (status.action == reaction_ && reaction_ == SafetyAction::kLand &&
-      jump_m > kLandingReplanJumpM && phase_ == FlightPhase::kFlying) {
-    // The landing was laid out from where the vehicle was thought to be: lay it out again
-    // from where the estimate now puts it, the spot checked again under it.
-    replan_landing(estimate);
-    return true;
+      phase_ == FlightPhase::kFlying) {
+    if (doubt && !landing_held_) {
+      hold_landing();
+      return true;
+    }
+    if (!doubt && landing_held_) {
+      landing_held_ = false;
+      replan_landing(estimate);
+      return true;
+    }
   }
   if (status.action == reaction_ || status.action < SafetyAction::kHold) return replaced;
   react(status.action, estimate);
+  if (reaction_ == SafetyAction::kLand && doubt && phase_ == FlightPhase::kFlying) hold_landing();
   return true;
+}
+
+void ClosedLoop::hold_landing() {
+  landing_held_ = true;
+  ++landing_holds_;
+  replace_desired(constant_trajectory(t_s_, reference_.p_world, reference_.heading_rad));
 }
 
 void ClosedLoop::set_point(const Vec3& p_map, double yaw_rad) {
@@ -557,6 +577,7 @@ void ClosedLoop::replan_landing(const StateEstimate& estimate) {
 
 void ClosedLoop::react(SafetyAction action, const StateEstimate& estimate) {
   reaction_ = action;
+  landing_held_ = false;
   const double yaw = reference_.heading_rad;
   const double bottom = landing_bottom_map();
   const double land_speed = params_.safety.land_speed_mps;
@@ -695,10 +716,11 @@ double ClosedLoop::obstacle_distance(const StateEstimate& e) const {
 
 // A landing without position feedback: level but for the damping of the inertial horizontal
 // velocity, thrust = weight - gain * (v_z + descent). Without a finite velocity it flies level.
-FlightControlOutput ClosedLoop::failsafe_command(const StateEstimate& e) {
+// With no descent it is the hold of a landing whose estimate is in doubt.
+FlightControlOutput ClosedLoop::failsafe_command(const StateEstimate& e, double descent_mps) {
   const double g = params_.vehicle.gravity_mps2, m = params_.vehicle.mass_kg;
   const double vz = std::isfinite(e.v_world.z()) ? e.v_world.z() : 0.0;
-  double a_z = g - params_.failsafe_gain_n_s_per_m / m * (vz + params_.failsafe_descent_mps);
+  double a_z = g - params_.failsafe_gain_n_s_per_m / m * (vz + descent_mps);
   a_z = std::clamp(a_z, 0.3 * g, 1.2 * g);
   Vec3 a(0.0, 0.0, a_z);
   if (e.v_world.head<2>().allFinite()) {

@@ -487,9 +487,16 @@ class ClosedLoop:
 
     @property
     def landing_replans(self) -> int:
-        """How often a controlled landing was laid out again, over a spot checked again, because
-        the estimate jumped (a reset of the localizer) while it was under way."""
+        """How often a controlled landing was laid out again, over a spot checked again, once
+        its estimate was trusted again after a doubt (see `landing_holds`)."""
         return int(self._loop.landing_replans)
+
+    @property
+    def landing_holds(self) -> int:
+        """How often a controlled landing stopped its descent and held level without position
+        feedback because its estimate was in doubt: the fused state diverged, or within 0.5 s of
+        a jump of 0.3 m beyond its velocity (a reset of the localizer, a false fix)."""
+        return int(self._loop.landing_holds)
 
     @property
     def set_point_limited(self) -> bool:

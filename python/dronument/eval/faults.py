@@ -33,9 +33,9 @@ expected reaction to enforcing it (0 within the 10 ms cycle), the time to safe (
 landings and returns, the vehicle at rest for holds), the landing error of in-place landings
 (touchdown against the true position at the reaction, or against the clear spot a controlled
 landing moved to when the map shows furniture under the vehicle; the move is
-`landing_moved_m`; `landing_replans`: how often a controlled landing was laid out again after
-the estimate jumped), the least clearance of the true path
-from the mapped surfaces (guard radius off, evaluation only) and collisions."""
+`landing_moved_m`; `landing_holds` and `landing_replans`: how often a controlled landing held
+level because its estimate was in doubt, and was laid out again after), the least clearance of
+the true path from the mapped surfaces (guard radius off, evaluation only) and collisions."""
 
 from __future__ import annotations
 
@@ -336,6 +336,7 @@ def fly_scenario(world: World, lmap: LocalizationMap, scenario: Scenario, seed: 
     result = loop.run(until_s=end)
     row = evaluate_run(scenario, seed, result, onset, lmap, loop.landing_spot_map)
     row["landing_replans"] = loop.landing_replans
+    row["landing_holds"] = loop.landing_holds
     return FaultRun(scenario, seed, result, onset, row)
 
 

@@ -235,8 +235,12 @@ class ClosedLoop {
   /// when the map knows the guard's column there to be clear, else the nearest clear spot
   /// within 2 m; a failsafe landing's is where it began.
   const Vec3& landing_spot_map() const { return landing_spot_map_; }
-  /// How often a controlled landing was laid out again after the estimate jumped.
+  /// How often a controlled landing was laid out again after the estimate jumped or was
+  /// diverged, and how often it held level without position feedback for that (a landing does
+  /// not descend on an estimate in doubt: diverged, or within 0.5 s of a jump of 0.3 m beyond
+  /// its velocity).
   int landing_replans() const { return landing_replans_; }
+  int landing_holds() const { return landing_holds_; }
   /// The semi-autonomous filter: walking the straight way from `from` to `to` (5 cm steps),
   /// the first point where a mapped surface comes within the guard's radius plus
   /// `obstacle_margin_m` and closer than it is at `from`, or six or more points of the newest depth
@@ -270,6 +274,7 @@ class ClosedLoop {
   void react(SafetyAction action, const StateEstimate& estimate);
   /// A controlled landing laid out again from `estimate` (after the estimate jumped).
   void replan_landing(const StateEstimate& estimate);
+  void hold_landing();
   double landing_bottom_map() const;  ///< where a landing's descent ends (through the floor)
   /// The supervisor's mode changed (takeover, resume): what the loop flies follows it.
   bool follow_mode(FlightMode mode, const StateEstimate& estimate);
@@ -286,7 +291,7 @@ class ClosedLoop {
   /// The obstacle check's distance ahead (see ClosedLoopRecord::obstacle_distance_m).
   double obstacle_distance(const StateEstimate& estimate) const;
   double stopping_distance(const StateEstimate& estimate) const;
-  FlightControlOutput failsafe_command(const StateEstimate& estimate);
+  FlightControlOutput failsafe_command(const StateEstimate& estimate, double descent_mps);
 
   ClosedLoopParams params_;
   Trajectory desired_;
@@ -323,8 +328,10 @@ class ClosedLoop {
   bool set_point_limited_ = false;
   Vec3 landing_spot_map_ = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
   Vec3 supervised_p_ = Vec3::Zero(), supervised_v_ = Vec3::Zero();  // the last cycle's estimate
-  double supervised_t_ = 0.0;
-  int landing_replans_ = 0;
+  double supervised_t_ = std::numeric_limits<double>::quiet_NaN();  // NaN: no cycle yet
+  int landing_replans_ = 0, landing_holds_ = 0;
+  bool landing_held_ = false;  // a landing holding level while its estimate is in doubt
+  double jump_t_s_ = -std::numeric_limits<double>::infinity();  // the estimate's last jump
   FlightMode mode_seen_ = FlightMode::kAutonomous;
   bool link_up_ = true;
   double last_heartbeat_s_ = 0.0;
