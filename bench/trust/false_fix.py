@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 from dronument import church
-from dronument.eval.experiments import church_survey_map
+from dronument.eval.experiments import church_survey_map, longest_run_s, settled_after_s
 from dronument.eval.faults import Fault, Scenario, fly_scenario
 from tqdm.auto import tqdm
 
@@ -54,20 +54,8 @@ def false_fix_row(world, lmap, size_m: float, seed: int) -> dict:
     err = r.fused_error_m[after]
     diverged = np.flatnonzero(status == "diverged")
     fine = (err < 0.3) & (status == "local")
-    not_fine = np.flatnonzero(~fine)
-    recovered = (
-        0.0
-        if not len(not_fine)
-        else float(t[not_fine[-1] + 1])
-        if not_fine[-1] + 1 < len(fine)
-        else None
-    )
     # The longest stretch claiming a fix (local or global) while more than 0.5 m off.
     wrong = np.isin(status, ["local", "global"]) & (err > WRONG_M)
-    longest, current = 0, 0
-    for w in wrong:
-        current = current + 1 if w else 0
-        longest = max(longest, current)
     row = run.row
     return {
         "size_m": size_m,
@@ -75,9 +63,9 @@ def false_fix_row(world, lmap, size_m: float, seed: int) -> dict:
         "direction": [round(v, 4) for v in direction(seed)],
         "flagged_after_s": float(t[diverged[0]]) if len(diverged) else None,
         "diverged_s": round(len(diverged) * 0.01, 2),
-        "recovered_after_s": recovered,
+        "recovered_after_s": settled_after_s(t, fine),
         "max_error_m": float(np.nanmax(err)),
-        "wrong_claimed_s": round(longest * 0.01, 2),
+        "wrong_claimed_s": round(longest_run_s(t, wrong), 2),
         "reaction": row["reaction"],
         "final_reaction": row["final_reaction"],
         "landing_holds": row["landing_holds"],

@@ -20,10 +20,9 @@ namespace {
 constexpr double kHoldHorizonS = 3600.0;
 constexpr double kFailsafeBrakeMps2 = 3.0;  // the failsafe landing's horizontal braking limit
 // An estimate that moves this far in one cycle beyond its velocity (a reset of the localizer, a
-// height read from another surface) lays a landing out again.
-constexpr double kLandingReplanJumpM = 0.3;
-// After such a jump a landing holds this long (and as long as the fused state is diverged)
-// before it is laid out again.
+// false fix, a height read from another surface) has jumped; a landing holds this long after a
+// jump (and as long as the fused state is diverged) before it is laid out again.
+constexpr double kEstimateJumpM = 0.3;
 constexpr double kLandingDoubtS = 0.5;
 
 // The newest message of a row-per-message stream (a scan, a depth image) as doubles.
@@ -365,7 +364,7 @@ bool ClosedLoop::supervise(const StateEstimate& estimate) {
   supervised_p_ = estimate.p_world;
   supervised_v_ = estimate.v_world;
   supervised_t_ = t_s_;
-  if (jump_m > kLandingReplanJumpM) jump_t_s_ = t_s_;
+  if (jump_m > kEstimateJumpM) jump_t_s_ = t_s_;
   const SafetyInputs in = safety_inputs(estimate);
   obstacle_m_ = in.obstacle_distance_m;
   disagreement_m_ = in.mcl_fused_disagreement_m;

@@ -200,8 +200,7 @@ bool Localizer::correct_with_global(const Pose4& now, const Eigen::Matrix4d& R) 
 }
 
 void Localizer::take_false_fix(const Vec3& dp_map) {
-  require(dp_map.allFinite(), "false fix: the displacement must be finite");
-  global_.take_false_fix(dp_map);
+  global_.take_false_fix(dp_map);  // checks dp_map before anything moves
   if (filter_.initialized()) {
     Pose4 pose = filter_.pose();
     pose.p += dp_map;

@@ -197,7 +197,7 @@ def global_start_trial(
     return {
         "seed": int(seed),
         "converged_wrong": int(wrong.sum()),
-        "converged_wrong_s": _longest_run_s(track.t_s, wrong),
+        "converged_wrong_s": longest_run_s(track.t_s, wrong),
         "ambiguous": int((track.status == MclStatus.AMBIGUOUS).sum()),
         "success": bool(err[k] < max_error_m and yaw_err[k] < np.radians(max_yaw_error_deg)),
         "error_m": float(err[k]),
@@ -260,14 +260,6 @@ def kidnap_trial(
     t_after = fused.t_s[after] - kidnap_s
     flagged = np.flatnonzero(~claimed[after])
     fine = (err[after] < max_error_m) & (fused.status[after] == FusedStatus.LOCAL)
-    not_fine = np.flatnonzero(~fine)
-    recovered = (
-        0.0
-        if not len(not_fine)
-        else float(t_after[not_fine[-1] + 1])
-        if not_fine[-1] + 1 < len(fine)
-        else None
-    )
     wrong = claimed[after] & (err[after] > wrong_m)
     return {
         "seed": int(seed),
@@ -276,16 +268,26 @@ def kidnap_trial(
         ),
         "error_before_m": float(err[before][-1]) if before.any() else None,
         "flagged_after_s": float(t_after[flagged[0]]) if len(flagged) else None,
-        "recovered_after_s": recovered,
-        "wrong_claimed_s": _longest_run_s(t_after, wrong),
+        "recovered_after_s": settled_after_s(t_after, fine),
+        "wrong_claimed_s": longest_run_s(t_after, wrong),
         "realtime_factor": (first.duration_s + second.duration_s) / seconds,
     }
 
 
-def _longest_run_s(t_s: np.ndarray, mask: np.ndarray) -> float:
+def longest_run_s(t_s: np.ndarray, mask: np.ndarray) -> float:
     """Seconds of the longest stretch of consecutive rows where `mask` holds (0 when none)."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
     return max((float(t_s[b - 1] - t_s[a]) for a, b in zip(edges[::2], edges[1::2])), default=0.0)
+
+
+def settled_after_s(t_s: np.ndarray, fine: np.ndarray) -> Optional[float]:
+    """`t_s` of the first row from which `fine` holds to the end (0 when it always holds, None
+    when the last row is not fine)."""
+    not_fine = np.flatnonzero(~np.asarray(fine, bool))
+    if not len(not_fine):
+        return 0.0
+    k = not_fine[-1] + 1
+    return float(t_s[k]) if k < len(t_s) else None
 
 
 def success_rate(rows: list[dict[str, Any]]) -> float:

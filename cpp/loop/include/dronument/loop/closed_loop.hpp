@@ -272,8 +272,9 @@ class ClosedLoop {
   /// Steps the supervisor; true when a new reaction replaced the reference stage.
   bool supervise(const StateEstimate& estimate);
   void react(SafetyAction action, const StateEstimate& estimate);
-  /// A controlled landing laid out again from `estimate` (after the estimate jumped).
+  /// A controlled landing laid out again from `estimate`, once it is trusted after a doubt.
   void replan_landing(const StateEstimate& estimate);
+  /// A controlled landing holds level without position feedback (its estimate is in doubt).
   void hold_landing();
   double landing_bottom_map() const;  ///< where a landing's descent ends (through the floor)
   /// The supervisor's mode changed (takeover, resume): what the loop flies follows it.
